@@ -1,0 +1,139 @@
+"""Loading frozen, keyword-only dataclass configs from TOML, rejecting unknown keys.
+
+Every component config is a ``@dataclass(frozen=True, kw_only=True)``; nested configs
+are dataclass-typed fields. ``from_mapping`` validates the keys against the dataclass
+fields, converts lists to tuples, and lets each class check its values in
+``__post_init__`` (raising ``ValueError``), which is turned into a ``ConfigError``
+that names the source file and the dotted field path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+from assemblylearn.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def _is_dataclass_type(tp: Any) -> bool:
+    return isinstance(tp, type) and dataclasses.is_dataclass(tp)
+
+
+def _convert(value: Any, tp: Any, where: str, source: str) -> Any:
+    origin = typing.get_origin(tp)
+    if _is_dataclass_type(tp):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{source}: field '{where}' must be a table, got {value!r}")
+        return from_mapping(tp, value, source=source, prefix=where)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{source}: field '{where}' must be a list, got {value!r}")
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{where}[{i}]", source) for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(
+                f"{source}: field '{where}' must have {len(args)} elements, got {len(value)}"
+            )
+        return tuple(
+            _convert(v, a, f"{where}[{i}]", source) for i, (a, v) in enumerate(zip(args, value))
+        )
+    if origin in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        if value is None:
+            return None
+        return _convert(value, args[0], where, source)
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{source}: field '{where}' must be a number, got {value!r}")
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{source}: field '{where}' must be an integer, got {value!r}")
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{source}: field '{where}' must be true or false, got {value!r}")
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{source}: field '{where}' must be a string, got {value!r}")
+        return value
+    if origin is typing.Literal:
+        allowed = typing.get_args(tp)
+        if value not in allowed:
+            raise ConfigError(f"{source}: field '{where}' must be one of {allowed}, got {value!r}")
+        return value
+    return value
+
+
+def from_mapping(cls: type[T], data: Mapping[str, Any], *, source: str = "<config>",
+                 prefix: str = "") -> T:
+    """Build config ``cls`` from a mapping; unknown keys and bad values raise ConfigError.
+
+    Missing keys take the dataclass defaults.
+    """
+    if not _is_dataclass_type(cls):
+        raise TypeError(f"{cls!r} is not a dataclass")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        dotted = ", ".join(f"'{prefix + '.' if prefix else ''}{k}'" for k in unknown)
+        raise ConfigError(
+            f"{source}: unknown key {dotted} in {cls.__name__}; "
+            f"expected one of {sorted(fields)}"
+        )
+    kwargs = {}
+    for key, value in data.items():
+        where = f"{prefix}.{key}" if prefix else key
+        kwargs[key] = _convert(value, hints[key], where, source)
+    try:
+        return cls(**kwargs)
+    except ValueError as exc:
+        where = f" in '{prefix}'" if prefix else ""
+        raise ConfigError(f"{source}{where}: {exc}") from exc
+
+
+def load_toml(cls: type[T], path: str | Path, *, table: str | None = None) -> T:
+    """Load config ``cls`` from TOML file ``path`` (optionally from one top-level table)."""
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            data: Mapping[str, Any] = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ConfigError(f"{path}: no such config file") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
+    if table is not None:
+        if table not in data:
+            raise ConfigError(f"{path}: missing table [{table}]")
+        data = data[table]
+    return from_mapping(cls, data, source=str(path))
+
+
+def to_mapping(cfg: Any) -> dict[str, Any]:
+    """Config dataclass → plain dict (tuples become lists), the inverse of ``from_mapping``."""
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cfg):
+        v = getattr(cfg, f.name)
+        if dataclasses.is_dataclass(v):
+            out[f.name] = to_mapping(v)
+        elif isinstance(v, tuple):
+            out[f.name] = list(v)
+        else:
+            out[f.name] = v
+    return out
+
+
+def require(cond: bool, message: str) -> None:
+    """Raise ValueError(message) unless ``cond``: the one validator used in __post_init__."""
+    if not cond:
+        raise ValueError(message)

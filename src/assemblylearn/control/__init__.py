@@ -1,0 +1,1 @@
+"""Sensorless Cartesian impedance control: the laws, damping rule and force estimate."""

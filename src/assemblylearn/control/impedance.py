@@ -1,0 +1,194 @@
+"""Sensorless Cartesian impedance laws as pure functions of the robot's state (no MuJoCo).
+
+Closed loop (paper eq. 1): ``M Δẍ + D Δẋ + K Δx = −H(q) h_ext`` with ``Δx = x − x_d``.
+Both laws take the model quantities a robot controller has (Jacobian ``J``, the
+product ``J B⁻¹``, Coriolis + gravity ``bias``, ``J̇ q̇``) as arrays, so the same code
+runs on the simulator and, later, on a real arm's model library.
+
+Shapes: ``J``, ``JBinv``: (6, 7); ``bias``, ``q``, ``dq``, ``tau``: (7,);
+Cartesian 6-vectors (``err``, ``derr``, ``acc_d``, ``dJdq``, gains): (6,) ordered
+(x, y, z, rotation about x, y, z) [m, rad]. ``err`` is ``x − x_d`` with the orientation
+part a world-frame rotation vector.
+
+The laws are written here: no maintained package provides impedance control laws
+over plain arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg.lapack import dposv as _dposv
+
+from assemblylearn.config import require
+
+FloatArray = NDArray[np.float64]
+
+
+def damping_rule(mass: FloatArray, stiffness: FloatArray, ratio: float | FloatArray = 1.0
+                 ) -> FloatArray:
+    """``D = 2 ε_D √(M K)`` elementwise (diagonal matrices as 6-vectors); ε_D = 1 is critical."""
+    return 2.0 * np.asarray(ratio) * np.sqrt(np.asarray(mass) * np.asarray(stiffness))
+
+
+def damping_matrix(mass: FloatArray, stiffness: FloatArray, ratio: float = 1.0) -> FloatArray:
+    """The damping rule for a full desired inertia M, shape (6, 6), and diagonal K, shape (6,).
+
+    ``D = 2 ε_D M^½ (M^-½ K M^-½)^½ M^½`` damps every mode of ``M ẍ + D ẋ + K x = 0``
+    with ratio ε_D (ε_D = 1: each mode critically damped). For a diagonal M it is the
+    elementwise rule ``2 ε_D √(M K)``. Computed once per subtask, not per step.
+    """
+    m = np.asarray(mass, dtype=float)
+    k = np.asarray(stiffness, dtype=float)
+    if m.ndim == 1:
+        return np.diag(damping_rule(m, k, ratio))
+    w, v = np.linalg.eigh(0.5 * (m + m.T))
+    if np.any(w <= 0):
+        raise ValueError("desired inertia must be positive definite")
+    m_half = (v * np.sqrt(w)) @ v.T
+    m_ihalf = (v / np.sqrt(w)) @ v.T
+    inner = m_ihalf @ np.diag(k) @ m_ihalf
+    wi, vi = np.linalg.eigh(0.5 * (inner + inner.T))
+    inner_half = (vi * np.sqrt(np.clip(wi, 0.0, None))) @ vi.T
+    result: FloatArray = 2.0 * ratio * m_half @ inner_half @ m_half
+    return result
+
+
+def cartesian_inertia(jac: FloatArray, jac_binv: FloatArray) -> FloatArray:
+    """The arm's Cartesian inertia ``Λ = (J B⁻¹ Jᵀ)⁻¹``, shape (6, 6)."""
+    result: FloatArray = np.linalg.inv(jac_binv @ jac.T)
+    return 0.5 * (result + result.T)
+
+
+def force_estimate(stiffness: FloatArray, err: FloatArray) -> FloatArray:
+    """Sensorless external wrench estimate (paper eq. 7): ``f̂ = K (x_d − x) = −K err``."""
+    return -np.asarray(stiffness) * np.asarray(err)
+
+
+def posture_torque(q: FloatArray, dq: FloatArray, q_posture: FloatArray,
+                   stiffness_nm_per_rad: float, damping_nms_per_rad: float) -> FloatArray:
+    """Joint-space posture torque τ₀ that the null-space projection keeps out of the task."""
+    return stiffness_nm_per_rad * (q_posture - q) - damping_nms_per_rad * dq
+
+
+def cartesian_inertia_inverse(jac: FloatArray, jac_binv: FloatArray) -> FloatArray:
+    """``Λ⁻¹ = J B⁻¹ Jᵀ``, shape (6, 6)."""
+    return jac_binv @ jac.T
+
+
+def gain_matrix(stiffness: FloatArray, damping: FloatArray,
+                mass: FloatArray | None = None) -> FloatArray:
+    """``[M⁻¹K  M⁻¹D]``, shape (6, 12): maps ``[Δx; Δẋ]`` to the feedback acceleration.
+
+    stiffness: K, shape (6,); damping: D, shape (6, 6); mass: M, shape (6, 6).
+    Without ``mass`` it is ``[K D]``, the wrench gain of ``franka_law``.
+    """
+    k = np.diag(np.asarray(stiffness, dtype=float))
+    dmp = np.asarray(damping, dtype=float)
+    if dmp.ndim == 1:
+        dmp = np.diag(dmp)
+    if mass is not None:
+        m = np.asarray(mass, dtype=float)
+        if m.ndim == 1:
+            m = np.diag(m)
+        k = np.linalg.solve(m, k)
+        dmp = np.linalg.solve(m, dmp)
+    return np.hstack([k, dmp])
+
+
+def shaped_law(jac: FloatArray, jac_binv: FloatArray, bias: FloatArray, djdq: FloatArray,
+               err12: FloatArray, acc_d: FloatArray, gains: FloatArray,
+               tau_posture: FloatArray) -> FloatArray:
+    """The paper's law: inverse-dynamics impedance with desired inertia, no force measured.
+
+    ``τ = B J^# (M⁻¹(−K Δx − D Δẋ) + ẍ_d − J̇ q̇) + C q̇ + g + N τ₀`` with the dynamically
+    consistent pseudo-inverse ``J^# = B⁻¹ Jᵀ Λ``, so ``B J^# = Jᵀ Λ``, and the null-space
+    projector ``N = I − Jᵀ Λ J B⁻¹``. Both Λ products share one Cholesky solve:
+    ``τ = Jᵀ Λ (a − J B⁻¹ τ₀) + τ₀ + bias``.
+
+    err12: ``[Δx; Δẋ]``, shape (12,); gains: ``gain_matrix(K, D, 1/M)``, shape (6, 12).
+    Positional arguments and few array operations: this runs at 1 kHz.
+    """
+    v = acc_d - djdq - gains @ err12 - jac_binv @ tau_posture
+    w = _spd_solve(jac_binv @ jac.T, v)
+    result: FloatArray = jac.T @ w + tau_posture + bias
+    return result
+
+
+def franka_law(jac: FloatArray, jac_binv: FloatArray, bias: FloatArray, err12: FloatArray,
+               gains: FloatArray, tau_posture: FloatArray) -> FloatArray:
+    """libfranka's example law: ``τ = Jᵀ(−K Δx − D Δẋ) + C q̇ + g + N τ₀``.
+
+    The arm keeps its own Cartesian inertia Λ(q) (no inertia shaping, no feed-forward);
+    the null-space projector is the dynamically consistent one, as in ``shaped_law``.
+    gains: ``gain_matrix(K, D)``, shape (6, 12).
+    """
+    w = _spd_solve(jac_binv @ jac.T, jac_binv @ tau_posture)
+    result: FloatArray = jac.T @ (-(gains @ err12) - w) + tau_posture + bias
+    return result
+
+
+def _spd_solve(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Solve ``a x = b`` for symmetric positive definite ``a`` (LAPACK dposv, low overhead)."""
+    _, x, info = _dposv(a, b)
+    if info != 0:  # singular: the arm is at a kinematic singularity
+        return np.linalg.lstsq(a, b, rcond=None)[0]
+    result: FloatArray = x
+    return result
+
+
+@dataclass(frozen=True, kw_only=True)
+class ImpedanceConfig:
+    """Impedance controller settings.
+
+    law: ``"shaped"`` (the paper's) or ``"franka"`` (libfranka's example).
+    stiffness_translational_n_per_m, stiffness_rotational_nm_per_rad: default K.
+    desired_inertia: how the desired inertia M of the ``shaped`` law is chosen:
+        ``"arm"`` (default): M = Λ(q₀), the arm's own Cartesian inertia at the start of
+        each subtask. Then H = M Λ(q)⁻¹ ≈ I over the subtask's small workspace, so the
+        sensorless estimate f̂ = K (x_d − x) reads the contact wrench rather than a
+        copy of it mixed across axes by the arm's inertia coupling (at the gearbox, Λ⁻¹
+        couples z with x and with rotation about y nearly one to one).
+        ``"diagonal"``: M = diag(mass_translational_kg, mass_rotational_kg_m2): the
+        free-space dynamics decouple per axis exactly, but H = M Λ⁻¹ is far from I.
+    mass_translational_kg, mass_rotational_kg_m2: the diagonal M [kg, kg·m²].
+    damping_ratio: ε_D of the damping rule.
+    posture_*: null-space posture spring toward the ready pose.
+    """
+
+    law: str = "shaped"
+    desired_inertia: str = "arm"
+    stiffness_translational_n_per_m: float = 2500.0
+    stiffness_rotational_nm_per_rad: float = 500.0
+    # the arm's apparent inertia 1/(Λ⁻¹)_ii at the nominal insertion pose, rounded
+    mass_translational_kg: tuple[float, float, float] = (2.8, 4.0, 6.4)
+    mass_rotational_kg_m2: tuple[float, float, float] = (0.15, 0.15, 0.07)
+    damping_ratio: float = 1.0
+    posture_stiffness_nm_per_rad: float = 10.0
+    posture_damping_nms_per_rad: float = 2.0
+
+    def __post_init__(self) -> None:
+        require(self.desired_inertia in ("arm", "diagonal"),
+                f"control.desired_inertia must be 'arm' or 'diagonal', "
+                f"got {self.desired_inertia!r}")
+        require(self.law in ("shaped", "franka"),
+                f"control.law must be 'shaped' or 'franka', got {self.law!r}")
+        require(self.stiffness_translational_n_per_m > 0,
+                "control.stiffness_translational_n_per_m must be > 0, "
+                f"got {self.stiffness_translational_n_per_m}")
+        require(self.stiffness_rotational_nm_per_rad > 0,
+                "control.stiffness_rotational_nm_per_rad must be > 0, "
+                f"got {self.stiffness_rotational_nm_per_rad}")
+        require(all(m > 0 for m in self.mass_translational_kg + self.mass_rotational_kg_m2),
+                "control desired masses must all be > 0")
+        require(self.damping_ratio > 0, f"control.damping_ratio must be > 0, "
+                f"got {self.damping_ratio}")
+
+    def stiffness(self) -> FloatArray:
+        return np.array([self.stiffness_translational_n_per_m] * 3
+                        + [self.stiffness_rotational_nm_per_rad] * 3)
+
+    def mass(self) -> FloatArray:
+        return np.array(self.mass_translational_kg + self.mass_rotational_kg_m2)

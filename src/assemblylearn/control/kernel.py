@@ -1,0 +1,172 @@
+"""The 1 kHz control step, compiled: the same laws as ``impedance.py`` in one call.
+
+A per-step Python implementation of the laws costs ~25 µs in NumPy call overhead on
+6 × 7 arrays, more than a MuJoCo physics step. This kernel does the whole
+model-to-torque step (pose error, [ẋ; J̇q̇], posture torque, the law with its 6 × 6
+Cholesky solve, logging) in one Numba-compiled call. It is a twin of the reference
+functions in ``impedance.py``; tests hold the two to 1e-10 agreement.
+
+Arguments (shapes): i: the step index; jj: [J; J̇], (12, 7); jbinv: J B⁻¹, (6, 7);
+bias: C q̇ + g, (7,); q, dq: (7,); xpos: TCP position, (3,); xmat: TCP rotation,
+row-major (9,); sp_pos (n, 3), sp_qinv (n, 4: conjugate setpoint quaternions, wxyz),
+sp_vel (n, 6), sp_acc (n, 6): the setpoint; gains: (6, 12); q_post: (7,);
+tau: (7,) output, the commanded torques (may be d.ctrl itself); log_x: (n, 7)
+measured TCP position and quaternion; qpos_all: the full physics qpos; log_tau,
+log_qpos, log_dq: (n, ·) logs written at row i.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit  # type: ignore[import-untyped]
+
+
+@njit(cache=True, fastmath=False, nogil=True)
+def _mat2quat(m: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
+    tr = m[0] + m[4] + m[8]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        out[0] = 0.25 * s
+        out[1] = (m[7] - m[5]) / s
+        out[2] = (m[2] - m[6]) / s
+        out[3] = (m[3] - m[1]) / s
+    elif m[0] > m[4] and m[0] > m[8]:
+        s = 2.0 * math.sqrt(1.0 + m[0] - m[4] - m[8])
+        out[0] = (m[7] - m[5]) / s
+        out[1] = 0.25 * s
+        out[2] = (m[1] + m[3]) / s
+        out[3] = (m[2] + m[6]) / s
+    elif m[4] > m[8]:
+        s = 2.0 * math.sqrt(1.0 + m[4] - m[0] - m[8])
+        out[0] = (m[2] - m[6]) / s
+        out[1] = (m[1] + m[3]) / s
+        out[2] = 0.25 * s
+        out[3] = (m[5] + m[7]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + m[8] - m[0] - m[4])
+        out[0] = (m[3] - m[1]) / s
+        out[1] = (m[2] + m[6]) / s
+        out[2] = (m[5] + m[7]) / s
+        out[3] = 0.25 * s
+    if out[0] < 0.0:
+        for k in range(4):
+            out[k] = -out[k]
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) before the first timed step."""
+    n = 2
+    jj = np.zeros((12, 7))
+    jj[:6, :6] = np.eye(6)
+    jb = jj[:6].copy()
+    z7 = np.zeros(7)
+    control_step(0, True, jj, jb, z7, z7, z7, np.zeros(3), np.eye(3).ravel(), np.zeros((n, 3)),
+                 np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1)), np.zeros((n, 6)),
+                 np.zeros((n, 6)), np.zeros((6, 12)), z7, 1.0, 1.0, np.zeros(7),
+                 np.zeros((n, 7)), np.zeros(9), np.zeros((n, 7)), np.zeros((n, 9)),
+                 np.zeros((n, 7)))
+
+
+@njit(cache=True, nogil=True)
+def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: np.ndarray,
+                 q: np.ndarray, dq: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
+                 sp_pos: np.ndarray, sp_qinv: np.ndarray, sp_vel: np.ndarray,
+                 sp_acc: np.ndarray, gains: np.ndarray, q_post: np.ndarray, kn: float,
+                 dn: float, tau: np.ndarray, log_x: np.ndarray, qpos_all: np.ndarray,
+                 log_tau: np.ndarray, log_qpos: np.ndarray, log_dq: np.ndarray
+                 ) -> None:  # pragma: no cover - compiled
+    quat = np.empty(4)
+    _mat2quat(xmat, quat)
+    # orientation error: rotation vector of q ⊗ q_d⁻¹ (world frame)
+    b = sp_qinv[i]
+    w = quat[0] * b[0] - quat[1] * b[1] - quat[2] * b[2] - quat[3] * b[3]
+    x = quat[0] * b[1] + quat[1] * b[0] + quat[2] * b[3] - quat[3] * b[2]
+    y = quat[0] * b[2] - quat[1] * b[3] + quat[2] * b[0] + quat[3] * b[1]
+    z = quat[0] * b[3] + quat[1] * b[2] - quat[2] * b[1] + quat[3] * b[0]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    sn = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 * math.atan2(sn, w) / sn if sn > 1e-12 else 2.0
+    e = np.empty(12)
+    e[0] = xpos[0] - sp_pos[i, 0]
+    e[1] = xpos[1] - sp_pos[i, 1]
+    e[2] = xpos[2] - sp_pos[i, 2]
+    e[3] = k * x
+    e[4] = k * y
+    e[5] = k * z
+    xd = np.zeros(12)  # [ẋ; J̇q̇]
+    for r in range(12):
+        acc = 0.0
+        for c in range(7):
+            acc += jj[r, c] * dq[c]
+        xd[r] = acc
+    for r in range(6):
+        e[6 + r] = xd[r] - sp_vel[i, r]
+    tp = np.empty(7)
+    for c in range(7):
+        tp[c] = kn * (q_post[c] - q[c]) - dn * dq[c]
+    # right-hand side: shaped: a − J B⁻¹ τ₀ with a = ẍ_d − J̇q̇ − G e; franka: J B⁻¹ τ₀
+    v = np.empty(6)
+    fb = np.empty(6)
+    for r in range(6):
+        g = 0.0
+        for c in range(12):
+            g += gains[r, c] * e[c]
+        fb[r] = g
+        xt = 0.0
+        for c in range(7):
+            xt += jbinv[r, c] * tp[c]
+        if shaped:
+            v[r] = sp_acc[i, r] - xd[6 + r] - g - xt
+        else:
+            v[r] = xt
+    # Λ⁻¹ = J B⁻¹ Jᵀ and its Cholesky factor, in place
+    a = np.empty((6, 6))
+    for r in range(6):
+        for c in range(r + 1):
+            s = 0.0
+            for j in range(7):
+                s += jbinv[r, j] * jj[c, j]
+            a[r, c] = s
+    for r in range(6):
+        for c in range(r + 1):
+            s = a[r, c]
+            for j in range(c):
+                s -= a[r, j] * a[c, j]
+            if r == c:
+                a[r, r] = math.sqrt(s if s > 1e-300 else 1e-300)
+            else:
+                a[r, c] = s / a[c, c]
+    sol = np.empty(6)
+    for r in range(6):
+        s = v[r]
+        for j in range(r):
+            s -= a[r, j] * sol[j]
+        sol[r] = s / a[r, r]
+    for r in range(5, -1, -1):
+        s = sol[r]
+        for j in range(r + 1, 6):
+            s -= a[j, r] * sol[j]
+        sol[r] = s / a[r, r]
+    if not shaped:  # τ = Jᵀ(−G e − Λ J B⁻¹ τ₀) + ...
+        for r in range(6):
+            sol[r] = -fb[r] - sol[r]
+    for c in range(7):
+        s = 0.0
+        for r in range(6):
+            s += jj[r, c] * sol[r]
+        tau[c] = s + tp[c] + bias[c]
+    for c in range(7):
+        log_tau[i, c] = tau[c]
+        log_dq[i, c] = dq[c]
+    for c in range(qpos_all.shape[0]):
+        log_qpos[i, c] = qpos_all[c]
+    log_x[i, 0] = xpos[0]
+    log_x[i, 1] = xpos[1]
+    log_x[i, 2] = xpos[2]
+    log_x[i, 3] = quat[0]
+    log_x[i, 4] = quat[1]
+    log_x[i, 5] = quat[2]
+    log_x[i, 6] = quat[3]

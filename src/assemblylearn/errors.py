@@ -1,0 +1,23 @@
+"""The project's exception hierarchy: every user-facing error says what and where."""
+
+from __future__ import annotations
+
+
+class AssemblyLearnError(Exception):
+    """Base of every error this package raises on purpose."""
+
+
+class ConfigError(AssemblyLearnError):
+    """A configuration file or value is wrong; the message names file, field and value."""
+
+
+class LayoutError(AssemblyLearnError):
+    """A gearbox layout cannot be used (for instance, out of the arm's reach)."""
+
+
+class RecordError(AssemblyLearnError):
+    """A stored record (HDF5 file) is missing, malformed or of another schema version."""
+
+
+class RenderError(AssemblyLearnError):
+    """Offscreen rendering is not available on this machine."""

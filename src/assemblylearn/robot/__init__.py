@@ -1,0 +1,1 @@
+"""The Panda arm: its model (MJCF from published facts), kinematics and pose conventions."""

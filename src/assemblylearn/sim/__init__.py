@@ -1,0 +1,1 @@
+"""The simulated cell: gearbox scene, layouts, the 1 kHz simulator, monitors, backend."""

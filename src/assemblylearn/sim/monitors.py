@@ -1,0 +1,132 @@
+"""State monitors: what really happened to the gear (ground truth, never fed to costs).
+
+Vectorized over a trial's samples; the simulator calls them on each chunk of steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.config import require
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonitorConfig:
+    """Thresholds of the state monitors and the robot's safety reflexes.
+
+    safety_force_n: an estimated external force above this stops the robot (the real
+        Panda's reflex) [N]. saturation_time_s: torque saturation this long stops it.
+    seated_tolerance_m: gear bottom within this of the shoulder counts as seated.
+    axis_tolerance_m: gear axis within this of the shaft axis counts as on axis.
+    meshed_tolerance_deg: tooth phase error within this counts as meshed.
+    engage_tolerance_m: an ``engage`` goal is met this short of its depth.
+    check_interval_steps: how often the monitors run [steps]; a failure is dated to
+        its exact step, the trial is cut there.
+    """
+
+    safety_force_n: float = 40.0
+    saturation_time_s: float = 0.05
+    seated_tolerance_m: float = 0.001
+    axis_tolerance_m: float = 0.001
+    meshed_tolerance_deg: float = 1.0
+    engage_tolerance_m: float = 0.001
+    check_interval_steps: int = 20
+
+    def __post_init__(self) -> None:
+        require(self.safety_force_n > 0, f"monitors.safety_force_n must be > 0, "
+                f"got {self.safety_force_n}")
+        require(self.saturation_time_s > 0, "monitors.saturation_time_s must be > 0")
+        require(self.check_interval_steps >= 1, "monitors.check_interval_steps must be >= 1")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GearboxGeometry:
+    """World-frame facts the monitors need about one layout (from the scene config)."""
+
+    shaft_xy_m: tuple[float, float]
+    shaft_top_z_m: float
+    seat_z_m: float
+    teeth_top_z_m: float  # installed gear's tooth tops: the new gear meets them here
+    hole_half_m: float
+    capture_radius_m: float  # clearance + both chamfers: beyond it the gear lands on the top
+    shaft_half_diag_m: float
+    pitch_rad: float
+    line_of_centres_rad: float
+    installed_offset_rad: float
+
+
+def wrap(angle: FloatArray | float, period: float) -> FloatArray:
+    """Angle(s) wrapped into [-period/2, period/2)."""
+    return np.asarray((np.asarray(angle) + period / 2) % period - period / 2)
+
+
+def gear_yaw(quat_wxyz: FloatArray) -> FloatArray:
+    """Yaw [rad] of the TCP x axis (= the gear's x axis) in the world xy plane, shape (n,)."""
+    w, x, y, z = quat_wxyz[..., 0], quat_wxyz[..., 1], quat_wxyz[..., 2], quat_wxyz[..., 3]
+    r00 = 1 - 2 * (y * y + z * z)
+    r10 = 2 * (x * y + w * z)
+    return np.arctan2(r10, r00)
+
+
+def axis_error(geo: GearboxGeometry, tcp_pos: FloatArray) -> FloatArray:
+    """Horizontal distance [m] of the gear's axis (TCP) from the shaft axis, shape (n,)."""
+    return np.hypot(tcp_pos[..., 0] - geo.shaft_xy_m[0], tcp_pos[..., 1] - geo.shaft_xy_m[1])
+
+
+def engagement(geo: GearboxGeometry, tcp_pos: FloatArray) -> FloatArray:
+    """How far the gear's bottom is below the shaft top [m] (negative above it), shape (n,)."""
+    return geo.shaft_top_z_m - tcp_pos[..., 2]
+
+
+def phase_error(geo: GearboxGeometry, tcp_quat: FloatArray, installed_angle_rad: FloatArray
+                ) -> FloatArray:
+    """Tooth phase error [rad] between the gears, 0 in mesh, ±pitch/2 tip on tip, shape (n,).
+
+    With gear 1's tooth nearest the line of centres β at β + δ1 and gear 2's nearest
+    β + π at β + π + δ2, teeth interleave when δ1 + δ2 = pitch/2 (mod pitch).
+    """
+    p, beta = geo.pitch_rad, geo.line_of_centres_rad
+    d1 = wrap(gear_yaw(tcp_quat) - beta, p)
+    gamma2 = geo.installed_offset_rad + installed_angle_rad
+    d2 = wrap(gamma2 - beta - math.pi, p)
+    return wrap(d1 + d2 + p / 2, p)
+
+
+def assess_final(geo: GearboxGeometry, cfg: MonitorConfig, *, tcp_pos: FloatArray,
+                 phase_rad: float) -> dict[str, float | bool]:
+    """The gear's final state: seated, on axis, meshed, and the numbers behind them."""
+    ax = float(axis_error(geo, tcp_pos))
+    eng = float(engagement(geo, tcp_pos))
+    height = float(tcp_pos[2] - geo.seat_z_m)
+    on_axis = ax <= cfg.axis_tolerance_m
+    seated = bool(on_axis and height <= cfg.seated_tolerance_m)
+    meshed = bool(seated and abs(phase_rad) <= math.radians(cfg.meshed_tolerance_deg))
+    return {"axis_error_m": ax, "engagement_m": eng, "height_above_seat_m": height,
+            "on_axis": bool(on_axis), "on_shaft": bool(ax <= geo.capture_radius_m and eng > 0),
+            "seated": seated, "meshed": meshed, "phase_error_rad": float(phase_rad)}
+
+
+def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> str:
+    """A reason naming where the gear is, for a gear that did not reach its goal."""
+    ax_mm = 1000 * float(state["axis_error_m"])
+    eng_mm = 1000 * float(state["engagement_m"])
+    if ax_mm / 1000 > geo.capture_radius_m + geo.shaft_half_diag_m:
+        where = "below" if eng_mm > 0 else "above"
+        return (f"off the shaft: gear beside the shaft, {ax_mm:.1f} mm from its axis "
+                f"and {abs(eng_mm):.1f} mm {where} its top")
+    if eng_mm < 0.5:
+        return (f"blocked: gear rests on the shaft top, {ax_mm:.1f} mm off its axis "
+                f"(engagement {eng_mm:.1f} mm)")
+    height_mm = 1000 * float(state["height_above_seat_m"])
+    teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
+    if height_mm >= teeth_mm - 1.0:
+        return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
+                f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
+    return (f"not seated: gear stuck {height_mm:.1f} mm above the shoulder, "
+            f"{ax_mm:.2f} mm off the axis")

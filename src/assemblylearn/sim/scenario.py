@@ -1,0 +1,67 @@
+"""Scenarios: a named TOML file that fixes the scene, the layouts and every default.
+
+Scenario files live in ``assemblylearn/scenarios/*.toml``; ``load_scenario`` takes a
+name (``paper``) or a path to a TOML file of the same tables. Unknown keys and bad
+values are errors that name the file and the dotted field.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from assemblylearn.config import load_toml, require
+from assemblylearn.control.impedance import ImpedanceConfig
+from assemblylearn.errors import ConfigError
+from assemblylearn.sim.layout import Layout, LayoutSampling
+from assemblylearn.sim.monitors import MonitorConfig
+from assemblylearn.sim.scene import GearboxConfig
+from assemblylearn.sim.scripted import ScriptedTrialConfig
+from assemblylearn.sim.simulator import MismatchConfig, SimConfig
+
+
+@dataclass(frozen=True, kw_only=True)
+class Scenario:
+    """One scenario file: ``[scene.*]``, ``[layout]``, ``[mismatch]``, ``[control]``,
+    ``[monitors]`` and ``[trial]`` tables, all optional (defaults are DESIGN's)."""
+
+    name: str = "paper"
+    description: str = ""
+    tcp_offset_m: float = 0.11
+    scene: GearboxConfig = field(default_factory=GearboxConfig)
+    layout: LayoutSampling = field(default_factory=LayoutSampling)
+    mismatch: MismatchConfig = field(default_factory=MismatchConfig)
+    control: ImpedanceConfig = field(default_factory=ImpedanceConfig)
+    monitors: MonitorConfig = field(default_factory=MonitorConfig)
+    trial: ScriptedTrialConfig = field(default_factory=ScriptedTrialConfig)
+
+    def __post_init__(self) -> None:
+        require(0.05 <= self.tcp_offset_m <= 0.3,
+                f"tcp_offset_m must be in [0.05, 0.3], got {self.tcp_offset_m}")
+
+    def sim_config(self) -> SimConfig:
+        return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
+                         monitors=self.monitors, tcp_offset_m=self.tcp_offset_m)
+
+    def sample_layout(self, seed: int) -> Layout:
+        return self.layout.sample(seed, pitch_rad=self.scene.gear.pitch_angle_rad)
+
+
+def scenario_names() -> list[str]:
+    root = resources.files("assemblylearn") / "scenarios"
+    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """The scenario called ``name_or_path`` (a packaged name or a TOML file's path)."""
+    p = Path(name_or_path)
+    if p.suffix == ".toml" or p.exists():
+        return load_toml(Scenario, p)
+    names = scenario_names()
+    if str(name_or_path) not in names:
+        raise ConfigError(f"unknown scenario {str(name_or_path)!r}; "
+                          f"expected one of {names} or a path to a .toml file")
+    res = resources.files("assemblylearn") / "scenarios" / f"{name_or_path}.toml"
+    with resources.as_file(res) as path:
+        return load_toml(Scenario, path)

@@ -1,0 +1,407 @@
+"""The ``gearbox`` scene: square shaft on a bearing, gear in the hand, installed gear.
+
+Frames. The robot base is the world origin on the table (z up). The gearbox frame G
+sits on the housing's top face at the layout's (x, y) and is turned by the layout's
+psi about z. In G the shaft axis is the z axis and the installed gear's axis is at
+(0, centre distance, 0). Heights in G: the shoulder's top (where the gear seats) is
+at ``seat_z``; the shaft's top at ``seat_z + shaft.length_m``.
+
+The gear to assemble is a child body of the hand whose origin is the TCP: its bottom
+face centre, with z pointing up out of the gear when the tool points down.
+
+Collision filtering (contype / conaffinity bits): the gear's hole pieces (bit 2)
+touch only the shaft, shoulder and housing; the gear's teeth (bit 4) touch only the
+installed gear's teeth and the housing. Nothing else collides, so a seated gear makes
+a dozen contacts instead of ~100 and collision stays cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from assemblylearn.config import require
+from assemblylearn.robot.panda import (
+    DRY_FRICTION,
+    PandaConfig,
+    panda_actuators_xml,
+    panda_defaults_xml,
+    panda_mjcf_body,
+)
+from assemblylearn.sim import geometry
+from assemblylearn.sim.layout import Layout
+
+# MuJoCo's dry friction is a soft constraint: below the friction torque a joint still
+# creeps at a speed set by its inertia and the constraint's stiffness (with MuJoCo's
+# defaults a 1.5e-4 kg·m² hinge with 0.5 N·m friction turned 20°/s under 0.1 N·m);
+# DRY_FRICTION holds the stiffest stable settings.
+
+HUB_BIT = 2
+TEETH_BIT = 4
+
+
+@dataclass(frozen=True, kw_only=True)
+class ShaftConfig:
+    """Square shaft turning on a vertical bearing, with a chamfered tip and a shoulder."""
+
+    side_m: float = 0.020
+    length_m: float = 0.030  # above the shoulder; shorter than palm-to-TCP (0.05 m)
+    tip_chamfer_m: float = 0.002
+    shoulder_radius_m: float = 0.018
+    shoulder_height_m: float = 0.010
+    bearing_frictionloss_nm: float = 0.02
+    bearing_damping_nms: float = 0.005
+
+    def __post_init__(self) -> None:
+        require(self.side_m > 0, f"shaft.side_m must be > 0, got {self.side_m}")
+        require(0 < self.tip_chamfer_m < self.side_m / 2,
+                f"shaft.tip_chamfer_m must be in (0, side_m/2), got {self.tip_chamfer_m}")
+        require(self.length_m > self.tip_chamfer_m,
+                f"shaft.length_m must exceed tip_chamfer_m, got {self.length_m}")
+        require(self.shoulder_radius_m > self.side_m / math.sqrt(2),
+                f"shaft.shoulder_radius_m must exceed the shaft's half diagonal "
+                f"({self.side_m / math.sqrt(2):.4f} m), got {self.shoulder_radius_m}")
+        require(self.shoulder_height_m > 0,
+                f"shaft.shoulder_height_m must be > 0, got {self.shoulder_height_m}")
+        require(self.bearing_frictionloss_nm >= 0 and self.bearing_damping_nms >= 0,
+                "shaft bearing friction and damping must be >= 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GearConfig:
+    """Spur gear geometry shared by both gears, and the square hole of the one to assemble."""
+
+    module_m: float = 0.002
+    n_teeth: int = 30
+    thickness_m: float = 0.015
+    pressure_angle_deg: float = 20.0
+    backlash_m: float = 0.0002
+    tooth_end_chamfer_m: float = 0.002
+    tooth_end_width_fraction: float = 0.35
+    hole_clearance_m: float = 0.0003  # per side, between hole and shaft
+    hole_chamfer_m: float = 0.001
+    hub_wall_m: float = 0.006
+    mass_kg: float = 0.33  # a steel gear of this size (7850 kg/m³ × its volume)
+
+    def __post_init__(self) -> None:
+        require(self.module_m > 0, f"gear.module_m must be > 0, got {self.module_m}")
+        require(self.n_teeth >= 8, f"gear.n_teeth must be >= 8, got {self.n_teeth}")
+        require(self.thickness_m > self.tooth_end_chamfer_m,
+                f"gear.thickness_m must exceed tooth_end_chamfer_m, got {self.thickness_m}")
+        require(self.hole_clearance_m > 0,
+                f"gear.hole_clearance_m must be > 0 (a positive gap per side), "
+                f"got {self.hole_clearance_m}")
+        require(0 < self.hole_chamfer_m < self.thickness_m,
+                f"gear.hole_chamfer_m must be in (0, thickness_m), got {self.hole_chamfer_m}")
+        require(0 <= self.backlash_m < math.pi * self.module_m / 4,
+                f"gear.backlash_m must be in [0, pi*module/4), got {self.backlash_m}")
+        require(0.05 <= self.tooth_end_width_fraction <= 1.0,
+                f"gear.tooth_end_width_fraction must be in [0.05, 1], "
+                f"got {self.tooth_end_width_fraction}")
+        require(self.mass_kg > 0, f"gear.mass_kg must be > 0, got {self.mass_kg}")
+        require(self.hub_wall_m > 0, f"gear.hub_wall_m must be > 0, got {self.hub_wall_m}")
+
+    @property
+    def pitch_radius_m(self) -> float:
+        return self.module_m * self.n_teeth / 2
+
+    @property
+    def root_radius_m(self) -> float:
+        return self.pitch_radius_m - 1.25 * self.module_m
+
+    @property
+    def tip_radius_m(self) -> float:
+        return self.pitch_radius_m + self.module_m
+
+    @property
+    def pitch_angle_rad(self) -> float:
+        return 2 * math.pi / self.n_teeth
+
+
+@dataclass(frozen=True, kw_only=True)
+class InstalledGearConfig:
+    """The already installed gear: same teeth, on its own hinge with friction.
+
+    Its friction is what makes the pushing subtask need the psi wiggle: the chamfers'
+    torque under the pressing force is below it, so the teeth do not cam themselves
+    into mesh; the new gear must be turned into phase.
+    """
+
+    frictionloss_nm: float = 1.0
+    damping_nms: float = 0.05
+    armature_kg_m2: float = 2e-3  # the gear train behind it, reflected to its axis
+
+
+@dataclass(frozen=True, kw_only=True)
+class HousingConfig:
+    height_m: float = 0.10  # table to the housing's top face
+    half_size_m: float = 0.10
+
+
+@dataclass(frozen=True, kw_only=True)
+class PhysicsConfig:
+    """Solver settings; see the scene docstring and DESIGN for why each."""
+
+    timestep_s: float = 0.001
+    contact_solref_s: float = 0.002  # ≈ 2 × timestep: penetration well below the clearance
+    contact_friction: float = 0.2  # lubricated steel on steel
+    solver_iterations: int = 50
+    ls_iterations: int = 10
+
+    def __post_init__(self) -> None:
+        require(0 < self.timestep_s <= 0.005, f"physics.timestep_s must be in (0, 0.005], "
+                f"got {self.timestep_s}")
+        require(self.contact_solref_s >= 2 * self.timestep_s,
+                f"physics.contact_solref_s must be >= 2 × timestep_s (MuJoCo's stability "
+                f"limit), got {self.contact_solref_s}")
+        require(self.contact_friction > 0,
+                f"physics.contact_friction must be > 0, got {self.contact_friction}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class GearboxConfig:
+    """Everything that defines the gearbox scene's geometry and physics."""
+
+    shaft: ShaftConfig = field(default_factory=ShaftConfig)
+    gear: GearConfig = field(default_factory=GearConfig)
+    installed_gear: InstalledGearConfig = field(default_factory=InstalledGearConfig)
+    housing: HousingConfig = field(default_factory=HousingConfig)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+
+    def __post_init__(self) -> None:
+        s, g = self.shaft, self.gear
+        # A square hole whose inscribed radius exceeds the shaft's half diagonal spins
+        # freely: the gear no longer fits (or drives) the shaft.
+        max_clearance = s.side_m / 2 * (math.sqrt(2) - 1)
+        require(g.hole_clearance_m < max_clearance,
+                f"gear.hole_clearance_m = {g.hole_clearance_m} no longer fits the "
+                f"{s.side_m * 1000:.1f} mm shaft: it must stay below {max_clearance:.5f} m "
+                f"or the gear turns freely on it")
+        hub_outer = (s.side_m / 2 + g.hole_clearance_m + g.hub_wall_m) * math.sqrt(2)
+        require(hub_outer < g.root_radius_m,
+                f"gear hub (hole + walls, {hub_outer:.4f} m corner radius) must fit inside "
+                f"the tooth root radius {g.root_radius_m:.4f} m")
+        require(s.length_m > g.thickness_m + 0.005,
+                f"shaft.length_m = {s.length_m} must exceed gear.thickness_m + 5 mm so the "
+                f"gear is on the shaft before its teeth meet the installed gear's")
+
+    @property
+    def seat_z_m(self) -> float:
+        """Height of the shoulder's top face (the gear's seat) in G [m]."""
+        return 0.001 + self.shaft.shoulder_height_m
+
+    @property
+    def shaft_top_z_m(self) -> float:
+        return self.seat_z_m + self.shaft.length_m
+
+    @property
+    def centre_distance_m(self) -> float:
+        return 2 * self.gear.pitch_radius_m
+
+    @property
+    def hole_half_m(self) -> float:
+        return self.shaft.side_m / 2 + self.gear.hole_clearance_m
+
+
+def _f(values: object) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
+
+
+def _teeth_meshes(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list[str], list[str]]:
+    g = cfg.gear
+    assets, geoms = [], []
+    base = geometry.tooth_prism(
+        module_m=g.module_m, n_teeth=g.n_teeth, thickness_m=g.thickness_m,
+        backlash_m=g.backlash_m, pressure_angle_rad=math.radians(g.pressure_angle_deg),
+        end_chamfer_m=g.tooth_end_chamfer_m, end_width_fraction=g.tooth_end_width_fraction,
+        leading_end=leading_end,
+    )
+    for k in range(g.n_teeth):
+        verts = geometry.rotate_z(base, k * g.pitch_angle_rad)
+        name = f"{prefix}tooth{k}"
+        assets.append(f'<mesh name="{name}" vertex="{geometry.mesh_vertex_attr(verts)}"/>')
+        geoms.append(f'<geom name="{name}" class="{prefix}teeth" type="mesh" mesh="{name}"/>')
+    return assets, geoms
+
+
+def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
+                  collide: bool = True) -> tuple[str, str]:
+    """The gear held at the TCP: (mesh assets, body XML to put inside the hand body).
+
+    The gear body turns the TCP frame (z out of the hand) by pi about x, so in the
+    gear's frame z points up the gear when the tool points down, and the gear occupies
+    0 <= z <= thickness. Its inertia is that of a solid disc of ``mass_kg``.
+    """
+    g = cfg.gear
+    r, h = g.tip_radius_m, g.thickness_m
+    ixx = mass_kg * (3 * r * r + h * h) / 12
+    izz = mass_kg * r * r / 2
+    assets: list[str] = []
+    geoms: list[str] = []
+    if collide:
+        w, t, c = cfg.hole_half_m, g.hub_wall_m, g.hole_chamfer_m
+        # Walls above the chamfer, as boxes (analytic box-box contact, multi-point).
+        wall_h = (h - c) / 2
+        zc = c + wall_h
+        geoms += [
+            f'<geom name="hole_wall+x" class="hub" type="box" size="{t / 2} {w + t} {wall_h}" '
+            f'pos="{w + t / 2} 0 {zc}"/>',
+            f'<geom name="hole_wall-x" class="hub" type="box" size="{t / 2} {w + t} {wall_h}" '
+            f'pos="{-(w + t / 2)} 0 {zc}"/>',
+            f'<geom name="hole_wall+y" class="hub" type="box" size="{w} {t / 2} {wall_h}" '
+            f'pos="0 {w + t / 2} {zc}"/>',
+            f'<geom name="hole_wall-y" class="hub" type="box" size="{w} {t / 2} {wall_h}" '
+            f'pos="0 {-(w + t / 2)} {zc}"/>',
+        ]
+        for side in ("+x", "-x", "+y", "-y"):
+            verts = geometry.hole_entry_slab(hole_half_m=w, wall_m=t, chamfer_m=c, side=side)
+            assets.append(f'<mesh name="hole_entry{side}" '
+                          f'vertex="{geometry.mesh_vertex_attr(verts)}"/>')
+            geoms.append(f'<geom name="hole_entry{side}" class="hub" type="mesh" '
+                         f'mesh="hole_entry{side}"/>')
+        tooth_assets, tooth_geoms = _teeth_meshes(cfg, "gear_", "bottom")
+        assets += tooth_assets
+        geoms += tooth_geoms
+    geoms.append(
+        f'<geom class="visual" type="cylinder" size="{g.root_radius_m} {h / 2 * 0.9}" '
+        f'pos="0 0 {h / 2}" rgba="0.75 0.55 0.2 1"/>'
+    )
+    body = (
+        f'<body name="gear" pos="0 0 {tcp_offset_m:.9g}" quat="0 1 0 0">'
+        f'<inertial mass="{mass_kg:.9g}" pos="0 0 {h / 2}" diaginertia="{ixx:.9g} {ixx:.9g} {izz:.9g}"/>'
+        + "".join(geoms)
+        + "</body>"
+    )
+    return "".join(assets), body
+
+
+def _defaults_xml(cfg: GearboxConfig) -> str:
+    p = cfg.physics
+    contact = f'solref="{p.contact_solref_s} 1" friction="{p.contact_friction} 0.005 0.0001"'
+    return (
+        "<default>"
+        + panda_defaults_xml()
+        + '<default class="visual"><geom contype="0" conaffinity="0" group="1" density="0"/></default>'
+        + f'<default class="hub"><geom contype="{HUB_BIT}" conaffinity="0" {contact} '
+        'group="3" rgba="0.75 0.55 0.2 1" density="0"/></default>'
+        + f'<default class="gear_teeth"><geom contype="{TEETH_BIT}" conaffinity="0" {contact} '
+        'group="3" rgba="0.8 0.6 0.2 1" density="0"/></default>'
+        + f'<default class="fixed_teeth"><geom contype="0" conaffinity="{TEETH_BIT}" {contact} '
+        'group="3" rgba="0.4 0.45 0.55 1" density="0"/></default>'
+        + f'<default class="shaft"><geom contype="0" conaffinity="{HUB_BIT}" {contact} '
+        'group="3" rgba="0.6 0.62 0.66 1" density="0"/></default>'
+        + f'<default class="housing"><geom contype="0" conaffinity="{HUB_BIT | TEETH_BIT}" '
+        f'{contact} rgba="0.3 0.33 0.38 1"/></default>'
+        + "</default>"
+    )
+
+
+def _option_xml(cfg: GearboxConfig) -> str:
+    p = cfg.physics
+    return (
+        f'<option timestep="{p.timestep_s}" integrator="implicitfast" solver="Newton" '
+        f'cone="elliptic" iterations="{p.solver_iterations}" '
+        f'ls_iterations="{p.ls_iterations}"><flag energy="disable"/></option>'
+    )
+
+
+def installed_gear_phase_offset_rad(cfg: GearboxConfig, tooth_phase_rad: float) -> float:
+    """Angle of the installed gear's tooth 0 in G that gives ``tooth_phase_rad`` phase error
+    when the new gear is aligned with the shaft (its tooth 0 along G's x axis)."""
+    p = cfg.gear.pitch_angle_rad
+    beta = math.pi / 2  # line of centres, from the shaft to the installed gear, in G
+    delta1 = wrap_pitch(0.0 - beta, p)
+    # phase error e = wrap(delta1 + delta2 + p/2) with delta2 = wrap(gamma2 - beta - pi)
+    return beta + math.pi + (tooth_phase_rad - p / 2 - delta1)
+
+
+def wrap_pitch(angle_rad: float, pitch_rad: float) -> float:
+    """Angle wrapped into [-pitch/2, pitch/2)."""
+    return (angle_rad + pitch_rad / 2) % pitch_rad - pitch_rad / 2
+
+
+def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
+              gear_mass_kg: float | None = None) -> str:
+    """The full scene (arm + gear in hand + gearbox at ``layout``) as an MJCF document."""
+    g, s = cfg.gear, cfg.shaft
+    mass = g.mass_kg if gear_mass_kg is None else gear_mass_kg
+    gear_assets, gear_body = gear_tool_xml(cfg, mass_kg=mass, tcp_offset_m=panda.tcp_offset_m)
+    arm = panda_mjcf_body(panda, tool_xml=gear_body)
+    tip = geometry.shaft_tip(side_m=s.side_m, chamfer_m=s.tip_chamfer_m,
+                             z0_m=cfg.shaft_top_z_m - s.tip_chamfer_m)
+    fixed_assets, fixed_teeth = _teeth_meshes(cfg, "fixed_", "top")
+    seat = cfg.seat_z_m
+    body_len = s.length_m - s.tip_chamfer_m
+    hz = cfg.housing.height_m
+    hs = cfg.housing.half_size_m
+    cd = cfg.centre_distance_m
+    q2 = installed_gear_phase_offset_rad(cfg, layout.tooth_phase_rad)
+    gq = (math.cos(layout.psi_rad / 2), 0.0, 0.0, math.sin(layout.psi_rad / 2))
+    iq = (math.cos(q2 / 2), 0.0, 0.0, math.sin(q2 / 2))
+    ig = cfg.installed_gear
+    return f"""<mujoco model="gearbox">
+<compiler angle="radian" autolimits="true"/>
+{_option_xml(cfg)}
+<visual><global offwidth="960" offheight="720"/><quality shadowsize="2048"/></visual>
+{_defaults_xml(cfg)}
+<asset>
+<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7"
+ width="256" height="256"/>
+<material name="grid" texture="grid" texrepeat="8 8"/>
+<mesh name="shaft_tip" vertex="{geometry.mesh_vertex_attr(tip)}"/>
+{gear_assets}
+{"".join(fixed_assets)}
+</asset>
+<worldbody>
+<light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
+<geom name="table" class="visual" type="plane" size="1.5 1.5 0.01" material="grid"/>
+{arm}
+<body name="gearbox" pos="{layout.x_m:.9g} {layout.y_m:.9g} {hz:.9g}" quat="{_f(gq)}">
+<geom name="housing" class="housing" type="box" size="{hs} {hs} {hz / 2}" pos="0 {cd / 2} {-hz / 2}"/>
+<body name="shaft">
+<joint name="bearing" type="hinge" axis="0 0 1" frictionloss="{s.bearing_frictionloss_nm}"
+ damping="{s.bearing_damping_nms}" armature="1e-4" {DRY_FRICTION}/>
+<inertial mass="0.2" pos="0 0 {seat}" diaginertia="1e-4 1e-4 5e-5"/>
+<geom name="shoulder" class="shaft" type="cylinder" size="{s.shoulder_radius_m} {s.shoulder_height_m / 2}"
+ pos="0 0 {0.001 + s.shoulder_height_m / 2}"/>
+<geom name="shaft_body" class="shaft" type="box" size="{s.side_m / 2} {s.side_m / 2} {body_len / 2}"
+ pos="0 0 {seat + body_len / 2}"/>
+<geom name="shaft_tip" class="shaft" type="mesh" mesh="shaft_tip"/>
+</body>
+<body name="installed_gear" pos="0 {cd} 0">
+<joint name="installed_hinge" type="hinge" axis="0 0 1" frictionloss="{ig.frictionloss_nm}"
+ damping="{ig.damping_nms}" armature="{ig.armature_kg_m2}" {DRY_FRICTION}/>
+<inertial mass="{g.mass_kg}" pos="0 0 {seat + g.thickness_m / 2}" diaginertia="1e-4 1e-4 1.5e-4"/>
+<geom class="visual" type="cylinder" size="{g.root_radius_m} {g.thickness_m * 0.45}"
+ pos="0 0 {seat + g.thickness_m / 2}" rgba="0.4 0.45 0.55 1"/>
+<geom class="visual" type="cylinder" size="0.008 {seat / 2 + g.thickness_m / 2}"
+ pos="0 0 {(seat + g.thickness_m) / 2}" rgba="0.6 0.62 0.66 1"/>
+<body name="installed_teeth" pos="0 0 {seat}" quat="{_f(iq)}">
+{"".join(fixed_teeth)}
+</body>
+</body>
+</body>
+</worldbody>
+{panda_actuators_xml()}
+</mujoco>"""
+
+
+def controller_model_xml(cfg: GearboxConfig, panda: PandaConfig, *, gear_mass_kg: float) -> str:
+    """The controller's model: the arm and the gear it believes it holds, nothing else.
+
+    No joint friction (the controller does not know it) and the payload mass it was
+    told, which the scenario sets below the truth.
+    """
+    model_panda = PandaConfig(frictionloss_nm=0.0, damping_nms=0.0,
+                              tcp_offset_m=panda.tcp_offset_m,
+                              armature_kg_m2=panda.armature_kg_m2)
+    _, gear_body = gear_tool_xml(cfg, mass_kg=gear_mass_kg,
+                                 tcp_offset_m=panda.tcp_offset_m, collide=False)
+    return (
+        '<mujoco model="panda_controller_model"><compiler angle="radian" autolimits="true"/>'
+        f'<option timestep="{cfg.physics.timestep_s}"/>'
+        f'<default>{panda_defaults_xml()}<default class="visual"><geom contype="0" '
+        'conaffinity="0" density="0"/></default></default>'
+        f"<worldbody>{panda_mjcf_body(model_panda, tool_xml=gear_body)}</worldbody>"
+        "</mujoco>"
+    )

@@ -1,0 +1,401 @@
+"""The simulated Panda cell: MuJoCo physics at 1 kHz under a sensorless impedance law.
+
+Two models run side by side. The *truth* (``model``/``data``) is the arm with joint
+friction, the gear with its real mass, and the gearbox. The *controller's model*
+(``ctrl_model``/``ctrl_data``) is the arm and the gear it was told it holds, without
+friction: every model quantity the law uses (J, B⁻¹, Coriolis + gravity, J̇q̇) comes
+from it, from the measured joint positions and speeds only. No force, contact or
+success signal of the truth reaches the controller.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.config import require
+from assemblylearn.control.impedance import (
+    ImpedanceConfig,
+    cartesian_inertia,
+    damping_matrix,
+    force_estimate,
+    gain_matrix,
+)
+from assemblylearn.control.kernel import control_step, warm_up
+from assemblylearn.errors import LayoutError
+from assemblylearn.robot import rotations
+from assemblylearn.robot.ik import solve_tcp_ik
+from assemblylearn.robot.panda import DQ_MAX_RAD_S, N_JOINTS, Q_READY_RAD, TAU_MAX_NM, PandaConfig
+from assemblylearn.sim import monitors
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.monitors import GearboxGeometry, MonitorConfig
+from assemblylearn.sim.scene import (
+    GearboxConfig,
+    controller_model_xml,
+    installed_gear_phase_offset_rad,
+    scene_xml,
+)
+from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.trajectory import SetpointTrajectory
+
+FloatArray = NDArray[np.float64]
+
+# the orientation the tool keeps over the gearbox: TCP z axis pointing down
+TOOL_DOWN_QUAT = rotations.euler_to_quat_wxyz(math.pi, 0.0, 0.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class MismatchConfig:
+    """How the controller's model differs from the simulated truth (DESIGN's defaults).
+
+    joint_frictionloss_nm: dry friction in every joint of the truth [N·m].
+    joint_damping_nms: viscous friction in every joint of the truth [N·m·s/rad].
+    payload_mass_error_fraction: the controller's gear mass is (1 + this) × the truth.
+    """
+
+    enabled: bool = True
+    joint_frictionloss_nm: float = 0.3
+    joint_damping_nms: float = 0.0
+    payload_mass_error_fraction: float = -0.15
+
+    def __post_init__(self) -> None:
+        require(self.joint_frictionloss_nm >= 0, "mismatch.joint_frictionloss_nm must be >= 0, "
+                f"got {self.joint_frictionloss_nm}")
+        require(self.joint_damping_nms >= 0, "mismatch.joint_damping_nms must be >= 0")
+        require(self.payload_mass_error_fraction > -1,
+                f"mismatch.payload_mass_error_fraction must be > -1, "
+                f"got {self.payload_mass_error_fraction}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimConfig:
+    """The simulated cell: scene, model mismatch, controller defaults, monitors."""
+
+    scene: GearboxConfig = field(default_factory=GearboxConfig)
+    mismatch: MismatchConfig = field(default_factory=MismatchConfig)
+    control: ImpedanceConfig = field(default_factory=ImpedanceConfig)
+    monitors: MonitorConfig = field(default_factory=MonitorConfig)
+    tcp_offset_m: float = 0.11
+
+
+_WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
+
+
+def pose_error(pos: FloatArray, quat: FloatArray, pos_d: FloatArray, quat_d: FloatArray
+               ) -> FloatArray:
+    """``Δx = x − x_d`` with a world-frame rotation vector for orientation, shape (n, 6)."""
+    return np.concatenate([pos - pos_d, rotations.rotvec_error(quat, quat_d)], axis=-1)
+
+
+class Simulator:
+    """The truth and the controller's model of one layout; steps physics at 1 kHz.
+
+    Implements the backend seam (``run_subtask``). Not thread-safe; one per process.
+    """
+
+    def __init__(self, cfg: SimConfig, layout: Layout) -> None:
+        self.cfg = cfg
+        self.layout = layout
+        mm = cfg.mismatch
+        on = mm.enabled
+        truth_panda = PandaConfig(
+            frictionloss_nm=mm.joint_frictionloss_nm if on else 0.0,
+            damping_nms=mm.joint_damping_nms if on else 0.0,
+            tcp_offset_m=cfg.tcp_offset_m,
+        )
+        gear_mass = cfg.scene.gear.mass_kg
+        believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
+        self.model = mujoco.MjModel.from_xml_string(scene_xml(cfg.scene, layout, truth_panda))
+        self.data = mujoco.MjData(self.model)
+        self.ctrl_model = mujoco.MjModel.from_xml_string(
+            controller_model_xml(cfg.scene, truth_panda, gear_mass_kg=believed_mass))
+        self.ctrl_data = mujoco.MjData(self.ctrl_model)
+        self._tcp = self.model.site("tcp").id
+        self._ctcp = self.ctrl_model.site("tcp").id
+        self._cbody = self.ctrl_model.site_bodyid[self._ctcp]
+        self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
+        self._bearing_qadr = self.model.joint("bearing").qposadr[0]
+        self.geometry = self._geometry()
+        # the physics step the loop calls; a benchmark may wrap it to time physics alone
+        self.physics_step = mujoco.mj_step
+        warm_up()
+        self._check_reach()
+        self.reset()
+
+    # ----------------------------------------------------------------- set-up
+    def _geometry(self) -> GearboxGeometry:
+        sc, lay = self.cfg.scene, self.layout
+        base_z = sc.housing.height_m
+        g, s = sc.gear, sc.shaft
+        capture = sc.gear.hole_clearance_m + g.hole_chamfer_m + s.tip_chamfer_m
+        return GearboxGeometry(
+            shaft_xy_m=(lay.x_m, lay.y_m),
+            shaft_top_z_m=base_z + sc.shaft_top_z_m,
+            seat_z_m=base_z + sc.seat_z_m,
+            teeth_top_z_m=base_z + sc.seat_z_m + g.thickness_m,
+            hole_half_m=sc.hole_half_m,
+            capture_radius_m=capture,
+            shaft_half_diag_m=s.side_m / math.sqrt(2),
+            pitch_rad=g.pitch_angle_rad,
+            line_of_centres_rad=lay.psi_rad + math.pi / 2,
+            installed_offset_rad=lay.psi_rad
+            + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
+        )
+
+    def _check_reach(self) -> None:
+        """The seated pose must be reachable within joint limits, or the layout is refused."""
+        geo = self.geometry
+        for z, what in ((geo.seat_z_m, "seated"), (geo.shaft_top_z_m + 0.03, "approach")):
+            target = np.array([geo.shaft_xy_m[0], geo.shaft_xy_m[1], z])
+            quat = rotations.quat_multiply(
+                rotations.euler_to_quat_wxyz(0.0, 0.0, self.layout.psi_rad), TOOL_DOWN_QUAT)
+            res = solve_tcp_ik(self.model, target, quat)
+            if not (res.converged and res.within_limits):
+                raise LayoutError(
+                    f"layout x_m={self.layout.x_m:.3f}, y_m={self.layout.y_m:.3f}, "
+                    f"psi={math.degrees(self.layout.psi_rad):.1f}° is out of the arm's reach: "
+                    f"the {what} pose is missed by {1000 * res.position_error_m:.1f} mm"
+                    + ("" if res.within_limits else " or violates joint limits"))
+
+    def reset(self, q_rad: FloatArray | None = None) -> None:
+        """Arm at ``q_rad`` (default: ready pose) at rest; shaft and installed gear at 0."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:N_JOINTS] = Q_READY_RAD if q_rad is None else q_rad
+        mujoco.mj_forward(self.model, self.data)
+
+    def snapshot(self) -> FloatArray:
+        """The full physics state, for ``restore`` (e.g. return to a subtask's start)."""
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.empty(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        return state
+
+    def restore(self, state: FloatArray) -> None:
+        mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(self.model, self.data)
+
+    # ----------------------------------------------------------------- queries
+    def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
+        """Measured TCP position [m] and orientation ``wxyz`` (from joint encoders)."""
+        quat = np.empty(4)
+        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tcp])
+        return self.data.site_xpos[self._tcp].copy(), quat
+
+    @property
+    def dt_s(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def shaft_top_pose(self, *, height_m: float = 0.0, dx_m: float = 0.0, dy_m: float = 0.0,
+                       dpsi_rad: float = 0.0) -> tuple[FloatArray, FloatArray]:
+        """A TCP pose ``height_m`` above the shaft top, aligned with the shaft (plus offsets)."""
+        geo = self.geometry
+        pos = np.array([geo.shaft_xy_m[0] + dx_m, geo.shaft_xy_m[1] + dy_m,
+                        geo.shaft_top_z_m + height_m])
+        quat = rotations.quat_multiply(
+            rotations.euler_to_quat_wxyz(0.0, 0.0, self.layout.psi_rad + dpsi_rad),
+            TOOL_DOWN_QUAT)
+        return pos, quat
+
+    def model_jacobians(self) -> tuple[FloatArray, FloatArray]:
+        """The controller model's TCP Jacobian J and J B⁻¹ at the measured joint state."""
+        mc, dc = self.ctrl_model, self.ctrl_data
+        dc.qpos[:] = self.data.qpos[:N_JOINTS]
+        dc.qvel[:] = self.data.qvel[:N_JOINTS]
+        mujoco.mj_forward(mc, dc)
+        jac = np.zeros((6, N_JOINTS))
+        jbinv = np.zeros((6, N_JOINTS))
+        mujoco.mj_jacSite(mc, dc, jac[:3], jac[3:], self._ctcp)
+        mujoco.mj_solveM(mc, dc, jbinv, jac)
+        return jac, jbinv
+
+    def desired_inertia(self) -> FloatArray:
+        """M for a subtask starting now: Λ(q₀) (``arm``) or the configured diagonal, (6, 6)."""
+        ctl = self.cfg.control
+        if ctl.desired_inertia == "diagonal":
+            return np.diag(ctl.mass())
+        return cartesian_inertia(*self.model_jacobians())
+
+    # ----------------------------------------------------------------- the loop
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:  # noqa: C901 - the hot loop
+        """Execute ``plan`` from the current state; a failure is a record, never an exception."""
+        wall0 = time.perf_counter()
+        cfg, mon = self.cfg, self.cfg.monitors
+        m, d, mc, dc = self.model, self.data, self.ctrl_model, self.ctrl_data
+        sp = plan.setpoint
+        n = sp.n_samples
+        law = plan.law or cfg.control.law
+        stiff = plan.stiffness
+        mass = self.desired_inertia()
+        damp = damping_matrix(mass, stiff, cfg.control.damping_ratio) \
+            if plan.damping is None else np.diag(plan.damping)
+        kn = cfg.control.posture_stiffness_nm_per_rad
+        dn = cfg.control.posture_damping_nms_per_rad
+        q_post = Q_READY_RAD.copy()
+
+        gains = gain_matrix(stiff, damp, mass) if law == "shaped" else gain_matrix(stiff, damp)
+
+        # logs, preallocated
+        log_qpos = np.zeros((n, m.nq))
+        log_dq = np.zeros((n, N_JOINTS))
+        log_tau = np.zeros((n, N_JOINTS))
+        log_x = np.zeros((n, 7))  # measured TCP position and quaternion (wxyz)
+
+        # per-step buffers; [J; J̇] stacked so one product gives ẋ and J̇q̇
+        jj = np.zeros((12, N_JOINTS))
+        jac = jj[:6]
+        jp, jr, jdp, jdr = jj[0:3], jj[3:6], jj[6:9], jj[9:12]
+        jbinv = np.zeros((6, N_JOINTS))
+        bias = np.zeros(N_JOINTS)
+        sp_pos, sp_vel, sp_acc = sp.pos, sp.vel, sp.acc
+        sp_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))
+        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
+        q_arm = qpos[:N_JOINTS]
+        dq_arm = qvel[:N_JOINTS]
+        cq, cdq = dc.qpos, dc.qvel
+        site_xpos = dc.site_xpos[self._ctcp]
+        site_xmat = dc.site_xmat[self._ctcp]
+        ctcp, cbody = self._ctcp, self._cbody
+        mj_kinematics, mj_compos, mj_crb = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb
+        mj_factor, mj_comvel, mj_rne = mujoco.mj_factorM, mujoco.mj_comVel, mujoco.mj_rne
+        mj_jacsite, mj_solvem, mj_jacdot = mujoco.mj_jacSite, mujoco.mj_solveM, mujoco.mj_jacDot
+        mj_step = self.physics_step
+        shaped = law == "shaped"
+        step = control_step
+
+        warn0 = np.array([w.number for w in d.warning])
+        sat_run = np.zeros(N_JOINTS, dtype=int)
+        sat_limit = max(1, round(mon.saturation_time_s / self.dt_s))
+        check = mon.check_interval_steps
+        failure: tuple[int, str] | None = None
+        k = 0
+        while k < n:
+            k_end = min(n, k + check)
+            for i in range(k, k_end):
+                # the controller's model at the measured joint state (MuJoCo, in C)
+                cq[:] = q_arm
+                cdq[:] = dq_arm
+                mj_kinematics(mc, dc)
+                mj_compos(mc, dc)
+                mj_crb(mc, dc)
+                mj_factor(mc, dc)
+                mj_comvel(mc, dc)
+                mj_rne(mc, dc, 0, bias)
+                mj_jacsite(mc, dc, jp, jr, ctcp)
+                mj_solvem(mc, dc, jbinv, jac)
+                if shaped:
+                    mj_jacdot(mc, dc, jdp, jdr, site_xpos, cbody)
+                # the law, compiled (twin of control.impedance.shaped_law / franka_law)
+                # writes d.ctrl (MuJoCo clips it to the torque limits) and the logs
+                step(i, shaped, jj, jbinv, bias, q_arm, dq_arm, site_xpos, site_xmat, sp_pos,
+                     sp_qinv, sp_vel, sp_acc, gains, q_post, kn, dn, ctrl, log_x, qpos,
+                     log_tau, log_qpos, log_dq)
+                mj_step(m, d)
+            failure = self._check_chunk(k, k_end, log_dq, log_tau, log_x, sp, stiff,
+                                        warn0, sat_run, sat_limit)
+            if failure is not None:
+                break
+            k = k_end
+        n_done = n if failure is None else failure[0] + 1
+        return self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
+                                 log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
+
+    def _check_chunk(self, k0: int, k1: int, log_dq: FloatArray, log_tau: FloatArray,
+                     log_x: FloatArray, sp: SetpointTrajectory, stiff: FloatArray,
+                     warn0: FloatArray, sat_run: NDArray[np.int_], sat_limit: int
+                     ) -> tuple[int, str] | None:
+        """Safety reflexes and instability over steps [k0, k1); the first failure wins."""
+        mon = self.cfg.monitors
+        d = self.data
+        dt = self.dt_s
+        warn = np.array([w.number for w in d.warning])
+        new_warn = np.nonzero(warn > warn0)[0]
+        state_ok = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        events: list[tuple[int, str]] = []
+        if new_warn.size or not state_ok:
+            names = ", ".join(_WARNING_NAMES.get(int(i), str(i)) for i in new_warn)
+            events.append((k1 - 1, "instability: physics diverged"
+                           + (f" (MuJoCo warning {names})" if names else " (NaN state)")))
+        dq = log_dq[k0:k1]
+        bad = np.abs(dq) > DQ_MAX_RAD_S
+        if not np.all(np.isfinite(dq)) or bad.any():
+            i = int(np.argmax(bad.any(axis=1) | ~np.all(np.isfinite(dq), axis=1)))
+            j = int(np.argmax(bad[i] | ~np.isfinite(dq[i])))
+            events.append((k0 + i, f"instability: joint {j + 1} speed {abs(dq[i, j]):.2f} rad/s "
+                           f"beyond the Panda's {DQ_MAX_RAD_S[j]:.2f} rad/s "
+                           f"at t={(k0 + i) * dt:.3f} s"))
+        f_hat = stiff[:3] * (sp.pos[k0:k1] - log_x[k0:k1, :3])
+        f_norm = np.linalg.norm(f_hat, axis=1)
+        over = f_norm > mon.safety_force_n
+        if over.any():
+            i = int(np.argmax(over))
+            events.append((k0 + i, f"safety stop: estimated force {f_norm[i]:.1f} N above "
+                           f"{mon.safety_force_n:.0f} N at t={(k0 + i) * dt:.3f} s"))
+        sat = np.abs(log_tau[k0:k1]) >= TAU_MAX_NM
+        if not sat.any():
+            sat_run[:] = 0
+        for i in range(k1 - k0 if sat.any() else 0):
+            sat_run[:] = np.where(sat[i], sat_run + 1, 0)
+            if (sat_run >= sat_limit).any():
+                j = int(np.argmax(sat_run >= sat_limit))
+                events.append((k0 + i, f"safety stop: joint {j + 1} torque saturated at "
+                               f"{TAU_MAX_NM[j]:.0f} N·m for {sat_limit * dt * 1000:.0f} ms "
+                               f"at t={(k0 + i) * dt:.3f} s"))
+                break
+        if not events:
+            return None
+        return min(events, key=lambda e: e[0])
+
+    def _make_record(self, plan: SubtaskPlan, n_done: int, failure: tuple[int, str] | None,
+                     log_qpos: FloatArray, log_dq: FloatArray, log_tau: FloatArray,
+                     log_xpos: FloatArray, log_xquat: FloatArray,
+                     stiff: FloatArray, wall_s: float) -> TrialRecord:
+        geo, mon = self.geometry, self.cfg.monitors
+        sl = slice(0, n_done)
+        xpos, xquat = log_xpos[sl], log_xquat[sl]
+        installed = log_qpos[sl, self._installed_qadr]
+        phase = monitors.phase_error(geo, xquat, installed)
+        final = monitors.assess_final(geo, mon, tcp_pos=xpos[-1], phase_rad=float(phase[-1]))
+        status, reason, t_fail = "success", "", None
+        if failure is not None:
+            status, reason, t_fail = "failed", failure[1], failure[0] * self.dt_s
+        else:
+            goal_met, why = self._goal_met(plan, final)
+            if not goal_met:
+                status, reason, t_fail = "failed", why, (n_done - 1) * self.dt_s
+        final["shaft_angle_rad"] = float(log_qpos[n_done - 1, self._bearing_qadr])
+        return TrialRecord(
+            subtask=plan.subtask,
+            t=np.arange(n_done) * self.dt_s,
+            x_pos=xpos.copy(), x_quat=xquat.copy(),
+            xd_pos=plan.setpoint.pos[sl].copy(), xd_quat=plan.setpoint.quat[sl].copy(),
+            f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],
+                                                   plan.setpoint.quat[sl])),
+            tau=log_tau[sl].copy(), q=log_qpos[sl, :N_JOINTS].copy(), dq=log_dq[sl].copy(),
+            engagement_m=monitors.engagement(geo, xpos),
+            axis_error_m=monitors.axis_error(geo, xpos),
+            phase_error_rad=phase,
+            status=status, reason=reason, failure_time_s=t_fail, summary=final,
+            wall_time_s=wall_s,
+        )
+
+    def _goal_met(self, plan: SubtaskPlan, final: dict[str, float | bool]) -> tuple[bool, str]:
+        mon = self.cfg.monitors
+        geo = self.geometry
+        if plan.goal == "reach":
+            return True, ""
+        if plan.goal == "engage":
+            ok = (float(final["axis_error_m"]) <= mon.axis_tolerance_m
+                  and float(final["engagement_m"]) >= plan.engagement_m - mon.engage_tolerance_m)
+            return ok, "" if ok else monitors.why_not_assembled(geo, final)
+        if final["seated"] and final["meshed"]:
+            return True, ""
+        if final["seated"]:
+            return False, (f"not meshed: seated but tooth phase error "
+                           f"{math.degrees(float(final['phase_error_rad'])):.1f}°")
+        return False, monitors.why_not_assembled(geo, final)

@@ -1,0 +1,1 @@
+"""Skills: subtask plans, setpoint trajectories, trial records and the backend seam."""

@@ -1,0 +1,123 @@
+"""TrialRecord: everything one executed subtask produced, and its HDF5 storage."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.errors import RecordError
+
+FloatArray = NDArray[np.float64]
+
+TRIAL_RECORD_SCHEMA = 1
+_ARRAYS = ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq",
+           "engagement_m", "axis_error_m", "phase_error_rad")
+
+
+@dataclass(kw_only=True)
+class TrialRecord:
+    """One executed subtask, sampled at the control rate (n samples).
+
+    t: shape (n,) [s] from the subtask's start.
+    x_pos, xd_pos: measured and commanded TCP position, shape (n, 3) [m].
+    x_quat, xd_quat: measured and commanded orientation, shape (n, 4) ``wxyz``.
+    f_hat: sensorless wrench estimate K (x_d − x), shape (n, 6) [N, N·m].
+    tau: commanded joint torques before saturation, shape (n, 7) [N·m].
+    q, dq: joint positions and speeds, shape (n, 7) [rad, rad/s].
+    engagement_m, axis_error_m, phase_error_rad: state monitors, shape (n,); these are
+        ground truth from the simulator, which a cost function must not read.
+    status: ``success`` or ``failed``; reason: why it failed ("" on success).
+    failure_time_s: when the failure was detected, or None.
+    summary: final monitor values (seated, meshed, ...), JSON-serialisable.
+    """
+
+    subtask: str
+    t: FloatArray
+    x_pos: FloatArray
+    x_quat: FloatArray
+    xd_pos: FloatArray
+    xd_quat: FloatArray
+    f_hat: FloatArray
+    tau: FloatArray
+    q: FloatArray
+    dq: FloatArray
+    engagement_m: FloatArray
+    axis_error_m: FloatArray
+    phase_error_rad: FloatArray
+    status: str
+    reason: str
+    failure_time_s: float | None = None
+    summary: dict[str, Any] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+    @property
+    def succeeded(self) -> bool:
+        return self.status == "success"
+
+    @property
+    def sim_time_s(self) -> float:
+        return float(self.t[-1]) if self.t.size else 0.0
+
+
+def save_trial_record(record: TrialRecord, path: str | Path) -> None:
+    """Write ``record`` to HDF5 at ``path`` atomically (temporary file, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["schema"] = "assemblylearn.TrialRecord"
+            f.attrs["schema_version"] = TRIAL_RECORD_SCHEMA
+            f.attrs["subtask"] = record.subtask
+            f.attrs["status"] = record.status
+            f.attrs["reason"] = record.reason
+            f.attrs["failure_time_s"] = (np.nan if record.failure_time_s is None
+                                         else record.failure_time_s)
+            f.attrs["summary_json"] = json.dumps(record.summary)
+            f.attrs["wall_time_s"] = record.wall_time_s
+            for name in _ARRAYS:
+                f.create_dataset(name, data=np.asarray(getattr(record, name)),
+                                 compression="gzip", compression_opts=4, shuffle=True)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def load_trial_record(path: str | Path) -> TrialRecord:
+    """Read a TrialRecord written by ``save_trial_record``; RecordError on anything else."""
+    path = Path(path)
+    if not path.exists():
+        raise RecordError(f"{path}: no such trial record")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
+    with f:
+        if f.attrs.get("schema") != "assemblylearn.TrialRecord":
+            raise RecordError(f"{path}: not a trial record (attribute 'schema' is "
+                              f"{f.attrs.get('schema')!r})")
+        version = int(f.attrs.get("schema_version", -1))
+        if version != TRIAL_RECORD_SCHEMA:
+            raise RecordError(f"{path}: trial record schema_version {version}, "
+                              f"this version reads {TRIAL_RECORD_SCHEMA}")
+        missing = [n for n in _ARRAYS if n not in f]
+        if missing:
+            raise RecordError(f"{path}: trial record lacks datasets {missing}")
+        arrays = {n: np.asarray(f[n][()]) for n in _ARRAYS}
+        ft = float(f.attrs["failure_time_s"])
+        return TrialRecord(
+            subtask=str(f.attrs["subtask"]), status=str(f.attrs["status"]),
+            reason=str(f.attrs["reason"]), failure_time_s=None if np.isnan(ft) else ft,
+            summary=json.loads(str(f.attrs["summary_json"])),
+            wall_time_s=float(f.attrs["wall_time_s"]), **arrays,
+        )
