@@ -1,8 +1,8 @@
 """Convex pieces of the gearbox parts, as vertex arrays for MuJoCo ``<mesh>`` assets.
 
-Every piece is convex (MuJoCo collides the convex hull of a mesh), so concave
-parts are unions of pieces: the gear's square hole is four wall boxes plus four
-chamfered entry slabs, and each tooth is one tapered, end-chamfered prism.
+Every piece is convex (MuJoCo collides the convex hull of a mesh), so a gear's teeth
+are one tapered, end-chamfered prism each. (The square hole and the shaft are built
+from boxes in ``scene.py``: box-box contacts are analytic and much cheaper.)
 
 All functions return vertices, shape (n, 3) [m], in the part's own frame with z
 along the gear or shaft axis.
@@ -68,41 +68,6 @@ def rotate_z(vertices: FloatArray, angle_rad: float) -> FloatArray:
     c, s = math.cos(angle_rad), math.sin(angle_rad)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return vertices @ rot.T
-
-
-def shaft_tip(*, side_m: float, chamfer_m: float, z0_m: float) -> FloatArray:
-    """The chamfered top of the square shaft: a frustum from ``side_m`` to ``side_m - 2 chamfer``."""
-    h0 = side_m / 2
-    h1 = side_m / 2 - chamfer_m
-    pts = []
-    for sx in (1.0, -1.0):
-        for sy in (1.0, -1.0):
-            pts.append((sx * h0, sy * h0, z0_m))
-            pts.append((sx * h1, sy * h1, z0_m + chamfer_m))
-    return np.asarray(pts, dtype=float)
-
-
-def hole_entry_slab(*, hole_half_m: float, wall_m: float, chamfer_m: float,
-                    side: str) -> FloatArray:
-    """The bottom ``chamfer_m`` of one wall of the square hole, with its 45° entry chamfer.
-
-    ``side`` is ``"+x"``, ``"-x"``, ``"+y"`` or ``"-y"``. The x walls span the full
-    outer width; the y walls fit between them. At z = 0 the inner face is set back by
-    ``chamfer_m``; at z = ``chamfer_m`` it is at the hole's half width.
-    """
-    w, t, c = hole_half_m, wall_m, chamfer_m
-    # A +x wall in (across, along) coordinates, then rotated into place.
-    along = w + t
-    pts = []
-    for a in (along, -along):
-        pts += [(w + t, a, 0.0), (w + t, a, c), (w + c, a, 0.0), (w, a, c)]
-    base = np.asarray(pts, dtype=float)
-    if side in ("+y", "-y"):
-        base[:, 1] = np.clip(base[:, 1], -w, w)
-    angle = {"+x": 0.0, "+y": math.pi / 2, "-x": math.pi, "-y": -math.pi / 2}.get(side)
-    if angle is None:
-        raise ValueError(f"side must be one of +x, -x, +y, -y; got {side!r}")
-    return rotate_z(base, angle)
 
 
 def mesh_vertex_attr(vertices: FloatArray) -> str:

@@ -9,10 +9,11 @@ at ``seat_z``; the shaft's top at ``seat_z + shaft.length_m``.
 The gear to assemble is a child body of the hand whose origin is the TCP: its bottom
 face centre, with z pointing up out of the gear when the tool points down.
 
-Collision filtering (contype / conaffinity bits): the gear's hole pieces (bit 2)
-touch only the shaft, shoulder and housing; the gear's teeth (bit 4) touch only the
-installed gear's teeth and the housing. Nothing else collides, so a seated gear makes
-a dozen contacts instead of ~100 and collision stays cheap.
+Collision filtering (contype / conaffinity bits): the hole's walls and chamfers (bit 2)
+touch only the shaft; its base (bit 8) only the shoulder and the housing; the gear's
+teeth (bit 4) only the installed gear's teeth and the housing. Nothing else collides,
+so a seated gear makes about a dozen contacts instead of ~100. Everything but the teeth
+is a box, so most contacts are MuJoCo's analytic box-box ones, the cheapest it has.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from assemblylearn.sim.layout import Layout
 
 HUB_BIT = 2
 TEETH_BIT = 4
+SEAT_BIT = 8
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,7 +49,7 @@ class ShaftConfig:
     side_m: float = 0.020
     length_m: float = 0.030  # above the shoulder; shorter than palm-to-TCP (0.05 m)
     tip_chamfer_m: float = 0.002
-    shoulder_radius_m: float = 0.018
+    shoulder_half_width_m: float = 0.016  # a square collar under the gear's hub
     shoulder_height_m: float = 0.010
     bearing_frictionloss_nm: float = 0.02
     bearing_damping_nms: float = 0.005
@@ -58,9 +60,9 @@ class ShaftConfig:
                 f"shaft.tip_chamfer_m must be in (0, side_m/2), got {self.tip_chamfer_m}")
         require(self.length_m > self.tip_chamfer_m,
                 f"shaft.length_m must exceed tip_chamfer_m, got {self.length_m}")
-        require(self.shoulder_radius_m > self.side_m / math.sqrt(2),
-                f"shaft.shoulder_radius_m must exceed the shaft's half diagonal "
-                f"({self.side_m / math.sqrt(2):.4f} m), got {self.shoulder_radius_m}")
+        require(self.shoulder_half_width_m > self.side_m / 2,
+                f"shaft.shoulder_half_width_m must exceed the shaft's half side "
+                f"({self.side_m / 2:.4f} m), got {self.shoulder_half_width_m}")
         require(self.shoulder_height_m > 0,
                 f"shaft.shoulder_height_m must be > 0, got {self.shoulder_height_m}")
         require(self.bearing_frictionloss_nm >= 0 and self.bearing_damping_nms >= 0,
@@ -181,6 +183,10 @@ class GearboxConfig:
         require(hub_outer < g.root_radius_m,
                 f"gear hub (hole + walls, {hub_outer:.4f} m corner radius) must fit inside "
                 f"the tooth root radius {g.root_radius_m:.4f} m")
+        require(s.shoulder_half_width_m > self.hole_half_m + g.hole_chamfer_m,
+                f"shaft.shoulder_half_width_m = {s.shoulder_half_width_m} leaves no seat: "
+                f"it must exceed the hole's half width plus its chamfer "
+                f"({self.hole_half_m + g.hole_chamfer_m:.4f} m)")
         require(s.length_m > g.thickness_m + 0.005,
                 f"shaft.length_m = {s.length_m} must exceed gear.thickness_m + 5 mm so the "
                 f"gear is on the shaft before its teeth meet the installed gear's")
@@ -224,6 +230,77 @@ def _teeth_meshes(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[li
     return assets, geoms
 
 
+def _quat_str(q: tuple[float, float, float, float]) -> str:
+    return " ".join(f"{v:.9g}" for v in q)
+
+
+def _about_z(angle: float, x: float, y: float) -> tuple[float, float]:
+    c, s = math.cos(angle), math.sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+def _quat_zy(angle_z: float, angle_y: float) -> tuple[float, float, float, float]:
+    """Rotation about z by angle_z after one about y by angle_y, as wxyz."""
+    cz, sz = math.cos(angle_z / 2), math.sin(angle_z / 2)
+    cy, sy = math.cos(angle_y / 2), math.sin(angle_y / 2)
+    return (cz * cy, -sz * sy, cz * sy, sz * cy)
+
+
+_SIDES = (("+x", 0.0), ("+y", math.pi / 2), ("-x", math.pi), ("-y", -math.pi / 2))
+
+
+def _hole_geoms(cfg: GearboxConfig) -> list[str]:
+    """The square hole as boxes only (analytic box-box contacts, the cheapest MuJoCo has).
+
+    Per side: a wall box above the chamfer (its face is the hole's face), a base box
+    below it set back by the chamfer (it rests on the shoulder), and a thin box turned
+    45° whose face is the entry chamfer. The x walls span the corners.
+    """
+    g = cfg.gear
+    w, t, c, h = cfg.hole_half_m, g.hub_wall_m, g.hole_chamfer_m, g.thickness_m
+    tau = c  # the chamfer box's thickness, into the wall's material
+    out = []
+    for name, ang in _SIDES:
+        along = w + t if name.endswith("x") else w
+        q = _quat_str(_quat_zy(ang, 0.0))
+        x, y = _about_z(ang, w + t / 2, 0.0)
+        out.append(f'<geom name="hole_wall{name}" class="hub" type="box" '
+                   f'size="{t / 2:.9g} {along:.9g} {(h - c) / 2:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {c + (h - c) / 2:.9g}" quat="{q}"/>')
+        x, y = _about_z(ang, w + c + (t - c) / 2, 0.0)
+        out.append(f'<geom name="hole_base{name}" class="seat" type="box" '
+                   f'size="{(t - c) / 2:.9g} {along:.9g} {c / 2:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {c / 2:.9g}" quat="{q}"/>')
+        # the chamfer face runs from (w + c, 0) to (w + eps, c - eps): stopping eps short
+        # of the wall's face keeps it from doubling the wall's contacts on a seated gear
+        eps = 0.1 * c
+        off = tau / 2 / math.sqrt(2)
+        x, y = _about_z(ang, w + (c + eps) / 2 + off, 0.0)
+        out.append(f'<geom name="hole_chamfer{name}" class="hub" type="box" '
+                   f'size="{(c - eps) / math.sqrt(2):.9g} {along:.9g} {tau / 2:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {(c - eps) / 2 + off:.9g}" '
+                   f'quat="{_quat_str(_quat_zy(ang, math.pi / 4))}"/>')
+    return out
+
+
+def _shaft_tip_geoms(cfg: GearboxConfig) -> list[str]:
+    """The chamfered tip as a core box and four boxes turned 45° whose faces are the chamfer."""
+    s = cfg.shaft
+    half, c = s.side_m / 2, s.tip_chamfer_m
+    top = cfg.shaft_top_z_m
+    tau = c
+    out = [f'<geom name="shaft_tip" class="shaft" type="box" '
+           f'size="{half - c:.9g} {half - c:.9g} {c / 2:.9g}" pos="0 0 {top - c / 2:.9g}"/>']
+    off = tau / 2 / math.sqrt(2)
+    for name, ang in _SIDES:
+        x, y = _about_z(ang, half - c / 2 - off, 0.0)
+        out.append(f'<geom name="shaft_chamfer{name}" class="shaft" type="box" '
+                   f'size="{c / math.sqrt(2):.9g} {half - c / 2:.9g} {tau / 2:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {top - c / 2 - off:.9g}" '
+                   f'quat="{_quat_str(_quat_zy(ang, -3 * math.pi / 4))}"/>')
+    return out
+
+
 def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
                   collide: bool = True) -> tuple[str, str]:
     """The gear held at the TCP: (mesh assets, body XML to put inside the hand body).
@@ -239,26 +316,7 @@ def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
     assets: list[str] = []
     geoms: list[str] = []
     if collide:
-        w, t, c = cfg.hole_half_m, g.hub_wall_m, g.hole_chamfer_m
-        # Walls above the chamfer, as boxes (analytic box-box contact, multi-point).
-        wall_h = (h - c) / 2
-        zc = c + wall_h
-        geoms += [
-            f'<geom name="hole_wall+x" class="hub" type="box" size="{t / 2} {w + t} {wall_h}" '
-            f'pos="{w + t / 2} 0 {zc}"/>',
-            f'<geom name="hole_wall-x" class="hub" type="box" size="{t / 2} {w + t} {wall_h}" '
-            f'pos="{-(w + t / 2)} 0 {zc}"/>',
-            f'<geom name="hole_wall+y" class="hub" type="box" size="{w} {t / 2} {wall_h}" '
-            f'pos="0 {w + t / 2} {zc}"/>',
-            f'<geom name="hole_wall-y" class="hub" type="box" size="{w} {t / 2} {wall_h}" '
-            f'pos="0 {-(w + t / 2)} {zc}"/>',
-        ]
-        for side in ("+x", "-x", "+y", "-y"):
-            verts = geometry.hole_entry_slab(hole_half_m=w, wall_m=t, chamfer_m=c, side=side)
-            assets.append(f'<mesh name="hole_entry{side}" '
-                          f'vertex="{geometry.mesh_vertex_attr(verts)}"/>')
-            geoms.append(f'<geom name="hole_entry{side}" class="hub" type="mesh" '
-                         f'mesh="hole_entry{side}"/>')
+        geoms += _hole_geoms(cfg)
         tooth_assets, tooth_geoms = _teeth_meshes(cfg, "gear_", "bottom")
         assets += tooth_assets
         geoms += tooth_geoms
@@ -290,7 +348,11 @@ def _defaults_xml(cfg: GearboxConfig) -> str:
         'group="3" rgba="0.4 0.45 0.55 1" density="0"/></default>'
         + f'<default class="shaft"><geom contype="0" conaffinity="{HUB_BIT}" {contact} '
         'group="3" rgba="0.6 0.62 0.66 1" density="0"/></default>'
-        + f'<default class="housing"><geom contype="0" conaffinity="{HUB_BIT | TEETH_BIT}" '
+        + f'<default class="seat"><geom contype="{SEAT_BIT}" conaffinity="0" {contact} '
+        'group="3" rgba="0.75 0.55 0.2 1" density="0"/></default>'
+        + f'<default class="shoulder"><geom contype="0" conaffinity="{SEAT_BIT}" {contact} '
+        'group="3" rgba="0.6 0.62 0.66 1" density="0"/></default>'
+        + f'<default class="housing"><geom contype="0" conaffinity="{HUB_BIT | TEETH_BIT | SEAT_BIT}" '
         f'{contact} rgba="0.3 0.33 0.38 1"/></default>'
         + "</default>"
     )
@@ -327,8 +389,6 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
     mass = g.mass_kg if gear_mass_kg is None else gear_mass_kg
     gear_assets, gear_body = gear_tool_xml(cfg, mass_kg=mass, tcp_offset_m=panda.tcp_offset_m)
     arm = panda_mjcf_body(panda, tool_xml=gear_body)
-    tip = geometry.shaft_tip(side_m=s.side_m, chamfer_m=s.tip_chamfer_m,
-                             z0_m=cfg.shaft_top_z_m - s.tip_chamfer_m)
     fixed_assets, fixed_teeth = _teeth_meshes(cfg, "fixed_", "top")
     seat = cfg.seat_z_m
     body_len = s.length_m - s.tip_chamfer_m
@@ -348,7 +408,6 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7"
  width="256" height="256"/>
 <material name="grid" texture="grid" texrepeat="8 8"/>
-<mesh name="shaft_tip" vertex="{geometry.mesh_vertex_attr(tip)}"/>
 {gear_assets}
 {"".join(fixed_assets)}
 </asset>
@@ -362,11 +421,12 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <joint name="bearing" type="hinge" axis="0 0 1" frictionloss="{s.bearing_frictionloss_nm}"
  damping="{s.bearing_damping_nms}" armature="1e-4" {DRY_FRICTION}/>
 <inertial mass="0.2" pos="0 0 {seat}" diaginertia="1e-4 1e-4 5e-5"/>
-<geom name="shoulder" class="shaft" type="cylinder" size="{s.shoulder_radius_m} {s.shoulder_height_m / 2}"
+<geom name="shoulder" class="shoulder" type="box"
+ size="{s.shoulder_half_width_m} {s.shoulder_half_width_m} {s.shoulder_height_m / 2}"
  pos="0 0 {0.001 + s.shoulder_height_m / 2}"/>
 <geom name="shaft_body" class="shaft" type="box" size="{s.side_m / 2} {s.side_m / 2} {body_len / 2}"
  pos="0 0 {seat + body_len / 2}"/>
-<geom name="shaft_tip" class="shaft" type="mesh" mesh="shaft_tip"/>
+{"".join(_shaft_tip_geoms(cfg))}
 </body>
 <body name="installed_gear" pos="0 {cd} 0">
 <joint name="installed_hinge" type="hinge" axis="0 0 1" frictionloss="{ig.frictionloss_nm}"
