@@ -377,6 +377,7 @@ class Simulator:
             f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],
                                                    plan.setpoint.quat[sl])),
             tau=log_tau[sl].copy(), q=log_qpos[sl, :N_JOINTS].copy(), dq=log_dq[sl].copy(),
+            q_scene=log_qpos[sl, N_JOINTS:].copy(),
             engagement_m=monitors.engagement(geo, xpos),
             axis_error_m=monitors.axis_error(geo, xpos),
             phase_error_rad=phase,

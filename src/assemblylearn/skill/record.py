@@ -19,7 +19,7 @@ FloatArray = NDArray[np.float64]
 
 TRIAL_RECORD_SCHEMA = 1
 _ARRAYS = ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq",
-           "engagement_m", "axis_error_m", "phase_error_rad")
+           "q_scene", "engagement_m", "axis_error_m", "phase_error_rad")
 
 
 @dataclass(kw_only=True)
@@ -32,6 +32,8 @@ class TrialRecord:
     f_hat: sensorless wrench estimate K (x_d − x), shape (n, 6) [N, N·m].
     tau: commanded joint torques before saturation, shape (n, 7) [N·m].
     q, dq: joint positions and speeds, shape (n, 7) [rad, rad/s].
+    q_scene: the other joints of the backend's world (simulator: shaft bearing and
+        installed gear angles), shape (n, k) [rad]; ground truth, for replay and video.
     engagement_m, axis_error_m, phase_error_rad: state monitors, shape (n,); these are
         ground truth from the simulator, which a cost function must not read.
     status: ``success`` or ``failed``; reason: why it failed ("" on success).
@@ -49,6 +51,7 @@ class TrialRecord:
     tau: FloatArray
     q: FloatArray
     dq: FloatArray
+    q_scene: FloatArray
     engagement_m: FloatArray
     axis_error_m: FloatArray
     phase_error_rad: FloatArray

@@ -1,0 +1,1 @@
+"""Benchmarks of the package's speed targets (run by ``assemblylearn bench`` and benchmarks/)."""

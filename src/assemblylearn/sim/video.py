@@ -1,0 +1,68 @@
+"""Offscreen video of executed subtasks, replayed from their trial records.
+
+Rendering uses MuJoCo's ``Renderer``; on a machine without a GPU or display that
+needs OSMesa (Debian package ``libosmesa6``) and ``MUJOCO_GL=osmesa``, which the
+package sets by default when no display is present. A missing GL backend raises
+``RenderError`` with what to install, never a bare traceback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from assemblylearn.errors import RenderError
+from assemblylearn.robot.panda import N_JOINTS
+from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.record import TrialRecord
+
+COLLISION_GROUP = 3  # the scene's collision geoms (shaft, hole, teeth) are in group 3
+
+
+def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as exc:  # MuJoCo raises plain Exceptions for GL failures
+        raise RenderError(
+            f"offscreen rendering is not available ({exc}). On a machine without a GPU "
+            "install OSMesa (Debian: apt-get install libosmesa6) and set MUJOCO_GL=osmesa"
+        ) from exc
+
+
+def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | Path, *,
+                   fps: int = 30, width: int = 640, height: int = 480) -> int:
+    """Write an MP4 (or GIF, by suffix) of ``records`` replayed in ``sim``; returns frames."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m = sim.model
+    d = mujoco.MjData(m)
+    renderer = _renderer(m, height, width)
+    opt = mujoco.MjvOption()
+    opt.geomgroup[COLLISION_GROUP] = 1
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = [sim.geometry.shaft_xy_m[0], sim.geometry.shaft_xy_m[1] + 0.03,
+                     sim.geometry.seat_z_m + 0.03]
+    cam.distance = 0.45
+    cam.azimuth = 135.0
+    cam.elevation = -22.0
+    frames = 0
+    try:
+        with imageio.get_writer(path, fps=fps, macro_block_size=1) as writer:
+            for rec in records:
+                dt = float(rec.t[1] - rec.t[0]) if rec.t.size > 1 else 1e-3
+                stride = max(1, round(1.0 / (fps * dt)))
+                for i in range(0, rec.t.size, stride):
+                    d.qpos[:N_JOINTS] = rec.q[i]
+                    d.qpos[N_JOINTS:] = rec.q_scene[i]
+                    mujoco.mj_forward(m, d)
+                    renderer.update_scene(d, camera=cam, scene_option=opt)
+                    writer.append_data(np.asarray(renderer.render()))
+                    frames += 1
+    finally:
+        renderer.close()  # explicit: its clean-up at interpreter exit raises under OSMesa
+    return frames
