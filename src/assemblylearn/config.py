@@ -43,13 +43,14 @@ def _convert(value: Any, tp: Any, where: str, source: str) -> Any:
                 f"{source}: field '{where}' must have {len(args)} elements, got {len(value)}"
             )
         return tuple(
-            _convert(v, a, f"{where}[{i}]", source) for i, (a, v) in enumerate(zip(args, value))
+            _convert(v, a, f"{where}[{i}]", source)
+            for i, (a, v) in enumerate(zip(args, value, strict=True))
         )
     if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        members = [a for a in typing.get_args(tp) if a is not type(None)]
         if value is None:
             return None
-        return _convert(value, args[0], where, source)
+        return _convert(value, members[0], where, source)
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{source}: field '{where}' must be a number, got {value!r}")

@@ -1,8 +1,10 @@
 """Simulation speed: real-time factors of free motion and contact, and the physics floor.
 
-All numbers come from one run on one core, side by side: the scripted assembly is run
-with each law while the physics step is timed separately, so the controller's cost
-per step and the physics' cost per step are measured on the very same states.
+All numbers come from one run on one core, side by side. Each subtask of the scripted
+assembly runs closed loop; then its recorded torques are replayed open loop from the
+same start state. MuJoCo is deterministic, so the replay steps through the very same
+states (checked bit for bit): its time is the physics floor, and the difference is
+what the controller costs per step.
 """
 
 from __future__ import annotations
@@ -12,67 +14,62 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from assemblylearn.robot.panda import N_JOINTS
+from assemblylearn.sim import fastloop
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
 
 
-class _TimedStep:
-    """mj_step with its wall time accumulated: the physics' share of a controlled run."""
-
-    def __init__(self) -> None:
-        self.seconds = 0.0
-        self.steps = 0
-
-    def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        t0 = time.perf_counter()
-        mujoco.mj_step(m, d)
-        self.seconds += time.perf_counter() - t0
-        self.steps += 1
+def _replay_seconds(sim: Simulator, state: np.ndarray, tau: np.ndarray) -> float:
+    """Wall time [s] of the physics alone on the same states: the run's torques replayed."""
+    sim.restore(state)
+    m, d = sim.model, sim.data
+    t0 = time.perf_counter()
+    fastloop.replay_steps(m._address, d._address, d.ctrl, tau)
+    return time.perf_counter() - t0
 
 
-def _gravity_only(sim: Simulator, state: np.ndarray, n_steps: int) -> float:
+def _gravity_only_seconds(sim: Simulator, state: np.ndarray, n_steps: int) -> float:
     """Wall time [s] of ``n_steps`` of the same scene with gravity compensation only."""
     sim.restore(state)
     m, d = sim.model, sim.data
-    bias = d.qfrc_bias
-    ctrl = d.ctrl
     t0 = time.perf_counter()
-    for _ in range(n_steps):
-        ctrl[:] = bias[:N_JOINTS]
-        mujoco.mj_step(m, d)
+    fastloop.gravity_only_steps(m._address, d._address, d.ctrl, d.qfrc_bias[:N_JOINTS],
+                                n_steps)
     return time.perf_counter() - t0
 
 
 def _one_run(scenario: Scenario, layout_seed: int, law: str) -> dict[str, float]:
     sim = Simulator(scenario.sim_config(), scenario.sample_layout(layout_seed))
-    timer = _TimedStep()
-    sim.physics_step = timer
     plans = scripted_plans(sim, scenario.trial, law=law)
     out: dict[str, float] = {}
     contact_sim = contact_wall = contact_phys = 0.0
     contact_steps = 0
     start_contact: np.ndarray | None = None
     for plan in plans:
+        start = sim.snapshot()
         if plan.subtask != "approach" and start_contact is None:
-            start_contact = sim.snapshot()
-        timer.seconds, timer.steps = 0.0, 0
+            start_contact = start
         rec = sim.run_subtask(plan)
-        steps = max(1, timer.steps)
+        end = sim.snapshot()
+        phys = _replay_seconds(sim, start, rec.tau)
+        replayed = sim.snapshot()
+        if not np.array_equal(replayed, end):
+            raise RuntimeError("replay diverged from the closed-loop run: not deterministic")
+        steps = rec.t.size
         if plan.subtask == "approach":
             out["rtf_free"] = rec.sim_time_s / rec.wall_time_s
-            out["rtf_floor_free"] = rec.sim_time_s / timer.seconds
-            out["controller_us_free"] = 1e6 * (rec.wall_time_s - timer.seconds) / steps
-            out["physics_us_free"] = 1e6 * timer.seconds / steps
+            out["rtf_floor_free"] = rec.sim_time_s / phys
+            out["controller_us_free"] = 1e6 * (rec.wall_time_s - phys) / steps
+            out["physics_us_free"] = 1e6 * phys / steps
         else:
             out[f"rtf_{plan.subtask}"] = rec.sim_time_s / rec.wall_time_s
             contact_sim += rec.sim_time_s
             contact_wall += rec.wall_time_s
-            contact_phys += timer.seconds
+            contact_phys += phys
             contact_steps += steps
         if not rec.succeeded:
             out["failed"] = 1.0
@@ -83,7 +80,7 @@ def _one_run(scenario: Scenario, layout_seed: int, law: str) -> dict[str, float]
     out["controller_us_contact"] = 1e6 * (contact_wall - contact_phys) / contact_steps
     out["controller_over_physics"] = (contact_wall - contact_phys) / contact_phys
     if start_contact is not None:
-        out["rtf_gravity_only_contact"] = contact_sim / _gravity_only(
+        out["rtf_gravity_only_contact"] = contact_sim / _gravity_only_seconds(
             sim, start_contact, contact_steps)
     return out
 

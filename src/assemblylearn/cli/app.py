@@ -60,6 +60,7 @@ def sim_trial(
         help="Taught psi minus true psi [deg].")] = 0.0,
     law: Annotated[str, typer.Option(help="Impedance law: shaped or franka.")] = "shaped",
     video: Annotated[Path | None, typer.Option(help="Write an MP4 of the trial.")] = None,
+    fps: Annotated[int, typer.Option(min=1, max=120, help="Video frame rate.")] = 30,
     as_json: JsonOpt = False,
 ) -> None:
     """Scripted minimum-jerk approach → insertion → push (ψ wiggle) toward the taught location."""
@@ -70,6 +71,10 @@ def sim_trial(
     if law not in ("shaped", "franka"):
         _fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
     try:
+        if video is not None:
+            from assemblylearn.sim.video import check_rendering
+
+            check_rendering()
         sc = load_scenario(scenario)
         layout = sc.sample_layout(layout_seed)
         with err_console.status("building the scene"):
@@ -83,7 +88,7 @@ def sim_trial(
             from assemblylearn.sim.video import render_records
 
             with err_console.status(f"rendering {video}"):
-                summary["video_frames"] = render_records(sim, records, video)
+                summary["video_frames"] = render_records(sim, records, video, fps=fps)
             summary["video"] = str(video)
     except AssemblyLearnError as exc:
         _fail(exc)

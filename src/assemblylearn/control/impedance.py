@@ -58,8 +58,9 @@ def damping_matrix(mass: FloatArray, stiffness: FloatArray, ratio: float = 1.0) 
 
 def cartesian_inertia(jac: FloatArray, jac_binv: FloatArray) -> FloatArray:
     """The arm's Cartesian inertia ``Λ = (J B⁻¹ Jᵀ)⁻¹``, shape (6, 6)."""
-    result: FloatArray = np.linalg.inv(jac_binv @ jac.T)
-    return 0.5 * (result + result.T)
+    inv: FloatArray = np.asarray(np.linalg.inv(jac_binv @ jac.T), dtype=np.float64)
+    result: FloatArray = 0.5 * (inv + inv.T)
+    return result
 
 
 def force_estimate(stiffness: FloatArray, err: FloatArray) -> FloatArray:
@@ -134,7 +135,8 @@ def _spd_solve(a: FloatArray, b: FloatArray) -> FloatArray:
     """Solve ``a x = b`` for symmetric positive definite ``a`` (LAPACK dposv, low overhead)."""
     _, x, info = _dposv(a, b)
     if info != 0:  # singular: the arm is at a kinematic singularity
-        return np.linalg.lstsq(a, b, rcond=None)[0]
+        fallback: FloatArray = np.asarray(np.linalg.lstsq(a, b, rcond=None)[0], dtype=np.float64)
+        return fallback
     result: FloatArray = x
     return result
 

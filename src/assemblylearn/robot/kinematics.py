@@ -26,6 +26,6 @@ def flange_transform(q_rad: NDArray[np.float64]) -> NDArray[np.float64]:
     if q.shape != (N_JOINTS,):
         raise ValueError(f"q_rad must have shape (7,), got {q.shape}")
     t = np.eye(4)
-    for (a, d, alpha), qi in zip(DH_MODIFIED, q):
+    for (a, d, alpha), qi in zip(DH_MODIFIED, q, strict=False):
         t = t @ _mdh(a, d, alpha, qi)
     return t @ _mdh(0.0, FLANGE_D_M, 0.0, 0.0)

@@ -60,7 +60,7 @@ def quat_wxyz_to_matrix(quat_wxyz: FloatArray) -> FloatArray:
     q = np.asarray(quat_wxyz, dtype=float)
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    out = np.empty(q.shape[:-1] + (3, 3))
+    out = np.empty((*q.shape[:-1], 3, 3))
     out[..., 0, 0] = 1 - 2 * (y * y + z * z)
     out[..., 0, 1] = 2 * (x * y - w * z)
     out[..., 0, 2] = 2 * (x * z + w * y)
@@ -95,7 +95,7 @@ def matrix_to_quat_wxyz(rot: FloatArray) -> FloatArray:
         qa = np.asarray(q)
         qa /= np.linalg.norm(qa)
         out[i] = qa if qa[0] >= 0 else -qa
-    return out.reshape(m.shape[:-2] + (4,))
+    return out.reshape((*m.shape[:-2], 4))
 
 
 def euler_to_quat_wxyz(phi: float, theta: float, psi: float) -> FloatArray:

@@ -26,8 +26,9 @@ class MonitorConfig:
     axis_tolerance_m: gear axis within this of the shaft axis counts as on axis.
     meshed_tolerance_deg: tooth phase error within this counts as meshed.
     engage_tolerance_m: an ``engage`` goal is met this short of its depth.
-    check_interval_steps: how often the monitors run [steps]; a failure is dated to
-        its exact step, the trial is cut there.
+    check_interval_steps: how often MuJoCo's warning counters are read [steps]. The
+        reflexes (force, saturation, joint speed, state jumps) act at every step inside
+        the compiled loop; a failure is dated to its exact step and the trial cut there.
     """
 
     safety_force_n: float = 40.0
@@ -36,7 +37,7 @@ class MonitorConfig:
     axis_tolerance_m: float = 0.001
     meshed_tolerance_deg: float = 1.0
     engage_tolerance_m: float = 0.001
-    check_interval_steps: int = 20
+    check_interval_steps: int = 100
 
     def __post_init__(self) -> None:
         require(self.safety_force_n > 0, f"monitors.safety_force_n must be > 0, "

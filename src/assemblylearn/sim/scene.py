@@ -77,7 +77,7 @@ class GearConfig:
     n_teeth: int = 30
     thickness_m: float = 0.015
     pressure_angle_deg: float = 20.0
-    backlash_m: float = 0.0002
+    backlash_m: float = 0.0004  # straight-sided teeth interfere by 0.14 mm at 0.2 mm
     tooth_end_chamfer_m: float = 0.002
     tooth_end_width_fraction: float = 0.35
     hole_clearance_m: float = 0.0003  # per side, between hole and shaft

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
@@ -26,12 +27,11 @@ from assemblylearn.control.impedance import (
     force_estimate,
     gain_matrix,
 )
-from assemblylearn.control.kernel import control_step, warm_up
 from assemblylearn.errors import LayoutError
 from assemblylearn.robot import rotations
 from assemblylearn.robot.ik import solve_tcp_ik
 from assemblylearn.robot.panda import DQ_MAX_RAD_S, N_JOINTS, Q_READY_RAD, TAU_MAX_NM, PandaConfig
-from assemblylearn.sim import monitors
+from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.monitors import GearboxGeometry, MonitorConfig
 from assemblylearn.sim.scene import (
@@ -42,7 +42,7 @@ from assemblylearn.sim.scene import (
 )
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import TrialRecord
-from assemblylearn.skill.trajectory import SetpointTrajectory
+from assemblylearn.skill.trajectory import SetpointTrajectory, hold
 
 FloatArray = NDArray[np.float64]
 
@@ -122,10 +122,26 @@ class Simulator:
         self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
         self._bearing_qadr = self.model.joint("bearing").qposadr[0]
         self.geometry = self._geometry()
-        # the physics step the loop calls; a benchmark may wrap it to time physics alone
-        self.physics_step = mujoco.mj_step
-        warm_up()
+        # the compiled loop (MuJoCo's C API from Numba) or the same loop on the bindings
+        self.compiled_loop = True
         self._check_reach()
+        self.reset()
+        self._compile()
+
+    def _compile(self) -> None:
+        """Compile the loop now (once per process) rather than inside the first trial."""
+        p, q = self.tcp_pose()
+        self.run_subtask(SubtaskPlan(subtask="approach", goal="reach",
+                                     stiffness=self.cfg.control.stiffness(),
+                                     setpoint=hold(pos=p, quat=q, duration_s=0.002,
+                                                   dt_s=self.dt_s)))
+        for law in ("shaped", "franka"):
+            if law != self.cfg.control.law:
+                self.reset()
+                self.run_subtask(SubtaskPlan(subtask="approach", goal="reach", law=law,
+                                             stiffness=self.cfg.control.stiffness(),
+                                             setpoint=hold(pos=p, quat=q, duration_s=0.002,
+                                                           dt_s=self.dt_s)))
         self.reset()
 
     # ----------------------------------------------------------------- set-up
@@ -217,14 +233,24 @@ class Simulator:
     def desired_inertia(self) -> FloatArray:
         """M for a subtask starting now: Λ(q₀) (``arm``) or the configured diagonal, (6, 6)."""
         ctl = self.cfg.control
-        if ctl.desired_inertia == "diagonal":
-            return np.diag(ctl.mass())
-        return cartesian_inertia(*self.model_jacobians())
+        if ctl.desired_inertia == "arm":
+            lam = cartesian_inertia(*self.model_jacobians())
+            if np.all(np.isfinite(lam)) and np.all(np.linalg.eigvalsh(lam) > 0):
+                return lam
+            # at a singular pose Λ is not defined: fall back to the configured diagonal
+        return np.diag(ctl.mass())
 
     # ----------------------------------------------------------------- the loop
-    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:  # noqa: C901 - the hot loop
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
         """Execute ``plan`` from the current state; a failure is a record, never an exception."""
         wall0 = time.perf_counter()
+        if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
+            return self._make_record(plan, 1, (0, "instability: non-finite state (NaN) at "
+                                               "the subtask's start"),
+                                     np.nan_to_num(self.data.qpos[None].copy()),
+                                     np.zeros((1, N_JOINTS)), np.zeros((1, N_JOINTS)),
+                                     np.full((1, 3), np.nan), np.tile([1.0, 0, 0, 0], (1, 1)),
+                                     plan.stiffness, time.perf_counter() - wall0)
         cfg, mon = self.cfg, self.cfg.monitors
         m, d, mc, dc = self.model, self.data, self.ctrl_model, self.ctrl_data
         sp = plan.setpoint
@@ -248,108 +274,74 @@ class Simulator:
 
         # per-step buffers; [J; J̇] stacked so one product gives ẋ and J̇q̇
         jj = np.zeros((12, N_JOINTS))
-        jac = jj[:6]
-        jp, jr, jdp, jdr = jj[0:3], jj[3:6], jj[6:9], jj[9:12]
         jbinv = np.zeros((6, N_JOINTS))
         bias = np.zeros(N_JOINTS)
-        sp_pos, sp_vel, sp_acc = sp.pos, sp.vel, sp.acc
         sp_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))
-        qpos, qvel, ctrl = d.qpos, d.qvel, d.ctrl
-        q_arm = qpos[:N_JOINTS]
-        dq_arm = qvel[:N_JOINTS]
-        cq, cdq = dc.qpos, dc.qvel
-        site_xpos = dc.site_xpos[self._ctcp]
-        site_xmat = dc.site_xmat[self._ctcp]
-        ctcp, cbody = self._ctcp, self._cbody
-        mj_kinematics, mj_compos, mj_crb = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_crb
-        mj_factor, mj_comvel, mj_rne = mujoco.mj_factorM, mujoco.mj_comVel, mujoco.mj_rne
-        mj_jacsite, mj_solvem, mj_jacdot = mujoco.mj_jacSite, mujoco.mj_solveM, mujoco.mj_jacDot
-        mj_step = self.physics_step
         shaped = law == "shaped"
-        step = control_step
+        views = (d.qpos[:N_JOINTS], d.qvel[:N_JOINTS], dc.qpos, dc.qvel, jj, jbinv, bias,
+                 dc.site_xpos[self._ctcp], dc.site_xmat[self._ctcp], sp.pos, sp_qinv, sp.vel,
+                 sp.acc, gains, q_post, kn, dn, d.ctrl, log_x, d.qpos, log_tau, log_qpos,
+                 log_dq)
+        steps: Callable[..., tuple[int, int, int]]
+        if self.compiled_loop:
+            handles: tuple[object, ...] = (m._address, d._address, mc._address, dc._address)
+            steps = fastloop.run_steps
+        else:
+            handles = (m, d, mc, dc)
+            steps = fastloop.run_steps_reference
+        site, body = self._ctcp, int(self._cbody)
 
-        warn0 = np.array([w.number for w in d.warning])
-        sat_run = np.zeros(N_JOINTS, dtype=int)
+        sat_run = np.zeros(N_JOINTS, dtype=np.int64)
         sat_limit = max(1, round(mon.saturation_time_s / self.dt_s))
+        reflex_args = (np.ascontiguousarray(stiff, dtype=np.float64), mon.safety_force_n,
+                       TAU_MAX_NM, DQ_MAX_RAD_S, sat_run, sat_limit,
+                       2.0 * DQ_MAX_RAD_S * self.dt_s)
+        warn0 = self._warn_at_start = [w.number for w in d.warning]
         check = mon.check_interval_steps
         failure: tuple[int, str] | None = None
         k = 0
-        while k < n:
+        while k < n and failure is None:
             k_end = min(n, k + check)
-            for i in range(k, k_end):
-                # the controller's model at the measured joint state (MuJoCo, in C)
-                cq[:] = q_arm
-                cdq[:] = dq_arm
-                mj_kinematics(mc, dc)
-                mj_compos(mc, dc)
-                mj_crb(mc, dc)
-                mj_factor(mc, dc)
-                mj_comvel(mc, dc)
-                mj_rne(mc, dc, 0, bias)
-                mj_jacsite(mc, dc, jp, jr, ctcp)
-                mj_solvem(mc, dc, jbinv, jac)
-                if shaped:
-                    mj_jacdot(mc, dc, jdp, jdr, site_xpos, cbody)
-                # the law, compiled (twin of control.impedance.shaped_law / franka_law)
-                # writes d.ctrl (MuJoCo clips it to the torque limits) and the logs
-                step(i, shaped, jj, jbinv, bias, q_arm, dq_arm, site_xpos, site_xmat, sp_pos,
-                     sp_qinv, sp_vel, sp_acc, gains, q_post, kn, dn, ctrl, log_x, qpos,
-                     log_tau, log_qpos, log_dq)
-                mj_step(m, d)
-            failure = self._check_chunk(k, k_end, log_dq, log_tau, log_x, sp, stiff,
-                                        warn0, sat_run, sat_limit)
-            if failure is not None:
-                break
+            code, at, joint = steps(k, k_end, *handles, site, body, shaped, *views, *reflex_args)
+            if code != fastloop.OK:
+                failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
+                                                   sp, stiff, sat_limit))
+            else:
+                failure = self._warnings_since(warn0, k_end - 1)
             k = k_end
         n_done = n if failure is None else failure[0] + 1
         return self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
                                  log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
 
-    def _check_chunk(self, k0: int, k1: int, log_dq: FloatArray, log_tau: FloatArray,
-                     log_x: FloatArray, sp: SetpointTrajectory, stiff: FloatArray,
-                     warn0: FloatArray, sat_run: NDArray[np.int_], sat_limit: int
-                     ) -> tuple[int, str] | None:
-        """Safety reflexes and instability over steps [k0, k1); the first failure wins."""
-        mon = self.cfg.monitors
-        d = self.data
-        dt = self.dt_s
-        warn = np.array([w.number for w in d.warning])
-        new_warn = np.nonzero(warn > warn0)[0]
-        state_ok = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-        events: list[tuple[int, str]] = []
-        if new_warn.size or not state_ok:
-            names = ", ".join(_WARNING_NAMES.get(int(i), str(i)) for i in new_warn)
-            events.append((k1 - 1, "instability: physics diverged"
-                           + (f" (MuJoCo warning {names})" if names else " (NaN state)")))
-        dq = log_dq[k0:k1]
-        bad = np.abs(dq) > DQ_MAX_RAD_S
-        if not np.all(np.isfinite(dq)) or bad.any():
-            i = int(np.argmax(bad.any(axis=1) | ~np.all(np.isfinite(dq), axis=1)))
-            j = int(np.argmax(bad[i] | ~np.isfinite(dq[i])))
-            events.append((k0 + i, f"instability: joint {j + 1} speed {abs(dq[i, j]):.2f} rad/s "
-                           f"beyond the Panda's {DQ_MAX_RAD_S[j]:.2f} rad/s "
-                           f"at t={(k0 + i) * dt:.3f} s"))
-        f_hat = stiff[:3] * (sp.pos[k0:k1] - log_x[k0:k1, :3])
-        f_norm = np.linalg.norm(f_hat, axis=1)
-        over = f_norm > mon.safety_force_n
-        if over.any():
-            i = int(np.argmax(over))
-            events.append((k0 + i, f"safety stop: estimated force {f_norm[i]:.1f} N above "
-                           f"{mon.safety_force_n:.0f} N at t={(k0 + i) * dt:.3f} s"))
-        sat = np.abs(log_tau[k0:k1]) >= TAU_MAX_NM
-        if not sat.any():
-            sat_run[:] = 0
-        for i in range(k1 - k0 if sat.any() else 0):
-            sat_run[:] = np.where(sat[i], sat_run + 1, 0)
-            if (sat_run >= sat_limit).any():
-                j = int(np.argmax(sat_run >= sat_limit))
-                events.append((k0 + i, f"safety stop: joint {j + 1} torque saturated at "
-                               f"{TAU_MAX_NM[j]:.0f} N·m for {sat_limit * dt * 1000:.0f} ms "
-                               f"at t={(k0 + i) * dt:.3f} s"))
-                break
-        if not events:
+    def _reflex_reason(self, code: int, i: int, joint: int, log_tau: FloatArray,
+                       log_dq: FloatArray, log_x: FloatArray, sp: SetpointTrajectory,
+                       stiff: FloatArray, sat_limit: int) -> str:
+        """The failure reason of a reflex that fired after step ``i``'s command."""
+        t = i * self.dt_s
+        if code == fastloop.FORCE:
+            f = float(np.linalg.norm(stiff[:3] * (sp.pos[i] - log_x[i, :3])))
+            return (f"safety stop: estimated force {f:.1f} N above "
+                    f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s")
+        if code == fastloop.SATURATION:
+            return (f"safety stop: joint {joint + 1} torque saturated at "
+                    f"{TAU_MAX_NM[joint]:.0f} N·m for {sat_limit * self.dt_s * 1000:.0f} ms "
+                    f"at t={t:.3f} s")
+        if code == fastloop.JUMP:
+            warn = self._warnings_since(self._warn_at_start, i)
+            return (f"instability: the physics state jumped (joint {joint + 1}) at t={t:.3f} s"
+                    + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"))
+        if code == fastloop.SPEED:
+            return (f"instability: joint {joint + 1} speed {abs(log_dq[i, joint]):.2f} rad/s "
+                    f"beyond the Panda's {DQ_MAX_RAD_S[joint]:.2f} rad/s at t={t:.3f} s")
+        return f"instability: non-finite joint state or torque at t={t:.3f} s"
+
+    def _warnings_since(self, warn0: list[int], i: int) -> tuple[int, str] | None:
+        """MuJoCo's warnings (bad accelerations reset the state) as an instability."""
+        new = [k for k, w in enumerate(self.data.warning) if w.number > warn0[k]]
+        if not new:
             return None
-        return min(events, key=lambda e: e[0])
+        names = ", ".join(_WARNING_NAMES.get(k, str(k)) for k in new)
+        return i, f"instability: physics diverged (MuJoCo warning {names}) by t={i * self.dt_s:.3f} s"
 
     def _make_record(self, plan: SubtaskPlan, n_done: int, failure: tuple[int, str] | None,
                      log_qpos: FloatArray, log_dq: FloatArray, log_tau: FloatArray,
@@ -371,7 +363,7 @@ class Simulator:
         final["shaft_angle_rad"] = float(log_qpos[n_done - 1, self._bearing_qadr])
         return TrialRecord(
             subtask=plan.subtask,
-            t=np.arange(n_done) * self.dt_s,
+            t=np.arange(n_done, dtype=np.float64) * self.dt_s,
             x_pos=xpos.copy(), x_quat=xquat.copy(),
             xd_pos=plan.setpoint.pos[sl].copy(), xd_quat=plan.setpoint.quat[sl].copy(),
             f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],

@@ -32,6 +32,13 @@ def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer
         ) from exc
 
 
+def check_rendering() -> None:
+    """Raise RenderError now, before a long simulation, if no GL backend is available."""
+    m = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><geom type="sphere" size="0.1"/></worldbody></mujoco>')
+    _renderer(m, 16, 16).close()
+
+
 def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | Path, *,
                    fps: int = 30, width: int = 640, height: int = 480) -> int:
     """Write an MP4 (or GIF, by suffix) of ``records`` replayed in ``sim``; returns frames."""
@@ -61,7 +68,7 @@ def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | P
                     d.qpos[N_JOINTS:] = rec.q_scene[i]
                     mujoco.mj_forward(m, d)
                     renderer.update_scene(d, camera=cam, scene_option=opt)
-                    writer.append_data(np.asarray(renderer.render()))
+                    writer.append_data(np.asarray(renderer.render()))  # type: ignore[attr-defined]
                     frames += 1
     finally:
         renderer.close()  # explicit: its clean-up at interpreter exit raises under OSMesa

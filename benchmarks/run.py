@@ -1,0 +1,48 @@
+"""Run every benchmark of the speed targets in one process and print the figures side by side.
+
+    .venv/bin/python benchmarks/run.py [--repeats N] [--json]
+
+Machines are shared and noisy: the figures are medians over repeats, and each ratio
+(controller ÷ physics, contact ÷ floor) is measured within one run on the same states.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+from assemblylearn.bench.sim import run_sim_benchmark
+from assemblylearn.sim.scenario import load_scenario
+
+TARGETS = {  # DESIGN's speed targets, one core
+    "rtf_contact": 40.0,
+    "rtf_free": 80.0,
+}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    # one core, as the targets are stated
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    res = run_sim_benchmark(load_scenario("paper"), repeats=args.repeats,
+                            progress=lambda m: print(f"  sim: {m}", file=sys.stderr))
+    if args.json:
+        print(json.dumps({"sim": res}, sort_keys=True))
+        return 0
+    print(f"bench sim (median of {args.repeats} runs of the scripted assembly, layout 0)")
+    laws = ("shaped", "franka")
+    print(f"{'metric':28s}" + "".join(f"{law:>12s}" for law in laws) + f"{'target':>10s}")
+    for key in sorted(res["shaped"]):
+        target = TARGETS.get(key)
+        row = "".join(f"{res[law].get(key, float('nan')):12.3g}" for law in laws)
+        print(f"{key:28s}{row}{'' if target is None else f'{target:>10.0f}'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,201 @@
+"""The 1 kHz loop compiled end to end: MuJoCo's C API called from Numba through ctypes.
+
+Per step the loop refreshes the controller's model (kinematics, composite inertia and
+its factorisation, velocities, Coriolis + gravity, TCP Jacobian and its derivative,
+J B⁻¹), runs the compiled law (``control.kernel.control_step``) and steps the physics.
+Calling those eleven MuJoCo functions through the Python bindings costs ~10 µs per
+step in call overhead alone, more than the physics of free motion; here they are
+plain C calls from compiled code, into the very library the bindings loaded.
+
+The functions are looked up in ``libmujoco`` next to the ``mujoco`` package; their
+signatures are MuJoCo's public C API (``mujoco.h``): every pointer is passed as an
+address (``size_t``), which the x86-64 and AArch64 C calling conventions treat like
+a pointer. The compiled loop is not cached on disk: it embeds this process's function
+addresses. A test holds it to bit-identical agreement with the same loop written
+against the Python bindings.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import glob
+import math
+import os
+from typing import Any
+
+import mujoco
+import numpy as np
+from numba import njit
+
+from assemblylearn.control.kernel import control_step
+
+
+def _libmujoco() -> ctypes.CDLL:
+    here = os.path.dirname(mujoco.__file__)
+    candidates = sorted(glob.glob(os.path.join(here, "libmujoco.so*"))
+                        + glob.glob(os.path.join(here, "libmujoco*.dylib")))
+    if not candidates:
+        raise ImportError(f"libmujoco not found next to the mujoco package in {here}")
+    return ctypes.CDLL(candidates[0])
+
+
+_LIB = _libmujoco()
+_P = ctypes.c_size_t  # an address
+_I = ctypes.c_int
+
+
+def _fn(name: str, *argtypes: Any) -> Any:
+    f = getattr(_LIB, name)
+    f.argtypes = list(argtypes)
+    f.restype = None
+    return f
+
+
+_mj_step = _fn("mj_step", _P, _P)
+_mj_kinematics = _fn("mj_kinematics", _P, _P)
+_mj_com_pos = _fn("mj_comPos", _P, _P)
+_mj_crb = _fn("mj_crb", _P, _P)
+_mj_factor_m = _fn("mj_factorM", _P, _P)
+_mj_com_vel = _fn("mj_comVel", _P, _P)
+_mj_rne = _fn("mj_rne", _P, _P, _I, _P)
+_mj_jac_site = _fn("mj_jacSite", _P, _P, _P, _P, _I)
+_mj_solve_m = _fn("mj_solveM", _P, _P, _P, _P, _I)
+_mj_jac_dot = _fn("mj_jacDot", _P, _P, _P, _P, _P, _I)
+
+
+OK, FORCE, SATURATION, SPEED, NONFINITE, JUMP = 0, 1, 2, 3, 4, 5
+
+
+@njit(cache=True, nogil=True)
+def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
+             tau: np.ndarray, dq: np.ndarray, force_limit: float, tau_max: np.ndarray,
+             dq_max: np.ndarray, sat_run: np.ndarray, sat_limit: int, log_qpos: np.ndarray,
+             max_jump: np.ndarray) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The robot's reflexes after step i's command: (code, joint) with code OK if none.
+
+    Estimated force ‖K (x_d − x)‖ above ``force_limit``; a joint's commanded torque at
+    its limit for ``sat_limit`` consecutive steps; a joint faster than its limit; a
+    non-finite joint state; a joint that moved further in one step than its speed limit
+    allows (MuJoCo resets the state when its integration diverges).
+    """
+    f2 = 0.0
+    for r in range(3):
+        f = stiff[r] * (sp_pos[i, r] - log_x[i, r])
+        f2 += f * f
+    for c in range(dq.shape[0]):
+        if not (math.isfinite(dq[c]) and math.isfinite(tau[c])):
+            return NONFINITE, c
+    if i > 0:
+        for c in range(dq.shape[0]):
+            if abs(log_qpos[i, c] - log_qpos[i - 1, c]) > max_jump[c]:
+                return JUMP, c
+    if f2 > force_limit * force_limit:
+        return FORCE, -1
+    for c in range(dq.shape[0]):
+        if abs(dq[c]) > dq_max[c]:
+            return SPEED, c
+        if abs(tau[c]) >= tau_max[c]:
+            sat_run[c] += 1
+            if sat_run[c] >= sat_limit:
+                return SATURATION, c
+        else:
+            sat_run[c] = 0
+    return OK, -1
+
+
+@njit(cache=False, nogil=True)
+def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr: int,
+              site: int, body: int, shaped: bool, q: np.ndarray, dq: np.ndarray,
+              cq: np.ndarray, cdq: np.ndarray, jj: np.ndarray, jbinv: np.ndarray,
+              bias: np.ndarray, xpos: np.ndarray, xmat: np.ndarray, sp_pos: np.ndarray,
+              sp_qinv: np.ndarray, sp_vel: np.ndarray, sp_acc: np.ndarray,
+              gains: np.ndarray, q_post: np.ndarray, kn: float, dn: float,
+              ctrl: np.ndarray, log_x: np.ndarray, qpos: np.ndarray, log_tau: np.ndarray,
+              log_qpos: np.ndarray, log_dq: np.ndarray, stiff: np.ndarray, force_limit: float,
+              tau_max: np.ndarray, dq_max: np.ndarray, sat_run: np.ndarray, sat_limit: int,
+              max_jump: np.ndarray) -> tuple[int, int, int]:  # pragma: no cover
+    """Steps [k0, k1) until a reflex fires: returns (code, step, joint), code OK if none."""
+    jj_addr = jj.ctypes.data
+    jr_addr = jj_addr + 3 * jj.shape[1] * 8
+    jd_addr = jj_addr + 6 * jj.shape[1] * 8
+    jdr_addr = jj_addr + 9 * jj.shape[1] * 8
+    jb_addr = jbinv.ctypes.data
+    bias_addr = bias.ctypes.data
+    xpos_addr = xpos.ctypes.data
+    for i in range(k0, k1):
+        for c in range(7):
+            cq[c] = q[c]
+            cdq[c] = dq[c]
+        _mj_kinematics(mc_addr, dc_addr)
+        _mj_com_pos(mc_addr, dc_addr)
+        _mj_crb(mc_addr, dc_addr)
+        _mj_factor_m(mc_addr, dc_addr)
+        _mj_com_vel(mc_addr, dc_addr)
+        _mj_rne(mc_addr, dc_addr, 0, bias_addr)
+        _mj_jac_site(mc_addr, dc_addr, jj_addr, jr_addr, site)
+        _mj_solve_m(mc_addr, dc_addr, jb_addr, jj_addr, 6)
+        if shaped:
+            _mj_jac_dot(mc_addr, dc_addr, jd_addr, jdr_addr, xpos_addr, body)
+        control_step(i, shaped, jj, jbinv, bias, q, dq, xpos, xmat, sp_pos, sp_qinv, sp_vel,
+                     sp_acc, gains, q_post, kn, dn, ctrl, log_x, qpos, log_tau, log_qpos,
+                     log_dq)
+        code, joint = reflexes(i, stiff, sp_pos, log_x, ctrl, dq, force_limit, tau_max,
+                               dq_max, sat_run, sat_limit, log_qpos, max_jump)
+        if code != OK:
+            return code, i, joint
+        _mj_step(m_addr, d_addr)
+    return OK, k1, -1
+
+
+def run_steps_reference(k0: int, k1: int, m: mujoco.MjModel, d: mujoco.MjData,
+                        mc: mujoco.MjModel, dc: mujoco.MjData, site: int, body: int,
+                        shaped: bool, q: np.ndarray, dq: np.ndarray, cq: np.ndarray,
+                        cdq: np.ndarray, jj: np.ndarray, jbinv: np.ndarray, bias: np.ndarray,
+                        xpos: np.ndarray, xmat: np.ndarray, *rest: Any) -> tuple[int, int, int]:
+    """``run_steps`` written against the Python bindings: the reference it is tested against."""
+    jac = jj[:6]
+    law: Any = control_step
+    check: Any = reflexes
+    law_args, reflex_args = rest[:-7], rest[-7:]
+    sp_pos, ctrl, log_x, log_qpos = rest[0], rest[8], rest[9], rest[12]
+    for i in range(k0, k1):
+        cq[:] = q
+        cdq[:] = dq
+        mujoco.mj_kinematics(mc, dc)
+        mujoco.mj_comPos(mc, dc)
+        mujoco.mj_crb(mc, dc)
+        mujoco.mj_factorM(mc, dc)
+        mujoco.mj_comVel(mc, dc)
+        mujoco.mj_rne(mc, dc, 0, bias)
+        mujoco.mj_jacSite(mc, dc, jj[0:3], jj[3:6], site)
+        mujoco.mj_solveM(mc, dc, jbinv, jac)
+        if shaped:
+            mujoco.mj_jacDot(mc, dc, jj[6:9], jj[9:12], xpos, body)
+        law(i, shaped, jj, jbinv, bias, q, dq, xpos, xmat, *law_args)
+        code, joint = check(i, reflex_args[0], sp_pos, log_x, ctrl, dq, *reflex_args[1:6],
+                               log_qpos, reflex_args[6])
+        if code != OK:
+            return code, i, joint
+        mujoco.mj_step(m, d)
+    return OK, k1, -1
+
+
+@njit(cache=False, nogil=True)
+def replay_steps(m_addr: int, d_addr: int, ctrl: np.ndarray, tau_log: np.ndarray
+                 ) -> None:  # pragma: no cover - compiled
+    """Step the physics with recorded torques, open loop: MuJoCo is deterministic, so from
+    the same start state this reproduces the closed-loop run's states exactly."""
+    for i in range(tau_log.shape[0]):
+        for c in range(ctrl.shape[0]):
+            ctrl[c] = tau_log[i, c]
+        _mj_step(m_addr, d_addr)
+
+
+@njit(cache=False, nogil=True)
+def gravity_only_steps(m_addr: int, d_addr: int, ctrl: np.ndarray, qfrc_bias: np.ndarray,
+                       n: int) -> None:  # pragma: no cover - compiled
+    """Step the physics with gravity (and Coriolis) compensation only: no controller."""
+    for _ in range(n):
+        for c in range(ctrl.shape[0]):
+            ctrl[c] = qfrc_bias[c]
+        _mj_step(m_addr, d_addr)

@@ -1,0 +1,82 @@
+"""The command line as scripts use it: one JSON object on stdout, clear errors, exit codes."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TRIAL_KEYS = {"status", "reason", "seated", "meshed", "engagement_m", "axis_error_m",
+              "sim_time_s", "wall_time_s"}
+
+
+def run_cli(*args: str, env: dict[str, str] | None = None,
+            cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+    full_env = dict(os.environ)
+    full_env.update(env or {})
+    return subprocess.run([sys.executable, "-m", "assemblylearn.cli.app", *args],
+                          capture_output=True, text=True, env=full_env, cwd=cwd, timeout=600)
+
+
+@pytest.mark.slow
+def test_sim_trial_json_success() -> None:
+    res = run_cli("sim", "trial", "--scenario", "paper", "--layout-seed", "1", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert TRIAL_KEYS <= set(out)
+    assert out["status"] == "success" and out["seated"] and out["meshed"]
+    assert out["sim_time_s"] > 10
+
+
+@pytest.mark.slow
+def test_sim_trial_offset_reports_blocked() -> None:
+    res = run_cli("sim", "trial", "--layout-seed", "1", "--taught-offset-mm", "5", "0",
+                  "--law", "franka", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["status"] == "failed" and "blocked" in out["reason"]
+
+
+def test_unknown_scenario_and_bad_toml_are_one_line_errors(tmp_path: Path) -> None:
+    res = run_cli("sim", "trial", "--scenario", "nope", "--json")
+    assert res.returncode == 2 and res.stdout == ""
+    assert "unknown scenario 'nope'" in res.stderr and "Traceback" not in res.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[scene.gear]\nhole_clearance_m = -0.001\n")
+    res = run_cli("sim", "trial", "--scenario", str(bad), "--json")
+    assert res.returncode == 2
+    assert "bad.toml" in res.stderr and "hole_clearance_m" in res.stderr
+    res = run_cli("sim", "trial", "--law", "pid")
+    assert res.returncode == 2 and "--law" in res.stderr
+
+
+@pytest.mark.slow
+def test_video_is_rendered_offscreen(tmp_path: Path) -> None:
+    video = tmp_path / "trial.mp4"
+    res = run_cli("sim", "trial", "--layout-seed", "2", "--video", str(video), "--fps", "4",
+                  "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["video_frames"] >= 4 * 15 and video.stat().st_size > 10_000
+
+
+def test_missing_gl_backend_is_a_clear_message(tmp_path: Path) -> None:
+    env = {"MUJOCO_GL": "glfw", "DISPLAY": ""}
+    res = run_cli("sim", "trial", "--video", str(tmp_path / "v.mp4"), "--json", env=env)
+    assert res.returncode == 2, res.stderr
+    assert "offscreen rendering is not available" in res.stderr
+    assert "Traceback" not in res.stderr
+
+
+@pytest.mark.slow
+def test_bench_sim_json_has_the_ratios() -> None:
+    res = run_cli("bench", "sim", "--repeats", "1", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    for key in ("rtf_free", "rtf_contact", "rtf_floor_contact", "controller_over_physics"):
+        assert out[key] > 0, key
+    assert out["shaped"]["rtf_floor_contact"] > out["shaped"]["rtf_contact"]

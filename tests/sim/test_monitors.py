@@ -1,0 +1,55 @@
+"""Monitors: phase error convention, final-state assessment and failure reasons."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from assemblylearn.robot import rotations
+from assemblylearn.sim import monitors
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.simulator import Simulator
+
+
+def _geo(paper, lay: Layout) -> monitors.GearboxGeometry:
+    return Simulator(paper.sim_config(), lay).geometry
+
+
+def test_phase_error_of_an_aligned_gear_is_the_layouts_phase(paper) -> None:
+    for phase in (-0.09, 0.0, 0.05):
+        lay = Layout(x_m=0.5, y_m=0.01, psi_rad=0.03, tooth_phase_rad=phase)
+        geo = _geo(paper, lay)
+        aligned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, lay.psi_rad),
+                                          rotations.euler_to_quat_wxyz(math.pi, 0, 0))
+        e = monitors.phase_error(geo, aligned[None], np.zeros(1))[0]
+        assert math.isclose(e, phase, abs_tol=1e-12)
+        # one pitch of turn changes nothing; counter-rotating meshed gears keep the phase
+        p = geo.pitch_rad
+        turned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, p), aligned)
+        assert math.isclose(monitors.phase_error(geo, turned[None], np.zeros(1))[0], phase,
+                            abs_tol=1e-9)
+        rolled = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, 0.2), aligned)
+        assert math.isclose(monitors.phase_error(geo, rolled[None], np.array([-0.2]))[0],
+                            phase, abs_tol=1e-9)
+
+
+def test_assessment_and_reasons(paper) -> None:
+    lay = Layout(x_m=0.5, y_m=0.0)
+    geo = _geo(paper, lay)
+    mon = paper.monitors
+    seated = np.array([0.5002, 0.0, geo.seat_z_m + 0.0002])
+    s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=0.002)
+    assert s["seated"] and s["meshed"] and s["on_axis"]
+    s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=0.05)
+    assert s["seated"] and not s["meshed"]
+    on_top = np.array([0.505, 0.0, geo.shaft_top_z_m])
+    s = monitors.assess_final(geo, mon, tcp_pos=on_top, phase_rad=0.0)
+    assert not s["seated"] and "rests on the shaft top, 5.0 mm" in monitors.why_not_assembled(
+        geo, s)
+    beside = np.array([0.46, 0.0, geo.seat_z_m + 0.005])
+    s = monitors.assess_final(geo, mon, tcp_pos=beside, phase_rad=0.0)
+    assert not s["seated"] and monitors.why_not_assembled(geo, s).startswith("off the shaft")
+    on_teeth = np.array([0.5, 0.0, geo.teeth_top_z_m])
+    s = monitors.assess_final(geo, mon, tcp_pos=on_teeth, phase_rad=0.09)
+    assert "installed gear's teeth" in monitors.why_not_assembled(geo, s)

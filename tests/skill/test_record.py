@@ -1,0 +1,77 @@
+"""TrialRecord HDF5 storage: exact round trips, atomic writes, clear errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from assemblylearn.errors import RecordError
+from assemblylearn.skill.record import TrialRecord, load_trial_record, save_trial_record
+
+
+def _record(n: int = 50, failed: bool = False) -> TrialRecord:
+    rng = np.random.default_rng(0)
+    quat = rng.normal(size=(n, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    return TrialRecord(
+        subtask="insert", t=np.arange(n) * 1e-3, x_pos=rng.normal(size=(n, 3)), x_quat=quat,
+        xd_pos=rng.normal(size=(n, 3)), xd_quat=quat[::-1].copy(), f_hat=rng.normal(size=(n, 6)),
+        tau=rng.normal(size=(n, 7)), q=rng.normal(size=(n, 7)), dq=rng.normal(size=(n, 7)),
+        q_scene=rng.normal(size=(n, 2)), engagement_m=rng.normal(size=n),
+        axis_error_m=rng.random(n), phase_error_rad=rng.normal(size=n),
+        status="failed" if failed else "success",
+        reason="safety stop: estimated force 41.0 N above 40 N at t=0.049 s" if failed else "",
+        failure_time_s=0.049 if failed else None,
+        summary={"seated": False, "axis_error_m": 0.0123, "meshed": False}, wall_time_s=0.5)
+
+
+@pytest.mark.parametrize("failed", [False, True])
+def test_round_trip_is_exact(tmp_path: Path, failed: bool) -> None:
+    rec = _record(failed=failed)
+    path = tmp_path / "trials" / "0001.h5"
+    save_trial_record(rec, path)
+    back = load_trial_record(path)
+    for name in ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq",
+                 "q_scene", "engagement_m", "axis_error_m", "phase_error_rad"):
+        assert np.array_equal(getattr(back, name), getattr(rec, name)), name
+    assert (back.status, back.reason, back.failure_time_s) == (rec.status, rec.reason,
+                                                               rec.failure_time_s)
+    assert back.summary == rec.summary
+    assert list(tmp_path.glob("trials/*.tmp")) == []
+
+
+def test_overwrite_keeps_the_old_file_if_writing_fails(tmp_path: Path) -> None:
+    path = tmp_path / "r.h5"
+    save_trial_record(_record(), path)
+    bad = _record()
+    bad.summary = {"not json": object()}  # json.dumps raises inside the write
+    with pytest.raises(TypeError):
+        save_trial_record(bad, path)
+    assert load_trial_record(path).status == "success"
+    assert [p.name for p in tmp_path.iterdir()] == ["r.h5"]
+
+
+def test_other_schema_version_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "r.h5"
+    save_trial_record(_record(), path)
+    with h5py.File(path, "a") as f:
+        f.attrs["schema_version"] = 99
+    with pytest.raises(RecordError, match=r"r\.h5.*schema_version 99"):
+        load_trial_record(path)
+
+
+def test_not_hdf5_and_missing_files_are_clear_errors(tmp_path: Path) -> None:
+    junk = tmp_path / "junk.h5"
+    junk.write_text("hello")
+    with pytest.raises(RecordError, match=r"junk\.h5: not an HDF5 file"):
+        load_trial_record(junk)
+    with pytest.raises(RecordError, match="no such trial record"):
+        load_trial_record(tmp_path / "missing.h5")
+    empty = tmp_path / "empty.h5"
+    with h5py.File(empty, "w"):
+        pass
+    with pytest.raises(RecordError, match="not a trial record"):
+        load_trial_record(empty)
