@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -282,9 +282,9 @@ class Simulator:
                  dc.site_xpos[self._ctcp], dc.site_xmat[self._ctcp], sp.pos, sp_qinv, sp.vel,
                  sp.acc, gains, q_post, kn, dn, d.ctrl, log_x, d.qpos, log_tau, log_qpos,
                  log_dq)
-        steps: Callable[..., tuple[int, int, int]]
+        steps: Any  # the compiled loop or its reference on the bindings: same signature
         if self.compiled_loop:
-            handles: tuple[object, ...] = (m._address, d._address, mc._address, dc._address)
+            handles: tuple[Any, ...] = (m._address, d._address, mc._address, dc._address)
             steps = fastloop.run_steps
         else:
             handles = (m, d, mc, dc)
