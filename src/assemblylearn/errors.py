@@ -21,3 +21,7 @@ class RecordError(AssemblyLearnError):
 
 class RenderError(AssemblyLearnError):
     """Offscreen rendering is not available on this machine."""
+
+
+class DemonstrationError(AssemblyLearnError):
+    """A demonstration (or the file it came from) is malformed; says file, row, field."""

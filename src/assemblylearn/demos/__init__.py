@@ -1,0 +1,1 @@
+"""Demonstrations: records, HDF5 storage, importers (CSV, ROS bags), a simulated teacher."""

@@ -1,0 +1,137 @@
+"""One HDF5 file per subject holding its demonstrations, with a schema version.
+
+Layout: root attributes ``schema = "assemblylearn.Demonstrations"``, ``schema_version``
+and ``subject``; one group per demonstration, ``demo_00000``, ``demo_00001``, … in the
+order they were added, each with datasets ``t``, ``pos``, ``quat``, ``pose`` (the
+unwrapped Euler pose, for other readers) and attributes ``subtask``, ``rate_hz``,
+``provenance``, ``layout_json``, ``metadata_json``.
+
+Adding demonstrations never rewrites the existing file in place: a new file (old
+groups copied, new ones added) is written beside it and renamed over it atomically,
+so an interrupted write leaves the previous file intact.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+
+import h5py
+
+from assemblylearn.demos.record import Demonstration
+from assemblylearn.errors import RecordError
+
+SCHEMA = "assemblylearn.Demonstrations"
+SCHEMA_VERSION = 1
+
+
+def _write_demo(group: h5py.Group, demo: Demonstration) -> None:
+    for name, arr in (("t", demo.t), ("pos", demo.pos), ("quat", demo.quat),
+                      ("pose", demo.pose)):
+        group.create_dataset(name, data=arr, compression="gzip", compression_opts=4,
+                             shuffle=True)
+    group.attrs["subtask"] = demo.subtask
+    group.attrs["rate_hz"] = demo.rate_hz
+    group.attrs["provenance"] = demo.provenance
+    group.attrs["layout_json"] = json.dumps(demo.layout, sort_keys=True)
+    group.attrs["metadata_json"] = json.dumps(demo.metadata, sort_keys=True)
+
+
+def _open_checked(path: Path) -> h5py.File:
+    if not path.exists():
+        raise RecordError(f"{path}: no such demonstrations file")
+    if path.stat().st_size == 0:
+        raise RecordError(f"{path}: empty file, not a demonstrations file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
+    schema = f.attrs.get("schema")
+    if schema != SCHEMA:
+        f.close()
+        raise RecordError(f"{path}: not a demonstrations file (attribute 'schema' is "
+                          f"{schema!r}, expected {SCHEMA!r})")
+    version = int(f.attrs.get("schema_version", -1))
+    if version != SCHEMA_VERSION:
+        f.close()
+        raise RecordError(f"{path}: demonstrations schema_version {version}, this version "
+                          f"reads {SCHEMA_VERSION}")
+    return f
+
+
+def read_demonstrations(path: str | Path, *, subtask: str | None = None) -> list[Demonstration]:
+    """All demonstrations in ``path`` in file order (optionally of one subtask)."""
+    path = Path(path)
+    with _open_checked(path) as f:
+        subject = str(f.attrs["subject"])
+        out = []
+        for name in sorted(k for k in f if k.startswith("demo_")):
+            g = f[name]
+            try:
+                demo = Demonstration(
+                    subject=subject, subtask=str(g.attrs["subtask"]), t=g["t"][()],
+                    pos=g["pos"][()], quat=g["quat"][()], rate_hz=float(g.attrs["rate_hz"]),
+                    layout=json.loads(str(g.attrs["layout_json"])),
+                    provenance=str(g.attrs["provenance"]),
+                    metadata=json.loads(str(g.attrs["metadata_json"])),
+                    source=f"{path}:/{name}")
+            except KeyError as exc:
+                raise RecordError(f"{path}:/{name}: missing field {exc}") from exc
+            if subtask is None or demo.subtask == subtask:
+                out.append(demo)
+        return out
+
+
+def file_subject(path: str | Path) -> str:
+    with _open_checked(Path(path)) as f:
+        return str(f.attrs["subject"])
+
+
+def write_demonstrations(path: str | Path, demos: Sequence[Demonstration]) -> None:
+    """Create (or replace) ``path`` holding exactly ``demos``, all of one subject."""
+    _atomic_write(Path(path), [], demos)
+
+
+def append_demonstrations(path: str | Path, demos: Iterable[Demonstration]) -> int:
+    """Add ``demos`` after the ones already in ``path`` (created if absent); returns count."""
+    path = Path(path)
+    new = list(demos)
+    existing = read_demonstrations(path) if path.exists() else []
+    _atomic_write(path, existing, new)
+    return len(existing) + len(new)
+
+
+def _atomic_write(path: Path, old: Sequence[Demonstration], new: Sequence[Demonstration]) -> None:
+    allof = list(old) + list(new)
+    if not allof:
+        raise RecordError(f"{path}: nothing to write")
+    subjects = {d.subject for d in allof}
+    if len(subjects) != 1:
+        raise RecordError(f"{path}: one subject per file, got {sorted(subjects)}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            f.attrs["schema"] = SCHEMA
+            f.attrs["schema_version"] = SCHEMA_VERSION
+            f.attrs["subject"] = allof[0].subject
+            for i, demo in enumerate(allof):
+                _write_demo(f.create_group(f"demo_{i:05d}"), demo)
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def demonstrations_by_subtask(demos: Sequence[Demonstration]) -> dict[str, list[Demonstration]]:
+    out: dict[str, list[Demonstration]] = {}
+    for d in demos:
+        out.setdefault(d.subtask, []).append(d)
+    return out
+
