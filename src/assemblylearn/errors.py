@@ -25,3 +25,7 @@ class RenderError(AssemblyLearnError):
 
 class DemonstrationError(AssemblyLearnError):
     """A demonstration (or the file it came from) is malformed; says file, row, field."""
+
+
+class LearningError(AssemblyLearnError):
+    """Demonstrations cannot be learned from (too few, too short, unequal rates, NaN, ...)."""

@@ -80,3 +80,41 @@ def test_bench_sim_json_has_the_ratios() -> None:
     for key in ("rtf_free", "rtf_contact", "rtf_floor_contact", "controller_over_physics"):
         assert out[key] > 0, key
     assert out["shaped"]["rtf_floor_contact"] > out["shaped"]["rtf_contact"]
+
+
+def test_demos_import_csv_then_show(tmp_path: Path) -> None:
+    csv_path = tmp_path / "rec.csv"
+    rows = ["t,x,y,z,qw,qx,qy,qz"] + [f"{i / 250:.4f},0.5,{0.001 * i:.4f},0.2,0,1,0,0"
+                                       for i in range(100)]
+    csv_path.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "subject-A.h5"
+    for _ in range(2):
+        res = run_cli("demos", "import", "csv", str(csv_path), "--subject", "A", "--subtask",
+                      "insert", "--out", str(out), "--json")
+        assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["n_demonstrations"] == 2
+    res = run_cli("demos", "show", str(out), "--plot", str(tmp_path / "f.png"), "--json")
+    assert res.returncode == 0, res.stderr
+    shown = json.loads(res.stdout)
+    assert shown["n_demonstrations"] == 2 and shown["rate_hz"] == 1000.0
+    assert shown["per_subtask"] == {"approach": 0, "insert": 2, "push": 0}
+    assert (tmp_path / "f.png").stat().st_size > 10_000
+
+
+def test_demos_errors_exit_2_with_the_file_named(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,x,y\n0,1,2\n")
+    res = run_cli("demos", "import", "csv", str(bad), "--subject", "A", "--subtask", "insert",
+                  "--out", str(tmp_path / "o.h5"), "--json")
+    assert res.returncode == 2 and "bad.csv: missing columns" in res.stderr
+    assert not (tmp_path / "o.h5").exists()
+    res = run_cli("demos", "show", str(tmp_path / "missing.h5"))
+    assert res.returncode == 2 and "missing.h5" in res.stderr
+
+
+@pytest.mark.slow
+def test_bench_demos_json() -> None:
+    res = run_cli("bench", "demos", "--subjects", "1", "--workers", "1", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["demonstrations"] == 15 and out["demonstrations_per_minute"] > 0

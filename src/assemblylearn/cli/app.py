@@ -23,8 +23,13 @@ app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="A sensorless robot learns and optimizes a gear assembly.")
 sim_app = typer.Typer(no_args_is_help=True, help="Run the simulated cell.")
 bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks of the speed targets.")
+demos_app = typer.Typer(no_args_is_help=True,
+                        help="Demonstrations: synthesize, import, show.")
+import_app = typer.Typer(no_args_is_help=True, help="Import recordings as demonstrations.")
 app.add_typer(sim_app, name="sim")
 app.add_typer(bench_app, name="bench")
+app.add_typer(demos_app, name="demos")
+demos_app.add_typer(import_app, name="import")
 
 err_console = Console(stderr=True)
 out_console = Console()
@@ -46,7 +51,8 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
 
 
 def _fail(exc: AssemblyLearnError) -> None:
-    err_console.print(f"[red]error:[/red] {exc}")
+    # one plain line (no wrapping or markup): scripts grep it
+    sys.stderr.write(f"error: {exc}\n")
     raise typer.Exit(code=2)
 
 
@@ -128,6 +134,126 @@ def bench_sim(
     for key in sorted(res[laws[0]]):
         table.add_row(key, *(f"{res[law].get(key, float('nan')):.3g}" for law in laws))
     out_console.print(table)
+
+
+SubjectOpt = Annotated[str, typer.Option(help="Subject ID the demonstration belongs to.")]
+SubtaskOpt = Annotated[str, typer.Option(help="Subtask: approach, insert or push.")]
+OutOpt = Annotated[Path, typer.Option(help="Subject file (HDF5) to add the demonstration to.")]
+RateOpt = Annotated[float, typer.Option(help="Resample to this rate [Hz].")]
+
+
+@demos_app.command("synth")
+def demos_synth(
+    scenario: ScenarioOpt = "paper",
+    subjects: Annotated[int, typer.Option(min=1, help="How many subjects.")] = 15,
+    per_subtask: Annotated[int, typer.Option(min=2, help="Demonstrations per subtask.")] = 5,
+    seed: Annotated[int, typer.Option(help="Seed of the run (layouts, styles, demos).")] = 0,
+    out: Annotated[Path, typer.Option(help="Folder for subject-ID.h5 files.")] = Path("demos"),
+    workers: Annotated[int, typer.Option(min=1, help="Subjects simulated in parallel.")] = 1,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulated kinesthetic teaching; resumable (finished subjects are kept and skipped)."""
+    from rich.progress import Progress
+
+    from assemblylearn.demos.synth import synthesize
+
+    try:
+        with Progress(console=err_console, transient=as_json) as progress:
+            task = progress.add_task("subjects", total=subjects)
+            res = synthesize(scenario, subjects=subjects, per_subtask=per_subtask, seed=seed,
+                             out_dir=out, workers=workers,
+                             progress=lambda r: progress.advance(task))
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    if not as_json:
+        res = {k: v for k, v in res.items() if k != "files"}
+    _emit(res, as_json, "demos synth")
+
+
+def _import(demo_fn: Any, out: Path, as_json: bool) -> None:
+    from assemblylearn.demos.storage import append_demonstrations
+
+    try:
+        demo = demo_fn()
+        total = append_demonstrations(out, [demo])
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    _emit({"out": str(out), "subject": demo.subject, "subtask": demo.subtask,
+           "n_samples": demo.n_samples, "rate_hz": demo.rate_hz, "duration_s": demo.duration_s,
+           "provenance": demo.provenance, "n_demonstrations": total}, as_json, "demos import")
+
+
+@import_app.command("csv")
+def demos_import_csv(
+    src: Annotated[Path, typer.Argument(help="CSV file: t,x,y,z,qw,qx,qy,qz or t,O_T_EE_0..15.")],
+    subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt, rate_hz: RateOpt = 1000.0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Import a CSV recording (see the README for its columns)."""
+    from assemblylearn.demos.importers import import_csv
+
+    _import(lambda: import_csv(src, subject=subject, subtask=subtask, rate_hz=rate_hz), out,
+            as_json)
+
+
+@import_app.command("rosbag")
+def demos_import_rosbag(
+    src: Annotated[Path, typer.Argument(help="ROS 1 .bag or ROS 2 bag folder / .db3 / .mcap.")],
+    subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt,
+    topic: Annotated[str, typer.Option(help="franka_msgs/FrankaState or PoseStamped topic.")]
+    = "/franka_state_controller/franka_states",
+    rate_hz: RateOpt = 1000.0, as_json: JsonOpt = False,
+) -> None:
+    """Import one topic of a ROS 1 / ROS 2 bag."""
+    from assemblylearn.demos.importers import import_rosbag
+
+    _import(lambda: import_rosbag(src, topic=topic, subject=subject, subtask=subtask,
+                                  rate_hz=rate_hz), out, as_json)
+
+
+@demos_app.command("show")
+def demos_show(
+    src: Annotated[Path, typer.Argument(help="A subject file (HDF5).")],
+    plot: Annotated[Path | None, typer.Option(help="Write the Fig. 3-style plot (PNG).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Summarize a subject file; optionally plot all demonstrations per subtask and DoF."""
+    from assemblylearn.demos.record import SUBTASKS
+    from assemblylearn.demos.storage import read_demonstrations
+
+    try:
+        demos = read_demonstrations(src)
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    rates = sorted({d.rate_hz for d in demos})
+    res: dict[str, Any] = {
+        "file": str(src), "subject": demos[0].subject if demos else None,
+        "n_demonstrations": len(demos),
+        "per_subtask": {s: sum(d.subtask == s for d in demos) for s in SUBTASKS},
+        "rate_hz": rates[0] if len(rates) == 1 else rates,
+        "duration_s": {s: sorted({round(d.duration_s, 6) for d in demos if d.subtask == s})
+                       for s in SUBTASKS},
+        "provenance": sorted({d.provenance for d in demos}),
+    }
+    if plot is not None:
+        from assemblylearn.demos.plot import plot_demonstrations
+
+        res["plot"] = str(plot_demonstrations(demos, plot, title=f"subject {res['subject']}"))
+    _emit(res, as_json, "demos show")
+
+
+@bench_app.command("demos")
+def bench_demos(
+    subjects: Annotated[int, typer.Option(min=1, help="Subjects to synthesize.")] = 2,
+    workers: Annotated[int, typer.Option(min=1, help="Parallel processes.")] = 2,
+    as_json: JsonOpt = False,
+) -> None:
+    """Simulated demonstrations per minute (and the paper's set extrapolated)."""
+    from assemblylearn.bench.demos import run_demos_benchmark
+
+    with err_console.status("synthesizing demonstrations"):
+        res = run_demos_benchmark(subjects=subjects, workers=workers)
+    _emit(res, as_json, "bench demos")
 
 
 def main() -> None:

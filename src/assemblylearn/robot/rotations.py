@@ -163,8 +163,19 @@ def rotvec_error(q_wxyz: FloatArray, q_ref_wxyz: FloatArray) -> FloatArray:
 
 
 def pose6_from_pos_quat(pos: FloatArray, quat_wxyz: FloatArray, *, unwrap: bool = True) -> FloatArray:
-    """Positions, shape (n, 3) [m] and quaternions ``wxyz``, shape (n, 4) → poses, shape (n, 6)."""
+    """Positions, shape (n, 3) [m] and quaternions ``wxyz``, shape (n, 4) → poses, shape (n, 6).
+
+    With ``unwrap`` the angles are unwrapped along time and each series is shifted by a
+    whole turn so that its first sample lies in (−π/2, 3π/2]: a tool pointing down then
+    always has φ near +π, whichever side of ±π its first sample fell on, so
+    demonstrations of the same motion compare sample by sample.
+    """
     eul = quat_wxyz_to_euler(np.atleast_2d(quat_wxyz), unwrap=unwrap)
+    if unwrap:
+        first = eul[0]
+        shift = 2 * np.pi * np.floor((np.pi / 2 - first) / (2 * np.pi) + 1.0)
+        shift = np.where(first + shift > 1.5 * np.pi, shift - 2 * np.pi, shift)
+        eul = eul + shift
     return np.concatenate([np.atleast_2d(pos), eul], axis=-1)
 
 

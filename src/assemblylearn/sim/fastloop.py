@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from assemblylearn.control.kernel import control_step
+from assemblylearn.control.kernel import _mat2quat, control_step
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -75,8 +75,9 @@ def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
 
     Estimated force ‖K (x_d − x)‖ above ``force_limit``; a joint's commanded torque at
     its limit for ``sat_limit`` consecutive steps; a joint faster than its limit; a
-    non-finite joint state; a joint that moved further in one step than its speed limit
-    allows (MuJoCo resets the state when its integration diverges).
+    non-finite joint state; any joint of the world that moved further in one step than
+    ``max_jump`` allows (MuJoCo resets the state when its integration diverges, and a
+    part spinning up from a contact impulse is a diverging simulation too).
     """
     f2 = 0.0
     for r in range(3):
@@ -86,7 +87,7 @@ def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
         if not (math.isfinite(dq[c]) and math.isfinite(tau[c])):
             return NONFINITE, c
     if i > 0:
-        for c in range(dq.shape[0]):
+        for c in range(max_jump.shape[0]):
             if abs(log_qpos[i, c] - log_qpos[i - 1, c]) > max_jump[c]:
                 return JUMP, c
     if f2 > force_limit * force_limit:
@@ -199,3 +200,119 @@ def gravity_only_steps(m_addr: int, d_addr: int, ctrl: np.ndarray, qfrc_bias: np
         for c in range(ctrl.shape[0]):
             ctrl[c] = qfrc_bias[c]
         _mj_step(m_addr, d_addr)
+
+
+@njit(cache=True, nogil=True)
+def hand_wrench(i: int, dt: float, xpos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
+                in_pos: np.ndarray, in_qinv: np.ndarray, in_vel: np.ndarray, hp: np.ndarray,
+                tremor: np.ndarray, state: np.ndarray, out: np.ndarray
+                ) -> None:  # pragma: no cover - compiled
+    """The simulated hand: a human arm impedance pulling the TCP toward the intended pose.
+
+    hp: [K_t, D_t, K_r, D_r, blocked_m, search_rate_m_s, search_max_m, search_omega,
+    psi_amp_rad, goal_z_m, decay_s]; tremor: (3, 3) rows amplitude [N], frequency [Hz],
+    phase [rad] per axis; state: [search radius, search phase, turn] carried across steps.
+    A person feels a blocked part: while the TCP stays ``blocked_m`` above where the hand
+    pushes it, and above ``goal_z``, the hand circles (radius growing at
+    ``search_rate``, up to ``search_max``) and turns the part by ``psi_amp`` sin(phase);
+    once it moves again the search fades with time constant ``decay_s``.
+    out: the wrench on the TCP [N, N·m], shape (6,).
+    """
+    kt, dtr, kr, drr = hp[0], hp[1], hp[2], hp[3]
+    # blocked: pushed past the part by blocked_m and (nearly) not moving along z
+    blocked = ((xpos[2] - in_pos[i, 2]) > hp[4] and abs(vel[2]) < 0.005
+               and xpos[2] > hp[9] + 1e-3)
+    fade = math.exp(-dt / hp[10])
+    if blocked:
+        state[0] = min(hp[6], state[0] + hp[5] * dt)
+        state[1] += hp[7] * dt
+        state[2] = hp[8] * math.sin(state[1])
+    else:
+        state[0] *= fade
+        state[2] *= fade
+    off_x = state[0] * math.cos(state[1])
+    off_y = state[0] * math.sin(state[1])
+    psi_off = state[2]
+    b = in_qinv[i]
+    w = quat[0] * b[0] - quat[1] * b[1] - quat[2] * b[2] - quat[3] * b[3]
+    x = quat[0] * b[1] + quat[1] * b[0] + quat[2] * b[3] - quat[3] * b[2]
+    y = quat[0] * b[2] - quat[1] * b[3] + quat[2] * b[0] + quat[3] * b[1]
+    z = quat[0] * b[3] + quat[1] * b[2] - quat[2] * b[1] + quat[3] * b[0]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    sn = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 * math.atan2(sn, w) / sn if sn > 1e-12 else 2.0
+    rot_err = (k * x, k * y, k * z - psi_off)  # turning the intent about world z by psi_off
+    t = i * dt
+    target = (in_pos[i, 0] + off_x, in_pos[i, 1] + off_y, in_pos[i, 2])
+    for r in range(3):
+        trem = tremor[0, r] * math.sin(2.0 * math.pi * tremor[1, r] * t + tremor[2, r])
+        out[r] = kt * (target[r] - xpos[r]) + dtr * (in_vel[i, r] - vel[r]) + trem
+        out[3 + r] = -kr * rot_err[r] + drr * (in_vel[i, 3 + r] - vel[3 + r])
+
+
+@njit(cache=False, nogil=True)
+def run_guided_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr: int,
+                     site: int, q: np.ndarray, dq: np.ndarray, cq: np.ndarray, cdq: np.ndarray,
+                     jj: np.ndarray, bias: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
+                     in_pos: np.ndarray, in_qinv: np.ndarray, in_vel: np.ndarray,
+                     hp: np.ndarray, tremor: np.ndarray, state: np.ndarray,
+                     joint_damping: float, dt: float, ctrl: np.ndarray, xfrc: np.ndarray,
+                     com: np.ndarray, log_x: np.ndarray, qpos: np.ndarray,
+                     log_tau: np.ndarray, log_qpos: np.ndarray, log_dq: np.ndarray,
+                     dq_max: np.ndarray, max_jump: np.ndarray
+                     ) -> tuple[int, int, int]:  # pragma: no cover - compiled
+    """Kinesthetic teaching: the arm in guidance mode (gravity and Coriolis compensation
+    from the controller's model, light joint damping, zero Cartesian stiffness), moved by
+    ``hand_wrench`` applied at the TCP. Returns (code, step, joint) like ``run_steps``."""
+    jj_addr = jj.ctypes.data
+    jr_addr = jj_addr + 3 * jj.shape[1] * 8
+    bias_addr = bias.ctypes.data
+    quat = np.empty(4)
+    vel = np.empty(6)
+    wrench = np.empty(6)
+    for i in range(k0, k1):
+        for c in range(7):
+            cq[c] = q[c]
+            cdq[c] = dq[c]
+        _mj_kinematics(mc_addr, dc_addr)
+        _mj_com_pos(mc_addr, dc_addr)
+        _mj_crb(mc_addr, dc_addr)
+        _mj_com_vel(mc_addr, dc_addr)
+        _mj_rne(mc_addr, dc_addr, 0, bias_addr)
+        _mj_jac_site(mc_addr, dc_addr, jj_addr, jr_addr, site)
+        _mat2quat(xmat, quat)
+        for r in range(6):
+            s = 0.0
+            for c in range(7):
+                s += jj[r, c] * dq[c]
+            vel[r] = s
+        hand_wrench(i, dt, xpos, quat, vel, in_pos, in_qinv, in_vel, hp, tremor, state, wrench)
+        # the hand pushes at the TCP; MuJoCo applies xfrc at the body's centre of mass
+        lx, ly, lz = xpos[0] - com[0], xpos[1] - com[1], xpos[2] - com[2]
+        xfrc[0], xfrc[1], xfrc[2] = wrench[0], wrench[1], wrench[2]
+        xfrc[3] = wrench[3] + ly * wrench[2] - lz * wrench[1]
+        xfrc[4] = wrench[4] + lz * wrench[0] - lx * wrench[2]
+        xfrc[5] = wrench[5] + lx * wrench[1] - ly * wrench[0]
+        for c in range(7):
+            ctrl[c] = bias[c] - joint_damping * dq[c]
+            log_tau[i, c] = ctrl[c]
+            log_dq[i, c] = dq[c]
+            if not (math.isfinite(dq[c]) and math.isfinite(ctrl[c])):
+                return NONFINITE, i, c
+        for c in range(qpos.shape[0]):
+            log_qpos[i, c] = qpos[c]
+        for r in range(3):
+            log_x[i, r] = xpos[r]
+        for r in range(4):
+            log_x[i, 3 + r] = quat[r]
+        for c in range(7):
+            if abs(dq[c]) > dq_max[c]:
+                return SPEED, i, c
+        for c in range(max_jump.shape[0]):
+            if i > 0 and abs(log_qpos[i, c] - log_qpos[i - 1, c]) > max_jump[c]:
+                return JUMP, i, c
+        _mj_step(m_addr, d_addr)
+    for r in range(6):
+        xfrc[r] = 0.0
+    return OK, k1, -1

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from assemblylearn.config import load_toml, require
 from assemblylearn.control.impedance import ImpedanceConfig
 from assemblylearn.errors import ConfigError
@@ -29,6 +31,9 @@ class Scenario:
     name: str = "paper"
     description: str = ""
     tcp_offset_m: float = 0.11
+    # where subjects teach: "sampled" (each subject at a layout drawn from [layout]) or
+    # "nominal" (all at the nominal layout; execution then happens elsewhere)
+    teach_layout: str = "sampled"
     scene: GearboxConfig = field(default_factory=GearboxConfig)
     layout: LayoutSampling = field(default_factory=LayoutSampling)
     mismatch: MismatchConfig = field(default_factory=MismatchConfig)
@@ -37,6 +42,8 @@ class Scenario:
     trial: ScriptedTrialConfig = field(default_factory=ScriptedTrialConfig)
 
     def __post_init__(self) -> None:
+        require(self.teach_layout in ("sampled", "nominal"),
+                f"teach_layout must be 'sampled' or 'nominal', got {self.teach_layout!r}")
         require(0.05 <= self.tcp_offset_m <= 0.3,
                 f"tcp_offset_m must be in [0.05, 0.3], got {self.tcp_offset_m}")
 
@@ -46,6 +53,13 @@ class Scenario:
 
     def sample_layout(self, seed: int) -> Layout:
         return self.layout.sample(seed, pitch_rad=self.scene.gear.pitch_angle_rad)
+
+    def teaching_layout(self, seed: int, subject: int) -> Layout:
+        """Where subject number ``subject`` of a run seeded ``seed`` teaches."""
+        if self.teach_layout == "nominal":
+            return self.layout.nominal()
+        layout_seed = int(np.random.SeedSequence([seed, subject, 0x7EAC]).generate_state(1)[0])
+        return self.sample_layout(layout_seed)
 
 
 def scenario_names() -> list[str]:

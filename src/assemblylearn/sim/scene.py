@@ -53,6 +53,9 @@ class ShaftConfig:
     shoulder_height_m: float = 0.010
     bearing_frictionloss_nm: float = 0.02
     bearing_damping_nms: float = 0.005
+    # what turns with the shaft (its gear train), reflected to its axis; the bare shaft's
+    # 5e-5 kg·m² let a contact impulse spin it at 100 rad/s
+    bearing_armature_kg_m2: float = 0.002
 
     def __post_init__(self) -> None:
         require(self.side_m > 0, f"shaft.side_m must be > 0, got {self.side_m}")
@@ -419,7 +422,7 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <geom name="housing" class="housing" type="box" size="{hs} {hs} {hz / 2}" pos="0 {cd / 2} {-hz / 2}"/>
 <body name="shaft">
 <joint name="bearing" type="hinge" axis="0 0 1" frictionloss="{s.bearing_frictionloss_nm}"
- damping="{s.bearing_damping_nms}" armature="1e-4" {DRY_FRICTION}/>
+ damping="{s.bearing_damping_nms}" armature="{s.bearing_armature_kg_m2}" {DRY_FRICTION}/>
 <inertial mass="0.2" pos="0 0 {seat}" diaginertia="1e-4 1e-4 5e-5"/>
 <geom name="shoulder" class="shoulder" type="box"
  size="{s.shoulder_half_width_m} {s.shoulder_half_width_m} {s.shoulder_height_m / 2}"

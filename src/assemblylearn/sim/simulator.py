@@ -32,6 +32,7 @@ from assemblylearn.robot import rotations
 from assemblylearn.robot.ik import solve_tcp_ik
 from assemblylearn.robot.panda import DQ_MAX_RAD_S, N_JOINTS, Q_READY_RAD, TAU_MAX_NM, PandaConfig
 from assemblylearn.sim import fastloop, monitors
+from assemblylearn.sim.hand import HandPlan
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.monitors import GearboxGeometry, MonitorConfig
 from assemblylearn.sim.scene import (
@@ -84,6 +85,8 @@ class SimConfig:
     tcp_offset_m: float = 0.11
 
 
+SCENE_SPEED_LIMIT_RAD_S = 50.0  # a hand-turned shaft or meshed gear never spins this fast
+
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
 
 
@@ -122,6 +125,10 @@ class Simulator:
         self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
         self._bearing_qadr = self.model.joint("bearing").qposadr[0]
         self.geometry = self._geometry()
+        # the most any joint may move in one step: the arm twice its speed limit, the
+        # gearbox's shaft and installed gear SCENE_SPEED_LIMIT
+        self._max_jump = np.concatenate([2.0 * DQ_MAX_RAD_S, np.full(
+            self.model.nq - N_JOINTS, SCENE_SPEED_LIMIT_RAD_S)]) * self.dt_s
         # the compiled loop (MuJoCo's C API from Numba) or the same loop on the bindings
         self.compiled_loop = True
         self._check_reach()
@@ -184,6 +191,14 @@ class Simulator:
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[:N_JOINTS] = Q_READY_RAD if q_rad is None else q_rad
         mujoco.mj_forward(self.model, self.data)
+
+    def place_tcp(self, pos: FloatArray, quat: FloatArray) -> None:
+        """Put the arm at rest with its TCP at (pos, quat) (IK), the gearbox joints at 0."""
+        res = solve_tcp_ik(self.model, pos, quat)  # from the ready pose: deterministic
+        if not (res.converged and res.within_limits):
+            raise LayoutError(f"cannot place the TCP at {np.round(pos, 4).tolist()}: missed by "
+                              f"{1000 * res.position_error_m:.1f} mm")
+        self.reset(res.q_rad)
 
     def snapshot(self) -> FloatArray:
         """The full physics state, for ``restore`` (e.g. return to a subtask's start)."""
@@ -294,8 +309,7 @@ class Simulator:
         sat_run = np.zeros(N_JOINTS, dtype=np.int64)
         sat_limit = max(1, round(mon.saturation_time_s / self.dt_s))
         reflex_args = (np.ascontiguousarray(stiff, dtype=np.float64), mon.safety_force_n,
-                       TAU_MAX_NM, DQ_MAX_RAD_S, sat_run, sat_limit,
-                       2.0 * DQ_MAX_RAD_S * self.dt_s)
+                       TAU_MAX_NM, DQ_MAX_RAD_S, sat_run, sat_limit, self._max_jump)
         warn0 = self._warn_at_start = [w.number for w in d.warning]
         check = mon.check_interval_steps
         failure: tuple[int, str] | None = None
@@ -313,6 +327,54 @@ class Simulator:
         return self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
                                  log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
 
+    def run_guided(self, plan: HandPlan) -> TrialRecord:
+        """Kinesthetic teaching: the arm in guidance mode, moved by the simulated hand.
+
+        The record's x is the robot's measured TCP pose (what a demonstration records),
+        its x_d the hand's intent. A failure is a record, never an exception.
+        """
+        wall0 = time.perf_counter()
+        m, d, mc, dc = self.model, self.data, self.ctrl_model, self.ctrl_data
+        sp = plan.setpoint
+        n = sp.n_samples
+        log_qpos = np.zeros((n, m.nq))
+        log_dq = np.zeros((n, N_JOINTS))
+        log_tau = np.zeros((n, N_JOINTS))
+        log_x = np.zeros((n, 7))
+        jj = np.zeros((12, N_JOINTS))
+        bias = np.zeros(N_JOINTS)
+        in_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))
+        state = np.zeros(3)
+        gear = self.model.body("gear").id
+        hp = plan.hand_parameters()
+        tremor = plan.tremor_array()
+        max_jump = self._max_jump
+        warn0 = self._warn_at_start = [w.number for w in d.warning]
+        failure: tuple[int, str] | None = None
+        k = 0
+        try:
+            while k < n and failure is None:
+                k_end = min(n, k + self.cfg.monitors.check_interval_steps)
+                code, at, joint = fastloop.run_guided_steps(
+                    k, k_end, m._address, d._address, mc._address, dc._address, self._ctcp,
+                    d.qpos[:N_JOINTS], d.qvel[:N_JOINTS], dc.qpos, dc.qvel, jj, bias,
+                    dc.site_xpos[self._ctcp], dc.site_xmat[self._ctcp], sp.pos, in_qinv, sp.vel,
+                    hp, tremor, state, plan.joint_damping_nms, self.dt_s, d.ctrl,
+                    d.xfrc_applied[gear], d.xipos[gear], log_x, d.qpos, log_tau, log_qpos,
+                    log_dq, DQ_MAX_RAD_S, max_jump)
+                if code != fastloop.OK:
+                    failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
+                                                       sp, np.zeros(6), 1))
+                else:
+                    failure = self._warnings_since(warn0, k_end - 1)
+                k = k_end
+        finally:
+            d.xfrc_applied[gear] = 0.0
+        n_done = n if failure is None else failure[0] + 1
+        return self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
+                                 log_x[:, :3], log_x[:, 3:], np.zeros(6),
+                                 time.perf_counter() - wall0)
+
     def _reflex_reason(self, code: int, i: int, joint: int, log_tau: FloatArray,
                        log_dq: FloatArray, log_x: FloatArray, sp: SetpointTrajectory,
                        stiff: FloatArray, sat_limit: int) -> str:
@@ -328,7 +390,9 @@ class Simulator:
                     f"at t={t:.3f} s")
         if code == fastloop.JUMP:
             warn = self._warnings_since(self._warn_at_start, i)
-            return (f"instability: the physics state jumped (joint {joint + 1}) at t={t:.3f} s"
+            which = f"joint {joint + 1}" if joint < N_JOINTS else (
+                "the shaft" if joint == self._bearing_qadr else "the installed gear")
+            return (f"instability: the physics state jumped ({which}) at t={t:.3f} s"
                     + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"))
         if code == fastloop.SPEED:
             return (f"instability: joint {joint + 1} speed {abs(log_dq[i, joint]):.2f} rad/s "
@@ -343,7 +407,7 @@ class Simulator:
         names = ", ".join(_WARNING_NAMES.get(k, str(k)) for k in new)
         return i, f"instability: physics diverged (MuJoCo warning {names}) by t={i * self.dt_s:.3f} s"
 
-    def _make_record(self, plan: SubtaskPlan, n_done: int, failure: tuple[int, str] | None,
+    def _make_record(self, plan: SubtaskPlan | HandPlan, n_done: int, failure: tuple[int, str] | None,
                      log_qpos: FloatArray, log_dq: FloatArray, log_tau: FloatArray,
                      log_xpos: FloatArray, log_xquat: FloatArray,
                      stiff: FloatArray, wall_s: float) -> TrialRecord:
@@ -377,7 +441,7 @@ class Simulator:
             wall_time_s=wall_s,
         )
 
-    def _goal_met(self, plan: SubtaskPlan, final: dict[str, float | bool]) -> tuple[bool, str]:
+    def _goal_met(self, plan: SubtaskPlan | HandPlan, final: dict[str, float | bool]) -> tuple[bool, str]:
         mon = self.cfg.monitors
         geo = self.geometry
         if plan.goal == "reach":
