@@ -13,6 +13,7 @@ import json
 import os
 import sys
 
+from assemblylearn.bench.demos import run_demos_benchmark
 from assemblylearn.bench.sim import run_sim_benchmark
 from assemblylearn.sim.scenario import load_scenario
 
@@ -31,8 +32,10 @@ def main() -> int:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     res = run_sim_benchmark(load_scenario("paper"), repeats=args.repeats,
                             progress=lambda m: print(f"  sim: {m}", file=sys.stderr))
+    print("  demos: 4 subjects on 2 workers", file=sys.stderr)
+    demos = run_demos_benchmark(subjects=4, workers=2)
     if args.json:
-        print(json.dumps({"sim": res}, sort_keys=True))
+        print(json.dumps({"sim": res, "demos": demos}, sort_keys=True))
         return 0
     print(f"bench sim (median of {args.repeats} runs of the scripted assembly, layout 0)")
     laws = ("shaped", "franka")
@@ -41,6 +44,11 @@ def main() -> int:
         target = TARGETS.get(key)
         row = "".join(f"{res[law].get(key, float('nan')):12.3g}" for law in laws)
         print(f"{key:28s}{row}{'' if target is None else f'{target:>10.0f}'}")
+    print()
+    print("bench demos (simulated teacher, 4 subjects × 3 subtasks × 5, 2 workers)")
+    print(f"  {demos['demonstrations_per_minute']:.0f} demonstrations/min; the paper's set "
+          f"(225) in {demos['paper_set_minutes']:.2f} min (target < 5); "
+          f"{demos['real_time_factor']:.0f}× real time")
     return 0
 
 

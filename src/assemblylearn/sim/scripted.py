@@ -97,10 +97,7 @@ def run_scripted_trial(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m:
     records: list[TrialRecord] = []
     plans = scripted_plans(sim, cfg, taught_dx_m=taught_dx_m, taught_dy_m=taught_dy_m,
                            taught_dpsi_rad=taught_dpsi_rad, law=law)
-    for i, plan in enumerate(plans):
-        if i > 0:
-            # each plan starts where the previous setpoint ended, as a robot program does
-            pass
+    for plan in plans:  # each plan starts where the previous one's setpoint ended
         rec = sim.run_subtask(plan)
         records.append(rec)
         if not rec.succeeded:

@@ -1,0 +1,152 @@
+"""``Skill``: the subtask sequence with its parameters, and running it on a backend.
+
+A skill is a nominal skill (the learned setpoints) plus, per subtask, what optimization
+changed: a shift of the setpoint in x, y and a turn in ψ, a change of its final depth,
+the impedance stiffness, and a ψ wiggle α sin(ω t). This module does not know how the
+nominal skill was learned, nor how the parameters were found.
+
+Shifting a subtask: the whole setpoint is moved by (dx, dy) and turned by dψ about the
+world z axis through its final position, so that x_f moves exactly by the offsets; a
+final-depth change dz is blended in along the path (0 at the start, dz at the end, in
+proportion to the distance travelled). The plan starts with a short minimum-jerk move
+from wherever the robot is to the (shifted) setpoint's start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.config import require
+from assemblylearn.robot import rotations
+from assemblylearn.skill.backend import Backend
+from assemblylearn.skill.nominal import NominalSkill
+from assemblylearn.skill.plan import SUBTASKS, SubtaskPlan
+from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, with_psi_wiggle
+
+FloatArray = NDArray[np.float64]
+
+# what each subtask must achieve for the sequence to go on (checked by the backend's
+# state monitors): the approach only has to finish, the insertion to put the gear on the
+# shaft by 5 mm, the push to seat and mesh it
+GOALS = {"approach": ("reach", 0.0), "insert": ("engage", 0.005), "push": ("seat", 0.0)}
+
+
+@dataclass(frozen=True, kw_only=True)
+class SubtaskParameters:
+    """What optimization sets for one subtask; the defaults reproduce the nominal skill.
+
+    dx_m, dy_m: shift of the setpoint [m]; dpsi_rad: its turn about world z [rad].
+    dz_final_m: change of the final height, blended in along the path [m].
+    stiffness: K as 6 values [N/m ×3, N·m/rad ×3], or None for the backend's default.
+    wiggle_amplitude_rad, wiggle_omega_rad_s: ψ(t) += α sin(ω t) over the subtask.
+    """
+
+    dx_m: float = 0.0
+    dy_m: float = 0.0
+    dpsi_rad: float = 0.0
+    dz_final_m: float = 0.0
+    stiffness: tuple[float, float, float, float, float, float] | None = None
+    wiggle_amplitude_rad: float = 0.0
+    wiggle_omega_rad_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("dx_m", "dy_m", "dpsi_rad", "dz_final_m", "wiggle_amplitude_rad",
+                     "wiggle_omega_rad_s"):
+            require(math.isfinite(getattr(self, name)), f"{name} must be finite")
+        if self.stiffness is not None:
+            require(len(self.stiffness) == 6 and all(k > 0 for k in self.stiffness),
+                    f"stiffness must be 6 positive values, got {self.stiffness}")
+        require(self.wiggle_amplitude_rad >= 0, "wiggle_amplitude_rad must be >= 0")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"dx_m": self.dx_m, "dy_m": self.dy_m, "dpsi_rad": self.dpsi_rad,
+                "dz_final_m": self.dz_final_m,
+                "stiffness": None if self.stiffness is None else list(self.stiffness),
+                "wiggle_amplitude_rad": self.wiggle_amplitude_rad,
+                "wiggle_omega_rad_s": self.wiggle_omega_rad_s}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SubtaskParameters:
+        k = data.get("stiffness")
+        return cls(dx_m=float(data["dx_m"]), dy_m=float(data["dy_m"]),
+                   dpsi_rad=float(data["dpsi_rad"]), dz_final_m=float(data["dz_final_m"]),
+                   stiffness=None if k is None else tuple(float(v) for v in k),  # type: ignore[arg-type]
+                   wiggle_amplitude_rad=float(data["wiggle_amplitude_rad"]),
+                   wiggle_omega_rad_s=float(data["wiggle_omega_rad_s"]))
+
+
+def shifted_setpoint(pos: FloatArray, quat: FloatArray, dt_s: float,
+                     p: SubtaskParameters) -> SetpointTrajectory:
+    """The nominal samples moved as ``p`` says (see the module docstring)."""
+    pivot = pos[-1]
+    rz = rotations.rot_z(p.dpsi_rad)
+    moved = (pos - pivot) @ rz.T + pivot + np.array([p.dx_m, p.dy_m, 0.0])
+    if p.dz_final_m:
+        step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+        travelled = np.concatenate([[0.0], np.cumsum(step)])
+        frac = travelled / travelled[-1] if travelled[-1] > 0 else np.linspace(0, 1, len(pos))
+        moved[:, 2] += frac * p.dz_final_m
+    turned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0.0, 0.0, p.dpsi_rad), quat)
+    traj = SetpointTrajectory.from_samples(moved, turned, dt_s)
+    if p.wiggle_amplitude_rad > 0:
+        traj = with_psi_wiggle(traj, amplitude_rad=p.wiggle_amplitude_rad,
+                               omega_rad_s=p.wiggle_omega_rad_s)
+    return traj
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class Skill:
+    """A nominal skill with per-subtask parameters (missing subtasks: the nominal)."""
+
+    nominal: NominalSkill
+    parameters: Mapping[str, SubtaskParameters] = field(default_factory=dict)
+    transition_s: float = 0.4
+
+    def params(self, subtask: str) -> SubtaskParameters:
+        return self.parameters.get(subtask, SubtaskParameters())
+
+    def with_parameters(self, subtask: str, p: SubtaskParameters) -> Skill:
+        return Skill(nominal=self.nominal, parameters={**self.parameters, subtask: p},
+                     transition_s=self.transition_s)
+
+    def setpoint(self, subtask: str) -> SetpointTrajectory:
+        nom = self.nominal[subtask]
+        return shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s, self.params(subtask))
+
+    def plan(self, subtask: str, *, start_pos: FloatArray, start_quat: FloatArray,
+             default_stiffness: FloatArray) -> SubtaskPlan:
+        """The backend plan of ``subtask`` from the robot's current pose."""
+        traj = self.setpoint(subtask)
+        lead = min_jerk(pos0=start_pos, quat0=start_quat, pos1=traj.pos[0], quat1=traj.quat[0],
+                        duration_s=self.transition_s, dt_s=traj.dt_s)
+        p = self.params(subtask)
+        k = np.asarray(default_stiffness if p.stiffness is None else p.stiffness, dtype=float)
+        goal, engagement = GOALS[subtask]
+        return SubtaskPlan(subtask=subtask, setpoint=lead.then(traj), stiffness=k, goal=goal,
+                           engagement_m=engagement)
+
+    def subtasks(self) -> list[str]:
+        return [s for s in SUBTASKS if s in self.nominal.subtasks]
+
+
+def run_skill(skill: Skill, backend: Backend, *, default_stiffness: FloatArray,
+              subtasks: list[str] | None = None) -> list[TrialRecord]:
+    """Execute the skill's subtasks in order from the robot's current state; stop at the
+    first failed one. Returns the records of the subtasks that ran."""
+    records = []
+    for sub in subtasks or skill.subtasks():
+        pos, quat = backend.tcp_pose()
+        plan = skill.plan(sub, start_pos=np.asarray(pos), start_quat=np.asarray(quat),
+                          default_stiffness=default_stiffness)
+        rec = backend.run_subtask(plan)
+        records.append(rec)
+        if not rec.succeeded:
+            break
+    return records

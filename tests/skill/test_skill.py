@@ -1,0 +1,72 @@
+"""Skill: parameters move the nominal setpoints as documented; running it on the simulator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from assemblylearn.demos.record import DOF_NAMES
+from assemblylearn.robot import rotations
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.scripted import scripted_plans
+from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
+from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill, shifted_setpoint
+
+
+def _line(n: int = 1001) -> tuple[np.ndarray, np.ndarray]:
+    s = np.linspace(0, 1, n)[:, None]
+    pos = np.array([0.5, 0.0, 0.2]) + s * np.array([0.0, 0.0, -0.04])
+    quat = np.tile(rotations.euler_to_quat_wxyz(math.pi, 0, 0.1), (n, 1))
+    return pos, quat
+
+
+def test_shift_moves_the_final_pose_by_the_offsets() -> None:
+    pos, quat = _line()
+    p = SubtaskParameters(dx_m=0.002, dy_m=-0.003, dpsi_rad=math.radians(2), dz_final_m=-0.005)
+    tr = shifted_setpoint(pos, quat, 1e-3, p)
+    assert np.allclose(tr.pos[-1], pos[-1] + [0.002, -0.003, -0.005], atol=1e-12)
+    assert np.allclose(tr.pos[0], pos[0] + [0.002, -0.003, 0.0], atol=1e-12)  # dz blends in
+    psi = rotations.quat_wxyz_to_euler(tr.quat[-1])[2]
+    assert psi == pytest.approx(0.1 + math.radians(2), abs=1e-12)
+    assert np.allclose(tr.pos[500, 2], pos[500, 2] - 0.0025, atol=1e-9)  # half way, half of dz
+
+
+def test_wiggle_is_added_over_the_subtask() -> None:
+    pos, quat = _line(8001)
+    tr = shifted_setpoint(pos, quat, 1e-3, SubtaskParameters(wiggle_amplitude_rad=0.2))
+    psi = rotations.quat_wxyz_to_euler(tr.quat, unwrap=True)[:, 2]
+    t = np.arange(8001) * 1e-3
+    assert np.allclose(psi, 0.1 + 0.2 * np.sin(t), atol=1e-9)
+
+
+def _scripted_nominal(sim: Simulator, paper) -> NominalSkill:
+    """A nominal skill made of the scripted trial's setpoints (no learning involved)."""
+    plans = scripted_plans(sim, paper.trial)
+    trajs = {}
+    for p in plans:
+        sp = p.setpoint
+        trajs[p.subtask] = NominalTrajectory(
+            subtask=p.subtask, rate_hz=1 / sp.dt_s, t_s=np.arange(sp.n_samples) * sp.dt_s,
+            pos_m=sp.pos, quat_wxyz=sp.quat, selected=dict.fromkeys(DOF_NAMES, 0),
+            log_likelihood={d: (0.0,) for d in DOF_NAMES})
+    return NominalSkill(subject="scripted", subtasks=trajs)
+
+
+@pytest.mark.slow
+def test_skill_runs_on_the_simulator_and_offsets_matter(paper) -> None:
+    lay = Layout(x_m=0.51, y_m=0.01, psi_rad=0.02, tooth_phase_rad=0.05)
+    sim = Simulator(paper.sim_config(), lay)
+    nominal = _scripted_nominal(sim, paper)
+    push_k = (2500.0, 2500.0, paper.trial.push_stiffness_z_n_per_m, 500.0, 500.0, 500.0)
+    skill = Skill(nominal=nominal, parameters={"push": SubtaskParameters(stiffness=push_k)})
+    k = paper.control.stiffness()
+    recs = run_skill(skill, sim, default_stiffness=k)
+    assert [r.status for r in recs] == ["success"] * 3, recs[-1].reason
+    assert recs[-1].summary["seated"] and recs[-1].summary["meshed"]
+    sim.reset()
+    off = skill.with_parameters("insert", SubtaskParameters(dx_m=0.006))
+    recs = run_skill(off, sim, default_stiffness=k)
+    assert recs[-1].subtask == "insert" and "blocked" in recs[-1].reason
