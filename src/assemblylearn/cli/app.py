@@ -256,6 +256,53 @@ def bench_demos(
     _emit(res, as_json, "bench demos")
 
 
+@app.command("execute")
+def execute(
+    run: Annotated[Path, typer.Argument(help="The run directory (made by demos synth).")],
+    subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
+    skill: Annotated[str, typer.Option(help="nominal or optimized.")] = "nominal",
+    reps: Annotated[int, typer.Option(min=1, help="Repetitions.")] = 10,
+    as_json: JsonOpt = False,
+) -> None:
+    """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
+    import json as _json
+
+    from assemblylearn.evaluation.execute import execute_skill
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.skill.nominal import load_nominal_skill
+    from assemblylearn.skill.skill import Skill
+
+    if skill not in ("nominal", "optimized"):
+        _fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
+    rd = RunDir(run)
+    try:
+        info = rd.read_info()
+        sc = load_scenario(info["scenario"])
+        if not subject.isdigit():
+            raise AssemblyLearnError(f"--subject must be a subject ID like 00, got {subject!r}")
+        nominal = load_nominal_skill(rd.skill(subject))
+        if skill == "optimized":
+            from assemblylearn.skill.optimized import load_optimized_parameters
+
+            the_skill = Skill(nominal=nominal,
+                              parameters=load_optimized_parameters(rd.skill(subject)))
+        else:
+            the_skill = Skill(nominal=nominal)
+        out = rd.execution(subject) / skill
+        with err_console.status(f"executing {skill} skill of subject {subject}"):
+            res = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
+                                reps=reps, out_dir=out)
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    res.update({"subject": subject, "skill": skill})
+    out.mkdir(parents=True, exist_ok=True)
+    (out.parent / f"{skill}.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
+    if not as_json:
+        res = {k: v for k, v in res.items() if k != "repetitions"}
+    _emit(res, as_json, f"execute {skill}")
+
+
 def main() -> None:
     app()
 

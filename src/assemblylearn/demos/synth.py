@@ -23,6 +23,7 @@ from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.demos.teacher import TeacherConfig, demonstrate, sample_style
 from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.rundir import run_of_demos_dir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.sim.simulator import Simulator
 
@@ -101,6 +102,8 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
     cfg = cfg or TeacherConfig()
     load_scenario(scenario_ref)  # fail early on a bad scenario
     out = Path(out_dir)
+    run_of_demos_dir(out).write_info({"scenario": scenario_ref, "seed": seed,
+                                      "subjects": subjects, "per_subtask": per_subtask})
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []

@@ -126,8 +126,8 @@ def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> s
                 f"(engagement {eng_mm:.1f} mm)")
     height_mm = 1000 * float(state["height_above_seat_m"])
     teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
-    if height_mm >= teeth_mm - 1.0:
+    if abs(height_mm - teeth_mm) <= 2.0:
         return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
                 f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
-    return (f"not seated: gear stuck {height_mm:.1f} mm above the shoulder, "
-            f"{ax_mm:.2f} mm off the axis")
+    return (f"stuck on the shaft: {height_mm:.1f} mm above the shoulder, "
+            f"{ax_mm:.2f} mm off the axis (engagement {eng_mm:.1f} mm)")

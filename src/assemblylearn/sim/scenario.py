@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from importlib import resources
+import math
 from pathlib import Path
 
 import numpy as np
@@ -24,9 +25,30 @@ from assemblylearn.sim.simulator import MismatchConfig, SimConfig
 
 
 @dataclass(frozen=True, kw_only=True)
+class ProtocolConfig:
+    """How parts are re-placed before autonomous work (DESIGN "Protocol", step 4).
+
+    placement_error_*: drawn once per subject, uniform within ±; the robot is not told.
+    jitter_*: added per repetition (and per optimization trial), normal with this sd.
+    Each repetition also finds the installed gear at a new tooth phase, U(±half a pitch).
+    """
+
+    placement_error_xy_m: float = 0.003
+    placement_error_psi_deg: float = 1.5
+    jitter_xy_m: float = 0.0002
+    jitter_psi_deg: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name in ("placement_error_xy_m", "placement_error_psi_deg", "jitter_xy_m",
+                     "jitter_psi_deg"):
+            require(getattr(self, name) >= 0, f"protocol.{name} must be >= 0")
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
     """One scenario file: ``[scene.*]``, ``[layout]``, ``[mismatch]``, ``[control]``,
-    ``[monitors]`` and ``[trial]`` tables, all optional (defaults are DESIGN's)."""
+    ``[monitors]``, ``[trial]`` and ``[protocol]`` tables, all optional (defaults are
+    DESIGN's)."""
 
     name: str = "paper"
     description: str = ""
@@ -40,6 +62,7 @@ class Scenario:
     control: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     monitors: MonitorConfig = field(default_factory=MonitorConfig)
     trial: ScriptedTrialConfig = field(default_factory=ScriptedTrialConfig)
+    protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
 
     def __post_init__(self) -> None:
         require(self.teach_layout in ("sampled", "nominal"),
@@ -58,8 +81,34 @@ class Scenario:
         """Where subject number ``subject`` of a run seeded ``seed`` teaches."""
         if self.teach_layout == "nominal":
             return self.layout.nominal()
+        return self._subject_layout(seed, subject)
+
+    def _subject_layout(self, seed: int, subject: int) -> Layout:
         layout_seed = int(np.random.SeedSequence([seed, subject, 0x7EAC]).generate_state(1)[0])
         return self.sample_layout(layout_seed)
+
+    def execution_layout(self, seed: int, subject: int, repetition: int) -> Layout:
+        """Where the parts really are for repetition ``repetition`` of autonomous work.
+
+        ``sampled`` teaching: the taught layout plus the subject's placement error;
+        ``nominal`` teaching (the relocated scenario): the subject's sampled layout, far
+        from where it was taught. Both plus the repetition's jitter and tooth phase.
+        """
+        pr = self.protocol
+        if self.teach_layout == "nominal":
+            base = self._subject_layout(seed, subject)
+        else:
+            rng = np.random.default_rng(np.random.SeedSequence([seed, subject, 0x91AC]))
+            dx, dy = rng.uniform(-pr.placement_error_xy_m, pr.placement_error_xy_m, size=2)
+            dpsi = math.radians(pr.placement_error_psi_deg) * rng.uniform(-1, 1)
+            base = self.teaching_layout(seed, subject).shifted(float(dx), float(dy), dpsi)
+        rng = np.random.default_rng(np.random.SeedSequence([seed, subject, repetition, 0x3177]))
+        jx, jy = rng.normal(0, pr.jitter_xy_m, size=2)
+        jpsi = math.radians(rng.normal(0, pr.jitter_psi_deg))
+        pitch = self.scene.gear.pitch_angle_rad
+        return Layout(x_m=base.x_m + float(jx), y_m=base.y_m + float(jy),
+                      psi_rad=base.psi_rad + jpsi,
+                      tooth_phase_rad=float(rng.uniform(-pitch / 2, pitch / 2)))
 
 
 def scenario_names() -> list[str]:

@@ -1,0 +1,1 @@
+"""Evaluation: run directories, executing skills over repetitions, metrics and reports."""

@@ -1,0 +1,75 @@
+"""The run directory: one folder holding every artefact of a run, per subject ID.
+
+``RUN/run.json`` (scenario and seed), ``RUN/demos/subject-ID.h5``, ``RUN/skill-ID.h5``,
+``RUN/optimization/ID/``, ``RUN/execution/ID/``, ``RUN/report/``. Any stage can be re-run
+or resumed from the files of the stage before.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from assemblylearn.errors import RecordError
+
+
+@dataclass(frozen=True)
+class RunDir:
+    root: Path
+
+    @property
+    def info_path(self) -> Path:
+        return self.root / "run.json"
+
+    def demos(self, subject: str) -> Path:
+        return self.root / "demos" / f"subject-{subject}.h5"
+
+    def skill(self, subject: str) -> Path:
+        return self.root / f"skill-{subject}.h5"
+
+    def optimization(self, subject: str) -> Path:
+        return self.root / "optimization" / subject
+
+    def execution(self, subject: str) -> Path:
+        return self.root / "execution" / subject
+
+    def report(self) -> Path:
+        return self.root / "report"
+
+    def read_info(self) -> dict[str, Any]:
+        if not self.info_path.exists():
+            raise RecordError(f"{self.info_path}: missing; a run directory is made by "
+                              f"'assemblylearn demos synth --out {self.root}/demos'")
+        try:
+            info: dict[str, Any] = json.loads(self.info_path.read_text())
+        except json.JSONDecodeError as exc:
+            raise RecordError(f"{self.info_path}: not valid JSON ({exc})") from exc
+        for key in ("scenario", "seed"):
+            if key not in info:
+                raise RecordError(f"{self.info_path}: field {key!r} missing")
+        return info
+
+    def write_info(self, info: dict[str, Any]) -> None:
+        """Write run.json atomically; an existing one must describe the same run."""
+        if self.info_path.exists():
+            old = self.read_info()
+            clash = {k: (old.get(k), v) for k, v in info.items()
+                     if k in ("scenario", "seed") and old.get(k) != v}
+            if clash:
+                raise RecordError(f"{self.info_path}: this run directory belongs to another "
+                                  f"run ({clash}, as (stored, given))")
+        self.root.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=self.root, prefix="run.json.", suffix=".tmp")
+        with os.fdopen(fd, "w") as fh:
+            json.dump(info, fh, indent=2, sort_keys=True)
+        os.replace(tmp, self.info_path)
+
+
+def run_of_demos_dir(out_dir: str | Path) -> RunDir:
+    """The run directory a ``demos`` folder belongs to (its parent when named ``demos``)."""
+    out = Path(out_dir)
+    return RunDir(out.parent if out.name == "demos" else out)

@@ -1,0 +1,69 @@
+"""Execution at the protocol's layouts, and the run directory."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.execute import execute_skill, failure_kind
+from assemblylearn.evaluation.rundir import RunDir, run_of_demos_dir
+from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.skill import Skill, SubtaskParameters
+from tests.skill.test_skill import _scripted_nominal
+
+
+def test_execution_layouts_follow_the_protocol(paper) -> None:
+    taught = paper.teaching_layout(3, 2)
+    reps = [paper.execution_layout(3, 2, r) for r in range(200)]
+    dx = np.array([la.x_m - taught.x_m for la in reps])
+    dpsi = np.degrees([la.psi_rad - taught.psi_rad for la in reps])
+    # one placement error per subject (within ±3 mm, ±1.5°) plus small per-repetition jitter
+    assert abs(dx.mean()) <= 0.003 + 1e-4 and abs(dpsi.mean()) <= 1.5 + 0.02
+    assert dx.std() == pytest.approx(0.0002, rel=0.2)
+    assert dpsi.std() == pytest.approx(0.1, rel=0.2)
+    phases = np.array([la.tooth_phase_rad for la in reps])
+    assert phases.std() == pytest.approx(paper.scene.gear.pitch_angle_rad / math.sqrt(12), rel=0.2)
+    assert paper.execution_layout(3, 2, 5) == paper.execution_layout(3, 2, 5)
+    relocated = load_scenario("relocated")
+    assert relocated.teaching_layout(3, 2) == relocated.layout.nominal()
+    far = relocated.execution_layout(3, 2, 0)
+    assert math.hypot(far.x_m - 0.5, far.y_m) > 0.003  # executed away from where it was taught
+
+
+def test_failure_kinds_mask_numbers() -> None:
+    assert failure_kind("push: safety stop: estimated force 41.0 N above 40 N at t=1.2 s") \
+        == "push: safety stop: estimated force # N above # N"
+    assert failure_kind("insert: blocked: gear rests on the shaft top, 5.4 mm off its axis") \
+        == "insert: blocked: gear rests on the shaft top"
+
+
+def test_run_dir_info_guards_against_another_run(tmp_path: Path) -> None:
+    rd = run_of_demos_dir(tmp_path / "run" / "demos")
+    assert rd.root == tmp_path / "run"
+    with pytest.raises(RecordError, match="run.json: missing"):
+        rd.read_info()
+    rd.write_info({"scenario": "paper", "seed": 1})
+    rd.write_info({"scenario": "paper", "seed": 1, "subjects": 3})
+    with pytest.raises(RecordError, match="belongs to another run"):
+        rd.write_info({"scenario": "paper", "seed": 2})
+    assert RunDir(tmp_path / "run").read_info()["seed"] == 1
+
+
+@pytest.mark.slow
+def test_execute_skill_counts_successes_and_saves_records(paper, tmp_path: Path) -> None:
+    sim = Simulator(paper.sim_config(), paper.teaching_layout(0, 0))
+    nominal = _scripted_nominal(sim, paper)
+    push_k = (2500.0, 2500.0, paper.trial.push_stiffness_z_n_per_m, 500.0, 500.0, 500.0)
+    good = Skill(nominal=nominal, parameters={"push": SubtaskParameters(stiffness=push_k)})
+    res = execute_skill(paper, good, seed=0, subject=0, reps=2, out_dir=tmp_path)
+    assert res["reps"] == 2 and res["successes"] + sum(res["failure_reasons"].values()) == 2
+    assert len(list(tmp_path.glob("rep-00-*.h5"))) >= 2
+    bad = good.with_parameters("insert", SubtaskParameters(dx_m=0.008))
+    res = execute_skill(paper, bad, seed=0, subject=0, reps=2)
+    assert res["successes"] == 0
+    assert res["failure_reasons"] == {"insert: blocked: gear rests on the shaft top": 2}
