@@ -45,7 +45,7 @@ def test_failure_kinds_mask_numbers() -> None:
 def test_run_dir_info_guards_against_another_run(tmp_path: Path) -> None:
     rd = run_of_demos_dir(tmp_path / "run" / "demos")
     assert rd.root == tmp_path / "run"
-    with pytest.raises(RecordError, match="run.json: missing"):
+    with pytest.raises(RecordError, match=r"run\.json: missing"):
         rd.read_info()
     rd.write_info({"scenario": "paper", "seed": 1})
     rd.write_info({"scenario": "paper", "seed": 1, "subjects": 3})

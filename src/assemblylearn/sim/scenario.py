@@ -7,9 +7,9 @@ values are errors that name the file and the dotted field.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from importlib import resources
-import math
 from pathlib import Path
 
 import numpy as np
