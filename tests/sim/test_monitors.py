@@ -53,3 +53,15 @@ def test_assessment_and_reasons(paper) -> None:
     on_teeth = np.array([0.5, 0.0, geo.teeth_top_z_m])
     s = monitors.assess_final(geo, mon, tcp_pos=on_teeth, phase_rad=0.09)
     assert "installed gear's teeth" in monitors.why_not_assembled(geo, s)
+
+
+def test_set_tooth_phase_turns_the_installed_gear_to_that_phase(paper) -> None:
+    lay = Layout(x_m=0.5, y_m=0.0, psi_rad=0.01, tooth_phase_rad=0.03)
+    sim = Simulator(paper.sim_config(), lay)
+    aligned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, lay.psi_rad),
+                                      rotations.euler_to_quat_wxyz(math.pi, 0, 0))
+    for target in (-0.08, 0.0, 0.1):
+        sim.set_tooth_phase(target)
+        hinge = sim.data.qpos[sim.model.joint("installed_hinge").qposadr[0]]
+        e = monitors.phase_error(sim.geometry, aligned[None], np.array([hinge]))[0]
+        assert math.isclose(e, target, abs_tol=1e-12)

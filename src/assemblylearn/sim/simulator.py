@@ -200,6 +200,19 @@ class Simulator:
                               f"{1000 * res.position_error_m:.1f} mm")
         self.reset(res.q_rad)
 
+    def set_tooth_phase(self, tooth_phase_rad: float) -> None:
+        """Turn the installed gear so that an aligned new gear meets it at this phase error.
+
+        After a trial the robot lifts the gear back to the subtask's start; the installed
+        gear stays wherever the last push left it. Restoring a snapshot would put it back
+        exactly, which a real cell never does, so trials set it anew.
+        """
+        # the phase error grows one to one with the hinge angle, zero hinge being the
+        # layout's own phase
+        self.data.qpos[self._installed_qadr] = tooth_phase_rad - self.layout.tooth_phase_rad
+        self.data.qvel[self.model.joint("installed_hinge").dofadr[0]] = 0.0
+        mujoco.mj_forward(self.model, self.data)
+
     def snapshot(self) -> FloatArray:
         """The full physics state, for ``restore`` (e.g. return to a subtask's start)."""
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
