@@ -14,6 +14,7 @@ import os
 import sys
 
 from assemblylearn.bench.demos import run_demos_benchmark
+from assemblylearn.bench.learn import run_learn_benchmark
 from assemblylearn.bench.sim import run_sim_benchmark
 from assemblylearn.sim.scenario import load_scenario
 
@@ -34,8 +35,10 @@ def main() -> int:
                             progress=lambda m: print(f"  sim: {m}", file=sys.stderr))
     print("  demos: 4 subjects on 2 workers", file=sys.stderr)
     demos = run_demos_benchmark(subjects=4, workers=2)
+    print("  learn: 5 demonstrations × 6 DoF × 10 s", file=sys.stderr)
+    learn = run_learn_benchmark()
     if args.json:
-        print(json.dumps({"sim": res, "demos": demos}, sort_keys=True))
+        print(json.dumps({"sim": res, "demos": demos, "learn": learn}, sort_keys=True))
         return 0
     print(f"bench sim (median of {args.repeats} runs of the scripted assembly, layout 0)")
     laws = ("shaped", "franka")
@@ -49,6 +52,9 @@ def main() -> int:
     print(f"  {demos['demonstrations_per_minute']:.0f} demonstrations/min; the paper's set "
           f"(225) in {demos['paper_set_minutes']:.2f} min (target < 5); "
           f"{demos['real_time_factor']:.0f}× real time")
+    print()
+    print(f"bench learn: {learn['seconds']:.3f} s for 5 demonstrations × 6 DoF × 10 s at 1 kHz "
+          f"(target < 0.5 s)")
     return 0
 
 

@@ -29,3 +29,8 @@ class DemonstrationError(AssemblyLearnError):
 
 class LearningError(AssemblyLearnError):
     """Demonstrations cannot be learned from (too few, too short, unequal rates, NaN, ...)."""
+
+
+class OptimizationError(AssemblyLearnError):
+    """An optimization cannot start or go on: bad space or budget, unknown optimizer, or a
+    trial store that belongs to another run or is damaged; the message says which and where."""

@@ -23,7 +23,7 @@ from assemblylearn.errors import ConfigError
 Selection = Literal["hmm", "hmm+consistency"]
 SELECTIONS: tuple[Selection, ...] = ("hmm", "hmm+consistency")
 Topology = Literal["left-right", "ergodic"]
-SplineRule = Literal["gcv", "fixed"]
+SplineRule = Literal["gcv", "cutoff", "fixed"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,10 +55,13 @@ class LearningConfig:
     seed: seeds the LBG split perturbations (the only random draw of the chain).
     selection: ``hmm`` (the paper's rule: the maximum log-likelihood) or
         ``hmm+consistency`` (also penalises a demonstration that strays from the others).
-    consistency_weight: weight of that penalty [nats per sub-interval per squared unit of
-        relative deviation above the median]; see ``assemblylearn.learning.selection``.
-    spline_rule: ``gcv`` (generalised cross-validation chooses the smoothing parameter) or
-        ``fixed`` (``spline_lam_s3`` is used as given).
+    consistency_weight, consistency_threshold: that penalty is ``w · n_subintervals ·
+        max(0, r − r0)²`` [nats], r a demonstration's distance from the others relative to
+        the typical one's; see ``assemblylearn.learning.selection``.
+    spline_rule: ``gcv`` (generalised cross-validation chooses the smoothing parameter),
+        ``cutoff`` (λ that halves the amplitude at ``spline_cutoff_hz``) or ``fixed``
+        (``spline_lam_s3`` as given).
+    spline_cutoff_hz: the half-amplitude frequency [Hz] of the ``cutoff`` rule.
     spline_lam_s3: the smoothing parameter λ [s³] of ``Σ (y − f)² + λ ∫ f''² dt`` for the
         ``fixed`` rule.
     spline_block_s: the spline is fitted to means over blocks of this duration [s] (knots
@@ -80,7 +83,9 @@ class LearningConfig:
     seed: int = 0
     selection: Selection = "hmm"
     consistency_weight: float = 1.0
+    consistency_threshold: float = 1.5
     spline_rule: SplineRule = "gcv"
+    spline_cutoff_hz: float = 3.0
     spline_lam_s3: float = 1e-6
     spline_block_s: float = 0.01
 
@@ -110,8 +115,12 @@ class LearningConfig:
                 f"selection must be one of {SELECTIONS}, got {self.selection!r}")
         require(self.consistency_weight >= 0,
                 f"consistency_weight must be >= 0, got {self.consistency_weight}")
-        require(self.spline_rule in ("gcv", "fixed"),
-                f"spline_rule must be 'gcv' or 'fixed', got {self.spline_rule!r}")
+        require(self.consistency_threshold >= 0,
+                f"consistency_threshold must be >= 0, got {self.consistency_threshold}")
+        require(self.spline_rule in ("gcv", "cutoff", "fixed"),
+                f"spline_rule must be 'gcv', 'cutoff' or 'fixed', got {self.spline_rule!r}")
+        require(self.spline_cutoff_hz > 0,
+                f"spline_cutoff_hz must be > 0, got {self.spline_cutoff_hz}")
         require(self.spline_lam_s3 > 0, f"spline_lam_s3 must be > 0, got {self.spline_lam_s3}")
         require(self.spline_block_s >= 0, f"spline_block_s must be >= 0, got {self.spline_block_s}")
 

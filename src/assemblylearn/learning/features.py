@@ -14,9 +14,19 @@ For every sub-interval the feature vector is
   the time; with the level kept, 0–3 %).
 
 The spectra are one ``scipy.signal.ShortTimeFFT`` with hop = window = L (non-overlapping
-slices, one per sub-interval) and constant detrending. Each of the ``n_bins + 1``
-features is then z-scored over all segments of all demonstrations of that DoF, so that
-the codebook's Euclidean distance weighs every feature alike whatever the DoF's units.
+slices, one per sub-interval) and constant detrending.
+
+Scaling makes the features unitless and sets what each weighs in the codebook's Euclidean
+distance: over all segments of all demonstrations of the DoF, each spectrum bin is
+centred and the spectrum as a whole divided by one spread (the root mean of the bins'
+variances), and the mean is z-scored. Scaling every bin to unit variance instead (a
+z-score per feature) would blow up the bins where the DoF has only tremor (8–12 Hz falls
+in bins 2–4 of 312 ms sub-intervals): their spread is the differing tremor of the
+demonstrations, which would then decide the symbols of every resting segment and split
+the demonstrations into tremor "styles": in a trial on synthetic sets (``synthetic``), a
+pausing demonstration was then selected in up to 6 % of sets per DoF, against at most 2 %
+with one spread. With one spread, a bin weighs what it varies: the motion's bins most, a
+tremor burst (five times the normal tremor) still visibly.
 """
 
 from __future__ import annotations
@@ -28,9 +38,9 @@ from scipy.signal.windows import hann
 
 FloatArray = NDArray[np.float64]
 
-# A feature whose spread over all segments is below this is constant (e.g. a DoF that
-# never moves): it is centred but not scaled, so it contributes nothing instead of
-# amplifying rounding noise. 1e-12 is far below any physical level in m or rad.
+# A feature (or the spectrum) whose spread over all segments is below this is constant
+# (e.g. a DoF that never moves): it is centred but not scaled, so it contributes nothing
+# instead of amplifying rounding noise. 1e-12 is far below any physical level in m or rad.
 _CONSTANT_FEATURE_STD = 1e-12
 
 
@@ -82,8 +92,19 @@ def zscore(features: FloatArray) -> FloatArray:
     return (features - mean) / std
 
 
+def scale_features(features: FloatArray) -> FloatArray:
+    """The module's scaling: spectrum bins centred and divided by one common spread, the
+    level (last feature) z-scored. Same shape as ``features``, (..., n_bins + 1)."""
+    spec = features[..., :-1]
+    flat = spec.reshape(-1, spec.shape[-1])                              # (n_demos 32, n_bins)
+    spread = float(np.sqrt(flat.var(axis=0).mean()))
+    spread = spread if spread > _CONSTANT_FEATURE_STD else 1.0
+    return np.concatenate([(spec - flat.mean(axis=0)) / spread, zscore(features[..., -1:])],
+                          axis=-1)
+
+
 def dof_features(signals: FloatArray, *, n_subintervals: int, n_bins: int,
                  rate_hz: float) -> FloatArray:
-    """The z-scored feature sequences of one DoF, shape (n_demos, n_subintervals, n_bins + 1)."""
-    return zscore(raw_features(signals, n_subintervals=n_subintervals, n_bins=n_bins,
-                               rate_hz=rate_hz))
+    """The scaled feature sequences of one DoF, shape (n_demos, n_subintervals, n_bins + 1)."""
+    return scale_features(raw_features(signals, n_subintervals=n_subintervals, n_bins=n_bins,
+                                       rate_hz=rate_hz))

@@ -24,7 +24,9 @@ What hmmlearn does by default, and what is done here instead:
 * hmmlearn's log messages (non-convergence, too few data) are kept with the model rather
   than printed.
 
-The forward algorithm used by ``score`` is hmmlearn's ("scaling" implementation).
+Baum–Welch runs hmmlearn's scaled forward-backward passes (the faster ones); ``score`` is
+hmmlearn's forward algorithm in log space, which returns −inf for a sequence the model
+cannot emit instead of raising.
 """
 
 from __future__ import annotations
@@ -130,7 +132,10 @@ class SymbolHMM:
         if seq.size and (seq.min() < 0 or seq.max() >= self.n_symbols):
             raise ValueError(f"symbols must lie in [0, {self.n_symbols}), got "
                              f"[{seq.min()}, {seq.max()}]")
-        with _collect_hmmlearn_log():
+        # the log-space forward pass: a sequence the model cannot emit (a symbol no state
+        # emits) scores -inf there, where the scaled pass raises on the underflow
+        self.model.implementation = "log"
+        with _collect_hmmlearn_log(), np.errstate(divide="ignore"):
             return float(self.model.score(seq))
 
 
@@ -210,4 +215,5 @@ def fit_hmm(sequences: IntArray, n_symbols: int, *, n_states: int, topology: str
     history = list(monitor.history)
     converged = len(history) >= 2 and history[-1] - history[-2] < tol
     return SymbolHMM(model=model, n_iter=int(monitor.iter), converged=bool(converged),
-                     repaired_states=tuple(sorted(repaired)), log_messages=tuple(messages))
+                     repaired_states=tuple(sorted(repaired)),
+                     log_messages=tuple(dict.fromkeys(messages)))

@@ -121,7 +121,8 @@ class SubtaskLearning:
         The demonstrations on the common grid [m, rad].
     dofs : dict DoF name → DofSelection
     raw : array, shape (n, 6)
-        The recomposed selection: DoF j of demonstration ``dofs[j].selected`` [m, rad].
+        The recomposed selection: column j is DoF j of demonstration ``dofs[name].selected``
+        [m, rad].
     smoothed : dict DoF name → SmoothedSignal
     trajectory : NominalTrajectory
         The smoothed nominal setpoint and its learning report.
@@ -177,7 +178,8 @@ def learn_subtask(demos: Sequence[Demonstration], config: LearningConfig | None 
     raw = np.stack([poses[dofs[name].selected, :, j] for j, name in enumerate(DOF_NAMES)],
                    axis=1)                                                  # (n, 6)
     smoothed = {name: smooth_signal(raw[:, j], rate_hz=rate, rule=cfg.spline_rule,
-                                    lam_s3=cfg.spline_lam_s3, block_s=cfg.spline_block_s)
+                                    lam_s3=cfg.spline_lam_s3, cutoff_hz=cfg.spline_cutoff_hz,
+                                    block_s=cfg.spline_block_s)
                 for j, name in enumerate(DOF_NAMES)}
     pose = np.stack([smoothed[name].values for name in DOF_NAMES], axis=1)  # (n, 6)
     n = pose.shape[0]
@@ -188,6 +190,9 @@ def learn_subtask(demos: Sequence[Demonstration], config: LearningConfig | None 
         "tied": {k: list(v.tied) for k, v in dofs.items()},
         "hmm_iterations": {k: v.hmm.n_iter for k, v in dofs.items()},
         "hmm_converged": {k: v.hmm.converged for k, v in dofs.items()},
+        "hmm_messages": {k: list(v.hmm.log_messages) for k, v in dofs.items() if v.hmm.log_messages},
+        "hmm_repaired_states": {k: list(v.hmm.repaired_states) for k, v in dofs.items()
+                                if v.hmm.repaired_states},
         "smoothing": {k: {"rule": s.rule, "lam_s3": s.lam_s3, "effective_dof": s.effective_dof,
                           "block_samples": s.block_samples, "rms_deviation": s.rms_deviation,
                           "peak_acc_raw": s.peak_acc_raw, "peak_acc_smooth": s.peak_acc_smooth,
@@ -214,6 +219,7 @@ class SkillLearning:
         The demonstrations file (or ``<memory>``).
     config : LearningConfig
     subtasks : dict subtask → SubtaskLearning, in SUBTASKS order
+    demonstrations : dict subtask → the demonstrations learned from, in index order
     skill : NominalSkill
     """
 
@@ -221,6 +227,7 @@ class SkillLearning:
     source: str
     config: LearningConfig
     subtasks: dict[str, SubtaskLearning]
+    demonstrations: dict[str, tuple[Demonstration, ...]]
     skill: NominalSkill
 
     def report(self) -> dict[str, Any]:
@@ -278,4 +285,4 @@ def learn_skill(demos: str | Path | Sequence[Demonstration], config: LearningCon
                          subtasks={s: r.trajectory for s, r in learned.items()},
                          provenance={"demonstrations": source, "learning": to_mapping(cfg)})
     return SkillLearning(subject=subjects[0], source=source, config=cfg, subtasks=learned,
-                         skill=skill)
+                         demonstrations={s: tuple(by_subtask[s]) for s in learned}, skill=skill)

@@ -9,17 +9,19 @@ and each demonstration is scored by its log-likelihood under it. Then a rule pic
     The demonstration of maximum log-likelihood ℓ_i.
 
 ``hmm+consistency``
-    The maximum of ``ℓ_i − w · n_subintervals · max(0, r_i − 1)²``. ``r_i`` is the
-    demonstration's RMS distance from the sample-wise median of all demonstrations, divided
-    by the median of that distance over the demonstrations: ≈ 1 for a typical member, and
-    large for one that strays from the others (an offset a whole demonstration long, which
-    the HMM cannot see since its spectra are of mean-removed segments and its levels are
-    quantised relative to all demonstrations). Only the excess over the typical (r > 1) is
-    penalised, so the HMM's order among consistent demonstrations stands, and the penalty is
-    per sub-interval like ℓ (a sum over ``n_subintervals`` observations). With w = 1 a
-    demonstration twice as far from the median as the typical one pays 32 nats, more than
-    the HMM's usual margins; one 10 % farther pays 0.3 nats. The median trajectory and the
-    median distance are robust to one outlying demonstration among five.
+    The maximum of ``ℓ_i − w · n_subintervals · max(0, r_i − r0)²`` (defaults w = 1,
+    r0 = 1.5). ``r_i = d_i / median(d)``, with d_i the distance demonstration i keeps from
+    the others (``relative_deviation``: the median over the others of the lower quartile
+    over time of the pointwise distance): ≈ 1 for a typical member, large for one that
+    stays away from the rest, as an offset a whole demonstration long does. The HMM cannot
+    see such an offset: its spectra are of mean-removed segments, and its levels are
+    z-scored over all demonstrations, so a shifted demonstration's symbols are those of its
+    neighbours in level. Only a distance well above the typical one (r > r0) is penalised,
+    so the HMM's order among consistent demonstrations stands; the penalty is per
+    sub-interval like ℓ (a sum over ``n_subintervals`` observations). On synthetic sets
+    (``synthetic``), good demonstrations have r < 2 in 95 % of cases, offset ones (10 % of
+    the range) r ≈ 7–11 (median per DoF) and r > 2.7 in 95 %: r = 3 costs 72 nats, far
+    beyond the HMM's usual margins of a few nats, and r = 1.8 costs 3 nats.
 
 Ties: identical symbol sequences have identical log-likelihoods, and ``argmax`` would
 silently take the first. Scores within ``tie_tol`` of the best are tied, and the tie goes
@@ -78,24 +80,39 @@ class DofSelection:
     hmm: SymbolHMM
 
 
-def relative_deviation(signals: FloatArray) -> FloatArray:
-    """r_i: RMS distance of demonstration i from the sample-wise median, over the median
-    of those distances. ``signals``: shape (n_demos, n_samples); returns shape (n_demos,).
+# the lower quartile: demonstrations rest (or move slowly) for well over a quarter of a
+# subtask's recording, where timing differences vanish and only a displacement remains
+QUANTILE = 0.25
 
-    If the median distance is 0 (most demonstrations identical), any demonstration that
-    differs at all gets a large finite r instead of an infinite one.
+
+def relative_deviation(signals: FloatArray) -> FloatArray:
+    """r_i = d_i / median(d): how far demonstration i keeps from the others, relative to
+    the typical demonstration. ``signals``: shape (n_demos, n_samples); returns (n_demos,).
+
+    d_i is the median over the other demonstrations j of ``D_ij``, the lower quartile over
+    time of |x_i(t) − x_j(t)|: the distance the two keep for at least a quarter of the time
+    (at rest, at the same place). Timing differences, which make demonstrations differ while
+    they move, hardly reach it; an offset shifts every sample, so it does. If the median of d
+    is 0 (most demonstrations identical), any demonstration that differs at all gets a large
+    finite r instead of an infinite one.
     """
     x = np.asarray(signals, dtype=np.float64)
-    centre = np.median(x, axis=0)                                         # (n_samples,)
-    dist = np.sqrt(np.mean((x - centre) ** 2, axis=1))                    # (n_demos,)
+    n = x.shape[0]
+    pair = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            pair[i, j] = pair[j, i] = np.quantile(np.abs(x[i] - x[j]), QUANTILE)
+    others = ~np.eye(n, dtype=bool)
+    dist = np.array([np.median(pair[i, others[i]]) for i in range(n)])      # (n_demos,)
     span = float(np.ptp(x)) if x.size else 0.0
     floor = 1e-12 * max(span, 1.0)
     return dist / max(float(np.median(dist)), floor)
 
 
-def consistency_penalty(deviation: FloatArray, *, weight: float, n_subintervals: int) -> FloatArray:
-    """``w · n_subintervals · max(0, r − 1)²`` [nats], shape of ``deviation``."""
-    return weight * n_subintervals * np.maximum(0.0, np.asarray(deviation) - 1.0) ** 2
+def consistency_penalty(deviation: FloatArray, *, weight: float, threshold: float,
+                        n_subintervals: int) -> FloatArray:
+    """``w · n_subintervals · max(0, r − r0)²`` [nats], shape of ``deviation``."""
+    return weight * n_subintervals * np.maximum(0.0, np.asarray(deviation) - threshold) ** 2
 
 
 def pick(score: FloatArray, distortion: FloatArray, *, tie_tol: float) -> tuple[int, tuple[int, ...]]:
@@ -109,14 +126,15 @@ def pick(score: FloatArray, distortion: FloatArray, *, tie_tol: float) -> tuple[
 
 
 def choose(log_likelihood: FloatArray, deviation: FloatArray, distortion: FloatArray, *,
-           rule: Selection, weight: float, n_subintervals: int, tie_tol: float
-           ) -> tuple[int, FloatArray, tuple[int, ...]]:
+           rule: Selection, weight: float, threshold: float, n_subintervals: int,
+           tie_tol: float) -> tuple[int, FloatArray, tuple[int, ...]]:
     """Apply selection ``rule``: (selected index, score, shape (n_demos,), tied indices)."""
     ll = np.asarray(log_likelihood, dtype=np.float64)
     if rule == "hmm":
         score = ll.copy()
     elif rule == "hmm+consistency":
-        score = ll - consistency_penalty(deviation, weight=weight, n_subintervals=n_subintervals)
+        score = ll - consistency_penalty(deviation, weight=weight, threshold=threshold,
+                                         n_subintervals=n_subintervals)
     else:
         raise ValueError(f"unknown selection rule {rule!r}")
     selected, tied = pick(score, distortion, tie_tol=tie_tol)
@@ -155,6 +173,7 @@ def select_dof(signals: FloatArray, *, rate_hz: float, config: LearningConfig,
     use = config.selection if rule is None else rule
     selected, score, tied = choose(ll, deviation, distortion, rule=use,
                                    weight=config.consistency_weight,
+                                   threshold=config.consistency_threshold,
                                    n_subintervals=config.n_subintervals,
                                    tie_tol=config.tie_tol_nats)
     return DofSelection(selected=selected, rule=use, log_likelihood=ll, score=score,

@@ -32,11 +32,20 @@ kπ/(N − 1). That change is positive semi-definite of rank 2, so by interlacin
 off by less than 2 (of N ≈ 1000 knots), and the residual is exact. GCV is minimised over
 log ρ on a grid from interpolation to the straight line (4 points per decade), then refined
 by bounded Brent search around the best grid point. The spline itself is then
-``make_smoothing_spline`` with that λ. ``fixed`` uses ``spline_lam_s3`` as given.
+``make_smoothing_spline`` with that λ.
+
+GCV assumes independent noise. Tremor is not: 8–12 Hz sampled at 1 kHz (or in 10 ms
+blocks) is a smooth curve, which GCV keeps as signal when the measurement noise is small.
+The ``cutoff`` rule removes it instead: away from the ends, the smoothing spline of
+densely sampled data is the filter ``1 / (1 + λ (2π f)⁴ / ω)``, ω the data weight per
+second (w / h, the sample rate however the samples are blocked), so ``λ = rate / (2π f_c)⁴``
+halves the amplitude at f_c (default 3 Hz: a 10 Hz tremor is cut to under 1 %, a 1 Hz
+motion keeps 99 %). ``fixed`` uses ``spline_lam_s3`` as given.
 
 The check. Peak acceleration of the raw selection (second differences at the sample rate)
-and of the spline (its second derivative at the sample times) are both reported; the spline
-must have the lower one, ``acceleration_reduced``.
+and of the spline (its second derivative at the sample times) are both reported, and
+``acceleration_reduced`` says whether the spline's is the lower (``assemblylearn learn``
+warns when it is not).
 """
 
 from __future__ import annotations
@@ -68,7 +77,7 @@ class SmoothedSignal:
     spline : scipy.interpolate.BSpline
     lam_s3 : float
         The smoothing parameter λ [s³].
-    rule : ``gcv`` or ``fixed``.
+    rule : ``gcv``, ``cutoff`` or ``fixed``.
     block_samples : int
         Samples per knot.
     effective_dof : float
@@ -158,16 +167,22 @@ def gcv_rho(y: FloatArray) -> tuple[float, float]:
     return rho, trace(rho)
 
 
+def cutoff_lambda(cutoff_hz: float, rate_hz: float) -> float:
+    """λ [s³] whose smoothing spline halves the amplitude at ``cutoff_hz`` (unit weights)."""
+    return rate_hz / (2.0 * np.pi * cutoff_hz) ** 4
+
+
 def smooth_signal(y: FloatArray, *, rate_hz: float, rule: str = "gcv", lam_s3: float = 1e-6,
-                  block_s: float = 0.01) -> SmoothedSignal:
+                  cutoff_hz: float = 3.0, block_s: float = 0.01) -> SmoothedSignal:
     """Smooth one DoF sampled at ``rate_hz`` from t = 0, ``y``: shape (n,) [m or rad].
 
-    ``rule``: ``gcv`` or ``fixed`` (then ``lam_s3`` [s³]); ``block_s``: knot spacing [s].
+    ``rule``: ``gcv``, ``cutoff`` (then ``cutoff_hz``) or ``fixed`` (then ``lam_s3`` [s³]);
+    ``block_s``: knot spacing [s].
     """
     y = np.asarray(y, dtype=np.float64)
     n = y.shape[0]
-    if rule not in ("gcv", "fixed"):
-        raise ValueError(f"spline rule must be 'gcv' or 'fixed', got {rule!r}")
+    if rule not in ("gcv", "cutoff", "fixed"):
+        raise ValueError(f"spline rule must be 'gcv', 'cutoff' or 'fixed', got {rule!r}")
     if n < _MIN_KNOTS:
         raise ValueError(f"smoothing needs at least {_MIN_KNOTS} samples, got {n}")
     if not np.all(np.isfinite(y)):
@@ -185,7 +200,7 @@ def smooth_signal(y: FloatArray, *, rate_hz: float, rule: str = "gcv", lam_s3: f
         rho, dof = gcv_rho(knots_y)
         lam = rho * weight * h**3
     else:
-        lam = float(lam_s3)
+        lam = float(lam_s3) if rule == "fixed" else cutoff_lambda(cutoff_hz, rate_hz)
         rho = lam / (weight * h**3)
         dof = 2.0 + float(np.sum(1.0 / (1.0 + rho * nu)))
     spline = make_smoothing_spline(knots_t, knots_y, w=np.full(knots_y.shape[0], weight), lam=lam)

@@ -1,0 +1,117 @@
+"""``assemblylearn learn`` and ``assemblylearn bench learn``.
+
+``learn F.h5 --out RUN/skill-ID.h5 [--plot F.png] [--selection hmm|hmm+consistency]
+[--config LEARN.toml] [--json]`` learns one subject's nominal skill from its
+demonstrations file and writes it; with ``--json`` it prints one JSON object: per subtask
+and DoF the selected demonstration (0-based, in file order) and every demonstration's
+log-likelihood, how smoothing went, and where the skill was written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Any, NoReturn
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from assemblylearn.errors import AssemblyLearnError
+
+_err = Console(stderr=True)
+_out = Console()
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+
+
+def _fail(exc: AssemblyLearnError) -> NoReturn:
+    _err.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
+    raise typer.Exit(code=2)
+
+
+def _write_json(result: dict[str, Any]) -> None:
+    sys.stdout.write(json.dumps(result, sort_keys=True) + "\n")
+
+
+def learn(
+    demos: Annotated[Path, typer.Argument(help="A subject's demonstrations file (HDF5).")],
+    out: Annotated[Path, typer.Option(help="Where to write the nominal skill, e.g. RUN/skill-ID.h5.")],
+    plot: Annotated[Path | None, typer.Option(help="Also draw the paper's Fig. 3 to this PNG.")] = None,
+    selection: Annotated[str | None, typer.Option(
+        help="Selection rule: hmm (the paper's) or hmm+consistency; default: the config's.")] = None,
+    config: Annotated[Path | None, typer.Option(
+        help="Learning settings (TOML, keys at the top or under [learning]).")] = None,
+    as_json: JsonOpt = False,
+) -> None:
+    """Learn a subject's nominal skill: per DoF the most consistent demonstration, smoothed."""
+    from assemblylearn.learning.config import SELECTIONS, LearningConfig, load_learning_config
+    from assemblylearn.learning.learner import learn_skill
+    from assemblylearn.skill.nominal import save_nominal_skill
+
+    try:
+        cfg = LearningConfig() if config is None else load_learning_config(config)
+        if selection is not None:
+            if selection not in SELECTIONS:
+                raise AssemblyLearnError(f"--selection must be one of {list(SELECTIONS)}, "
+                                         f"got {selection!r}")
+            cfg = dataclasses.replace(cfg, selection=selection)
+        with _err.status(f"learning from {demos}"):
+            learning = learn_skill(demos, cfg)
+        save_nominal_skill(learning.skill, out)
+        result = learning.report()
+        result["out"] = str(out)
+        if plot is not None:
+            from assemblylearn.learning.plot import plot_learning
+
+            with _err.status(f"drawing {plot}"):
+                result["plot"] = str(plot_learning(learning, plot))
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    for sub, dofs in result["smoothing"].items():
+        for dof, s in dofs.items():
+            if not s["acceleration_reduced"]:
+                _err.print(f"warning: {sub} {dof}: smoothing did not lower the peak acceleration "
+                           f"({s['peak_acc_smooth']:.3g} vs {s['peak_acc_raw']:.3g})")
+    if as_json:
+        _write_json(result)
+        return
+    table = Table(title=f"learn: subject {result['subject']} ({result['selection']}) → {out}")
+    table.add_column("subtask")
+    table.add_column("DoF")
+    table.add_column("selected", justify="right")
+    table.add_column("log-likelihood per demonstration [nats]")
+    for sub, sel in result["selected"].items():
+        for dof, idx in sel.items():
+            lls = result["log_likelihood"][sub][dof]
+            table.add_row(sub, dof, str(idx), "  ".join(f"{v:.1f}" for v in lls))
+    _out.print(table)
+    _err.print(f"learned in {result['seconds']:.2f} s")
+
+
+def bench_learn(
+    repeats: Annotated[int, typer.Option(min=1, help="Timed runs; the median is reported.")] = 5,
+    as_json: JsonOpt = False,
+) -> None:
+    """Learning speed: 5 demonstrations × 6 DoF × 10 s at 1 kHz (target < 0.5 s, one core)."""
+    from assemblylearn.bench.learn import run_learn_benchmark
+
+    with _err.status("benchmarking learning"):
+        res = run_learn_benchmark(repeats=repeats)
+    if as_json:
+        _write_json(res)
+        return
+    table = Table(title=f"bench learn (median of {repeats}, one core)")
+    table.add_column("key")
+    table.add_column("value", justify="right")
+    for k, v in res.items():
+        table.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    _out.print(table)
+
+
+def register(app: typer.Typer, bench_app: typer.Typer) -> None:
+    """Add ``learn`` to ``app`` and ``learn`` to ``bench_app``."""
+    app.command("learn")(learn)
+    bench_app.command("learn")(bench_learn)
