@@ -7,12 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.robot import rotations
 from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scripted import scripted_plans
+from assemblylearn.sim.scripted import scripted_nominal_skill
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
+from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill, shifted_setpoint
 
 
@@ -43,16 +42,7 @@ def test_wiggle_is_added_over_the_subtask() -> None:
 
 
 def _scripted_nominal(sim: Simulator, paper) -> NominalSkill:
-    """A nominal skill made of the scripted trial's setpoints (no learning involved)."""
-    plans = scripted_plans(sim, paper.trial)
-    trajs = {}
-    for p in plans:
-        sp = p.setpoint
-        trajs[p.subtask] = NominalTrajectory(
-            subtask=p.subtask, rate_hz=1 / sp.dt_s, t_s=np.arange(sp.n_samples) * sp.dt_s,
-            pos_m=sp.pos, quat_wxyz=sp.quat, selected=dict.fromkeys(DOF_NAMES, 0),
-            log_likelihood={d: (0.0,) for d in DOF_NAMES})
-    return NominalSkill(subject="scripted", subtasks=trajs)
+    return scripted_nominal_skill(sim, paper.trial)
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 import typer
 from rich.console import Console
@@ -256,6 +256,84 @@ def bench_demos(
     _emit(res, as_json, "bench demos")
 
 
+@app.command("optimize")
+def optimize(
+    run: Annotated[Path, typer.Argument(help="The run directory (with skill-ID.h5).")],
+    subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
+    budget: Annotated[str, typer.Option(help="Trials of stage 1, stage 2, pushing.")] = "60,50,30",
+    optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
+    seed: Annotated[int, typer.Option(help="Seed of the optimizers.")] = 0,
+    config: Annotated[Path | None, typer.Option(
+        help="TOML file with an [optimization] table (ranges, gains, engines).")] = None,
+    resume: Annotated[bool, typer.Option(help="Continue a killed optimization.")] = False,
+    as_json: JsonOpt = False,
+) -> None:
+    """Optimize insertion (two stages) and pushing by trials on the simulated cell."""
+    import dataclasses
+
+    from rich.progress import BarColumn, Progress, TextColumn
+
+    from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.optimization.config import OptimizationConfig, load_optimization_config
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.skill.nominal import load_nominal_skill
+    from assemblylearn.skill.optimized import save_optimized_parameters
+
+    rd = RunDir(run)
+    try:
+        parts = budget.split(",")
+        if len(parts) != 3 or not all(p.strip().lstrip("-").isdigit() for p in parts):
+            raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
+                                     f"got {budget!r}")
+        b1, b2, b3 = (int(p) for p in parts)
+        base = OptimizationConfig() if config is None else load_optimization_config(config)
+        try:
+            cfg = dataclasses.replace(
+                base, optimizer=cast(Any, optimizer), seed=seed,
+                stage1=dataclasses.replace(base.stage1, budget=b1),
+                stage2=dataclasses.replace(base.stage2, budget=b2),
+                push=dataclasses.replace(base.push, budget=b3))
+        except ValueError as exc:
+            raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
+        info = rd.read_info()
+        sc = load_scenario(info["scenario"])
+        if not subject.isdigit():
+            raise AssemblyLearnError(f"--subject must be a subject ID like 00, got {subject!r}")
+        nominal = load_nominal_skill(rd.skill(subject))
+        missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
+        if missing:
+            raise AssemblyLearnError(f"{rd.skill(subject)}: the skill lacks subtask(s) {missing}")
+        total = b1 + b2 + b3
+        with Progress(TextColumn("{task.description}"), BarColumn(),
+                      TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
+                      console=err_console, transient=as_json) as bar:
+            task = bar.add_task(f"subject {subject}", total=total, best="–")
+            offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2}
+
+            def progress(stage: str, p: Any) -> None:
+                bar.update(task, completed=offsets[stage] + p.n_done,
+                           description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
+
+            res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
+                                   cfg=cfg, directory=rd.optimization(subject), resume=resume,
+                                   progress=progress)
+        save_optimized_parameters(rd.skill(subject), res["parameters"],
+                                  {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
+                                   "best": {k: v["best_value"] for k, v in res["stages"].items()},
+                                   "skipped": res["skipped"]})
+        fig = stage_figure(res, rd.optimization(subject) / "costs.png",
+                           title=f"subject {subject}, {optimizer}")
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    out = {"subject": subject, "optimizer": optimizer, "seed": seed, "trials": res["trials"],
+           "best": {k: v["best_value"] for k, v in res["stages"].items()},
+           "best_params": {k: v["best_params"] for k, v in res["stages"].items()},
+           "skipped": res["skipped"], "figure": str(fig),
+           "resumed_trials": sum(v["n_resumed"] for v in res["stages"].values())}
+    _emit(out, as_json, "optimize")
+
+
 @app.command("execute")
 def execute(
     run: Annotated[Path, typer.Argument(help="The run directory (made by demos synth).")],
@@ -301,6 +379,28 @@ def execute(
     if not as_json:
         res = {k: v for k, v in res.items() if k != "repetitions"}
     _emit(res, as_json, f"execute {skill}")
+
+
+@bench_app.command("bo")
+def bench_bo(as_json: JsonOpt = False) -> None:
+    """Seconds per BO suggestion (100 observations, 10-D) and simulated trials per minute."""
+    from assemblylearn.bench.bo import run_bo_benchmark, run_trials_benchmark
+
+    with err_console.status("timing BO suggestions"):
+        res = run_bo_benchmark()
+    with err_console.status("timing simulated trials"):
+        res.update(run_trials_benchmark())
+    res.pop("suggestion_seconds", None)
+    _emit(res, as_json, "bench bo")
+
+
+def _register_learning() -> None:
+    from assemblylearn.cli.learn_cmd import register as register_learn
+
+    register_learn(app, bench_app)
+
+
+_register_learning()
 
 
 def main() -> None:

@@ -31,7 +31,7 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
     Each repetition's subtask records go to ``out_dir/rep-NN-SUBTASK.h5`` when given.
     """
     wall0 = time.perf_counter()
-    outcomes = []
+    outcomes: list[dict[str, Any]] = []
     sim_time = 0.0
     for rep in range(first_rep, first_rep + reps):
         layout = scenario.execution_layout(seed, subject, rep)

@@ -15,7 +15,9 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.config import require
+from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import TrialRecord
 from assemblylearn.skill.trajectory import min_jerk, with_psi_wiggle
@@ -83,6 +85,20 @@ def scripted_plans(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: flo
                     engagement_m=cfg.insert_engagement_m, law=law),
         SubtaskPlan(subtask="push", setpoint=push, stiffness=push_stiff, goal="seat", law=law),
     ]
+
+
+def scripted_nominal_skill(sim: Simulator, cfg: ScriptedTrialConfig) -> NominalSkill:
+    """The scripted plans as a nominal skill (no demonstrations, no learning): a reference
+    skill for tests and benchmarks of what runs on top of a nominal skill."""
+    trajs = {}
+    for p in scripted_plans(sim, cfg):
+        sp = p.setpoint
+        trajs[p.subtask] = NominalTrajectory(
+            subtask=p.subtask, rate_hz=1 / sp.dt_s,
+            t_s=np.arange(sp.n_samples, dtype=np.float64) * sp.dt_s,
+            pos_m=sp.pos, quat_wxyz=sp.quat, selected=dict.fromkeys(DOF_NAMES, 0),
+            log_likelihood={d: (0.0,) for d in DOF_NAMES}, details={"source": "scripted"})
+    return NominalSkill(subject="scripted", subtasks=trajs)
 
 
 def run_scripted_trial(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: float = 0.0,

@@ -1,0 +1,262 @@
+"""The three optimizations of one subject on the simulated cell, chained (paper §V-D).
+
+Insertion stage 1 (x, y, ψ of the insertion setpoint) → stage 2 (x, y, ψ around stage 1's
+best, final depth z, stiffness) → pushing (final depth below the learned push's final
+pose, K_z, wiggle α, at stage 2's x, y, ψ) → the optimized skill, saved beside the
+nominal one. The approach is executed,
+not optimized, as in the paper.
+
+Every trial starts where its subtask starts: the robot returns there after each trial
+(the simulator restores the state it had), except the installed gear, which a real
+cell leaves wherever the previous push turned it: each pushing trial meets it at a tooth
+phase drawn from the trial's parameters (so a resumed trial sees the same phase).
+
+Each stage has its own trial store (``optimization/ID/stage1`` …), so a killed
+optimization resumes in the stage it was in, and finished stages are not run again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.costs import insertion_cost, pushing_cost
+from assemblylearn.optimization.engine import derived_seed, make_engine
+from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
+from assemblylearn.optimization.space import (
+    SearchSpace,
+    insertion_stage1_space,
+    insertion_stage2_space,
+    pushing_space,
+    stiffness_from_params,
+)
+from assemblylearn.optimization.store import StoreHeader, TrialStore
+from assemblylearn.optimization.trial import TrialOutcome, outcome_from_record
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.scenario import Scenario
+from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.nominal import NominalSkill
+from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
+
+STAGES = ("stage1", "stage2", "push")
+# the repetition index of the layout the optimization runs at: the parts as placed for
+# autonomous work, with one draw of the per-repetition jitter
+OPTIMIZATION_REPETITION = 1_000_000
+
+
+def optimization_layout(scenario: Scenario, seed: int, subject: int) -> Layout:
+    return scenario.execution_layout(seed, subject, OPTIMIZATION_REPETITION)
+
+
+def _phase_of(params: dict[str, float], pitch_rad: float) -> float:
+    """A tooth phase in [-pitch/2, pitch/2) that depends only on the trial's parameters."""
+    text = ",".join(f"{k}={params[k]!r}" for k in sorted(params))
+    u = int(hashlib.sha256(text.encode()).hexdigest()[:12], 16) / 16**12
+    return (u - 0.5) * pitch_rad
+
+
+class SubjectOptimization:
+    """The simulated cell of one subject at its optimization layout, and the objectives."""
+
+    def __init__(self, scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
+                 cfg: OptimizationConfig) -> None:
+        self.scenario, self.nominal, self.cfg = scenario, nominal, cfg
+        self.sim = Simulator(scenario.sim_config(), optimization_layout(scenario, seed, subject))
+        self.k_default = scenario.control.stiffness()
+        self.skill = Skill(nominal=nominal)
+        approach = run_skill(self.skill, self.sim, default_stiffness=self.k_default,
+                             subtasks=["approach"])
+        if not approach[-1].succeeded:
+            raise OptimizationError(f"subject {subject}: the nominal approach failed "
+                                    f"({approach[-1].reason}); nothing to optimize from")
+        self.insert_start = self.sim.snapshot()
+        self.insert_final = nominal["insert"].final_pose  # x, y, z, φ, θ, ψ
+        self.push_final = nominal["push"].final_pose
+
+    # --------------------------------------------------------------- parameters
+    def insert_parameters(self, params: dict[str, float]) -> SubtaskParameters:
+        xf = self.insert_final
+        return SubtaskParameters(
+            dx_m=params["x_m"] - xf[0], dy_m=params["y_m"] - xf[1],
+            dpsi_rad=params["psi_rad"] - xf[5],
+            dz_final_m=params.get("z_m", xf[2]) - xf[2],
+            stiffness=_six(stiffness_from_params(params, self.k_default)))
+
+    def push_parameters(self, params: dict[str, float], insert_best: dict[str, float]
+                        ) -> SubtaskParameters:
+        """The push at stage 2's x, y, ψ and stiffness, with its own depth, K_z and α."""
+        pf = self.push_final
+        k = stiffness_from_params(insert_best, self.k_default)
+        k[2] = params["k_z_n_per_m"]
+        return SubtaskParameters(
+            dx_m=insert_best["x_m"] - pf[0], dy_m=insert_best["y_m"] - pf[1],
+            dpsi_rad=insert_best["psi_rad"] - pf[5], dz_final_m=params["z_m"] - pf[2],
+            stiffness=_six(k),
+            wiggle_amplitude_rad=params["alpha_rad"],
+            wiggle_omega_rad_s=self.cfg.push.omega_rad_per_s)
+
+    # --------------------------------------------------------------- objectives
+    def insert_objective(self, params: dict[str, float]) -> TrialOutcome:
+        self.sim.restore(self.insert_start)
+        skill = self.skill.with_parameters("insert", self.insert_parameters(params))
+        rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+                        subtasks=["insert"])[-1]
+        return outcome_from_record(rec, lambda r: insertion_cost(r, self.cfg.insertion_cost))
+
+    def push_start(self, insert_best: dict[str, float]) -> tuple[np.ndarray, str]:
+        """The state after the best insertion, where every pushing trial starts, and ""
+        or why that insertion did not put the gear on the shaft."""
+        self.sim.restore(self.insert_start)
+        skill = self.skill.with_parameters("insert", self.insert_parameters(insert_best))
+        rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+                        subtasks=["insert"])[-1]
+        return self.sim.snapshot(), "" if rec.succeeded else rec.reason
+
+    def push_objective(self, start: np.ndarray, insert_best: dict[str, float]
+                       ) -> Callable[[dict[str, float]], TrialOutcome]:
+        pitch = self.scenario.scene.gear.pitch_angle_rad
+
+        def objective(params: dict[str, float]) -> TrialOutcome:
+            self.sim.restore(start)
+            self.sim.set_tooth_phase(_phase_of(params, pitch))
+            skill = self.skill.with_parameters("push", self.push_parameters(params, insert_best))
+            rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+                            subtasks=["push"])[-1]
+            return outcome_from_record(rec, lambda r: pushing_cost(r, self.cfg.push_cost))
+
+        return objective
+
+
+def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
+               cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
+               subject: int, progress: Callable[[str, LoopProgress], None] | None
+               ) -> OptimizationResult:
+    seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
+    header = StoreHeader(optimizer=cfg.optimizer, seed=seed, space=space,
+                         config_hash=cfg.stage_digest(stage),
+                         label=f"subject {subject}, {stage}")
+    engine = make_engine(cfg.optimizer, space, seed=seed, options=cfg.engine_options(stage=stage))
+    with TrialStore.open(directory / stage, header, resume=resume) as store:
+        return run_optimization(space, objective, engine, store, budget,
+                                progress=None if progress is None
+                                else (lambda p: progress(stage, p)))
+
+
+def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
+                     cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
+                     progress: Callable[[str, LoopProgress], None] | None = None
+                     ) -> dict[str, Any]:
+    """Run the three optimizations; returns per stage the trials' costs and the best,
+    and the optimized parameters per subtask (``insert``, ``push``)."""
+    directory = Path(directory)
+    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
+    xf = opt.insert_final
+    results: dict[str, OptimizationResult] = {}
+    s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1)
+    results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
+                                   cfg.stage1.budget, resume=resume, subject=subject,
+                                   progress=progress)
+    best1 = _best(results["stage1"], "stage1")
+    s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
+                                z_f_m=xf[2], cfg=cfg.stage2)
+    results["stage2"] = _run_stage("stage2", s2, opt.insert_objective, cfg, directory,
+                                   cfg.stage2.budget, resume=resume, subject=subject,
+                                   progress=progress)
+    best2 = _best(results["stage2"], "stage2")
+    start, insert_failure = opt.push_start(best2)
+    if insert_failure:
+        # no working insertion: a robot would not go on to push from the shaft's top
+        return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
+                        skipped={"push": f"the best insertion failed: {insert_failure}"})
+    # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
+    # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
+    # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
+    # the push could never press; the range is taken below the push's learned final pose.
+    s3 = pushing_space(z_opt_m=float(opt.push_final[2]), cfg=cfg.push)
+    results["push"] = _run_stage("push", s3, opt.push_objective(start, best2), cfg, directory,
+                                 cfg.push.budget, resume=resume, subject=subject,
+                                 progress=progress)
+    best3 = _best(results["push"], "push")
+    return _summary(opt, results, {"insert": opt.insert_parameters(best2),
+                                   "push": opt.push_parameters(best3, best2)}, skipped={})
+
+
+def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
+             parameters: dict[str, SubtaskParameters], skipped: dict[str, str]
+             ) -> dict[str, Any]:
+    return {
+        "parameters": parameters,
+        "skipped": skipped,
+        "stages": {s: {"values": r.values, "best_value": r.best.value if r.best else None,
+                       "best_params": dict(r.best.params) if r.best else None,
+                       "penalized": [t.penalized for t in r.trials],
+                       "statuses": [t.status for t in r.trials],
+                       "n_resumed": r.n_resumed, "n_rerun": r.n_rerun}
+                   for s, r in results.items()},
+        "trials": sum(len(r.trials) for r in results.values()),
+        "layout": dataclasses.asdict(opt.sim.layout),
+    }
+
+
+def _best(result: OptimizationResult, stage: str) -> dict[str, float]:
+    if result.best is None:
+        raise OptimizationError(f"{stage}: no finished trial")
+    return dict(result.best.params)
+
+
+def penalty_band(values: list[float]) -> tuple[float, float] | None:
+    """The range of J the penalised trials span, for the figures' shaded band."""
+    return (min(values), max(values)) if values else None
+
+
+def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
+    """The paper's Figs. 5 and 6: J per trial for each stage, penalised trials' band shaded,
+    the best trial circled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    stages = summary["stages"]
+    fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 3.4), squeeze=False)
+    for ax, (name, st) in zip(axes[0], stages.items(), strict=True):
+        v = np.asarray(st["values"], dtype=float)
+        pen = np.asarray(st["penalized"], dtype=bool)
+        k = np.arange(1, v.size + 1)
+        band = penalty_band(v[pen].tolist())
+        if band is not None:
+            ax.axhspan(band[0], band[1], color="tab:red", alpha=0.12, label="penalised trials")
+        ax.plot(k, v, "-", color="0.6", lw=0.8)
+        ax.plot(k[~pen], v[~pen], "o", ms=3.5, color="tab:blue", label="trial")
+        ax.plot(k[pen], v[pen], "x", ms=4, color="tab:red")
+        if v.size:
+            b = int(np.argmax(v))
+            ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="best")
+        ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
+                      "insertion, sub-optimization 2", "push": "pushing"}.get(name, name))
+        ax.set_xlabel("trial")
+        ax.set_ylabel("J (to maximise)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
+
+
+
+
+def _six(k: np.ndarray) -> tuple[float, float, float, float, float, float]:
+    a = [float(v) for v in k]
+    return (a[0], a[1], a[2], a[3], a[4], a[5])

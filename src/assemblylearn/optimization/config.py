@@ -1,0 +1,364 @@
+"""``OptimizationConfig``: search ranges, budgets, cost gains and engine options.
+
+The defaults are the paper's (§V-C, §V-D) and DESIGN's "Task optimization" table. Every
+range is a ``(min, max)`` pair relative to the centre that the stage is built around (the
+learned final pose, stage 1's best, ...), except the stiffness and α ranges, which are
+absolute. A TOML file holds them under an ``[optimization]`` table::
+
+    [optimization]
+    optimizer = "bo"
+    seed = 0
+
+    [optimization.stage1]
+    x_offset_m = [-0.0075, 0.0075]
+    budget = 60
+
+    [optimization.insertion_cost]
+    gain_penalty = 20.0
+
+Cost terms are divided by reference scales so that the gains are unitless; the reasons
+behind each default scale are given in the cost configs' docstrings.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from assemblylearn.config import load_toml, require, to_mapping
+
+Optimizer = Literal["bo", "random", "cma", "tpe"]
+OPTIMIZERS: tuple[Optimizer, ...] = ("bo", "random", "cma", "tpe")
+Stage = Literal["stage1", "stage2", "push"]
+STAGES: tuple[Stage, ...] = ("stage1", "stage2", "push")
+StiffnessMode = Literal["per_axis", "shared"]
+
+
+def _check_range(name: str, rng: tuple[float, float]) -> None:
+    """One rule for every ``(min, max)`` pair: finite, and min strictly below max."""
+    lo, hi = rng
+    require(math.isfinite(lo) and math.isfinite(hi), f"{name}: bounds must be finite, got {list(rng)}")
+    require(lo < hi, f"{name}: min {lo!r} must be below max {hi!r}")
+
+
+def _check_budget(budget: int) -> None:
+    require(budget > 0, f"budget: must be a positive number of trials, got {budget!r}")
+
+
+def _check_positive(name: str, value: float) -> None:
+    require(math.isfinite(value) and value > 0, f"{name}: must be positive and finite, got {value!r}")
+
+
+def _check_gain(name: str, value: float) -> None:
+    require(math.isfinite(value) and value >= 0, f"{name}: must be non-negative and finite, got {value!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stage1Config:
+    """Insertion, stage 1: where to insert (paper §V-D: x, y ± 7.5 mm, ψ ± 5°).
+
+    x_offset_m, y_offset_m: setpoint offsets from the learned final pose [m].
+    psi_offset_deg: offset of the rotation about world z from the learned final pose [deg].
+    budget: trials.
+    """
+
+    x_offset_m: tuple[float, float] = (-0.0075, 0.0075)
+    y_offset_m: tuple[float, float] = (-0.0075, 0.0075)
+    psi_offset_deg: tuple[float, float] = (-5.0, 5.0)
+    budget: int = 60
+
+    def __post_init__(self) -> None:
+        _check_range("x_offset_m", self.x_offset_m)
+        _check_range("y_offset_m", self.y_offset_m)
+        _check_range("psi_offset_deg", self.psi_offset_deg)
+        _check_budget(self.budget)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stage2Config:
+    """Insertion, stage 2: refine the pose and choose the stiffness (paper §V-D).
+
+    x_offset_m, y_offset_m, psi_offset_deg: around stage 1's best (± 1 mm, ± 1°).
+    z_offset_m: the final setpoint height relative to the learned one, [z_f − 15 mm, z_f].
+    stiffness: ``per_axis`` searches K_x, K_y, K_z and K_φ, K_θ, K_ψ separately, as the
+        paper's stage 2 returns six stiffnesses (4 pose + 6 stiffness = 10 variables);
+        ``shared`` searches one translational and one rotational value (6 variables).
+    k_translational_n_per_m: range of each translational stiffness [N/m].
+    k_rotational_nm_per_rad: range of each rotational stiffness [N·m/rad].
+    The damping is not searched: D = 2 ε_D √(M K) (the damping rule) from the chosen K.
+    """
+
+    x_offset_m: tuple[float, float] = (-0.001, 0.001)
+    y_offset_m: tuple[float, float] = (-0.001, 0.001)
+    psi_offset_deg: tuple[float, float] = (-1.0, 1.0)
+    z_offset_m: tuple[float, float] = (-0.015, 0.0)
+    stiffness: StiffnessMode = "per_axis"
+    k_translational_n_per_m: tuple[float, float] = (1000.0, 4000.0)
+    k_rotational_nm_per_rad: tuple[float, float] = (500.0, 5000.0)
+    budget: int = 50
+
+    def __post_init__(self) -> None:
+        _check_range("x_offset_m", self.x_offset_m)
+        _check_range("y_offset_m", self.y_offset_m)
+        _check_range("psi_offset_deg", self.psi_offset_deg)
+        _check_range("z_offset_m", self.z_offset_m)
+        require(self.stiffness in ("per_axis", "shared"),
+                f"stiffness: must be 'per_axis' or 'shared', got {self.stiffness!r}")
+        _check_range("k_translational_n_per_m", self.k_translational_n_per_m)
+        _check_range("k_rotational_nm_per_rad", self.k_rotational_nm_per_rad)
+        require(self.k_translational_n_per_m[0] > 0 and self.k_rotational_nm_per_rad[0] > 0,
+                "stiffness ranges must be positive")
+        _check_budget(self.budget)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PushConfig:
+    """Pushing: press the gear home while wiggling ψ(t) = ψ_opt + α sin(ω t) (paper §V-D).
+
+    z_offset_m: final setpoint height relative to z_opt, [z_opt − 20 mm, z_opt].
+    k_z_n_per_m: vertical stiffness range [N/m]; the other axes keep stage 2's values.
+    alpha_deg: wiggle amplitude range [deg] (absolute).
+    omega_rad_per_s: wiggle angular frequency (not searched).
+    """
+
+    z_offset_m: tuple[float, float] = (-0.020, 0.0)
+    k_z_n_per_m: tuple[float, float] = (1000.0, 4000.0)
+    alpha_deg: tuple[float, float] = (0.0, 15.0)
+    omega_rad_per_s: float = 1.0
+    budget: int = 30
+
+    def __post_init__(self) -> None:
+        _check_range("z_offset_m", self.z_offset_m)
+        _check_range("k_z_n_per_m", self.k_z_n_per_m)
+        require(self.k_z_n_per_m[0] > 0, "k_z_n_per_m: stiffness must be positive")
+        _check_range("alpha_deg", self.alpha_deg)
+        require(self.alpha_deg[0] >= 0, "alpha_deg: the wiggle amplitude cannot be negative")
+        _check_positive("omega_rad_per_s", self.omega_rad_per_s)
+        _check_budget(self.budget)
+
+
+@dataclass(frozen=True, kw_only=True)
+class InsertionCostConfig:
+    """J#2 = −(G_xy e_xy/s_xy + G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L) (eqs. 2–8).
+
+    gain_*: the unitless gains G.
+    ref_xy_m: 2.5 mm, the capture radius of the chamfered hole: a lateral tracking error
+        of that size means the gear is being pushed sideways by the shaft.
+    ref_z_m: the e_z threshold, so that the term is at most 1 on a trial that did not fail.
+    ref_psi_deg: 5°, the half-width of stage 1's ψ range.
+    ref_f_n: 40 N, the estimated force at which the robot's safety stop fires.
+    ez_threshold_m: ē_z; 5 mm is half the 10 mm engagement the insertion aims at, so a gear
+        resting on the shaft top (e_z ≈ the engagement depth) fails while the tracking lag
+        of free motion (≈ 1 mm) does not.
+    subtask_time_s: T#2, the target subtask time in L = e^{−t/T} [s].
+    gain_penalty: 20 puts every failure (L ≥ e^{−1}, so G_L L ≥ 7.4) below a successful
+        trial whose four terms are at their reference scales (4).
+    """
+
+    gain_xy: float = 1.0
+    gain_z: float = 1.0
+    gain_psi: float = 1.0
+    gain_f: float = 1.0
+    gain_penalty: float = 20.0
+    ref_xy_m: float = 0.0025
+    ref_z_m: float = 0.005
+    ref_psi_deg: float = 5.0
+    ref_f_n: float = 40.0
+    ez_threshold_m: float = 0.005
+    subtask_time_s: float = 4.0
+
+    def __post_init__(self) -> None:
+        for name in ("gain_xy", "gain_z", "gain_psi", "gain_f", "gain_penalty"):
+            _check_gain(name, getattr(self, name))
+        for name in ("ref_xy_m", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
+                     "subtask_time_s"):
+            _check_positive(name, getattr(self, name))
+
+
+@dataclass(frozen=True, kw_only=True)
+class PushCostConfig:
+    """J#3 = −(G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L) (eqs. 9–10).
+
+    force_n: the pressing force |f_z^d| the assembly needs (DESIGN: 15 N), downward. In the
+        convention of f̂ = K (x_d − x) (the force the robot applies) pressing down is a
+        negative f̂_z, so the reference is f_z^d = −force_n and e_f = max |f_z^d − f̂_z|.
+    ref_z_m: the e_z threshold, as for the insertion.
+    ref_psi_deg: 5°, as for the insertion.
+    ref_f_n: the pressing force: a trial that never presses scores e_f/s_f = 1.
+    ez_threshold_m: ē_z#3; 25 mm is more than the 20 mm the setpoint can go below z_opt, so
+        pressing at the bottom of the range with the lowest stiffness is not by itself a
+        failure, while a gear left far above a setpoint that went on down is.
+    subtask_time_s: T#3 [s] (DESIGN: 8 s, the wiggle needs more than one period at 1 rad/s).
+    gain_penalty: 20, for the same reason as the insertion's.
+    """
+
+    gain_z: float = 1.0
+    gain_psi: float = 1.0
+    gain_f: float = 1.0
+    gain_penalty: float = 20.0
+    force_n: float = 15.0
+    ref_z_m: float = 0.025
+    ref_psi_deg: float = 5.0
+    ref_f_n: float = 15.0
+    ez_threshold_m: float = 0.025
+    subtask_time_s: float = 8.0
+
+    def __post_init__(self) -> None:
+        for name in ("gain_z", "gain_psi", "gain_f", "gain_penalty"):
+            _check_gain(name, getattr(self, name))
+        for name in ("force_n", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
+                     "subtask_time_s"):
+            _check_positive(name, getattr(self, name))
+
+    @property
+    def reference_force_z_n(self) -> float:
+        """f_z^d in f̂'s sign convention [N]: negative, the robot presses down."""
+        return -self.force_n
+
+
+@dataclass(frozen=True, kw_only=True)
+class BoConfig:
+    """BoTorch engine options.
+
+    n_initial: Sobol points before the first GP suggestion; None for 2 d + 1 (d variables).
+    num_restarts, raw_samples: ``optimize_acqf``'s multi-start L-BFGS-B: starting points
+        kept, and quasi-random points scored to choose them.
+    mc_samples: quasi-Monte-Carlo samples of qLogNEI's posterior.
+    penalty_level: J at or below which a trial is a failure (its penalty G_L L ≥ G_L e^{−1}
+        dominates J); while every trial is, the engine goes on with the Sobol sequence
+        instead of fitting a GP to penalties and noise. None: no such level (the GP is
+        used right after the initial design). ``OptimizationConfig.engine_options`` fills
+        it from the stage's cost: −G_L e^{−1}.
+    """
+
+    n_initial: int | None = None
+    num_restarts: int = 8
+    raw_samples: int = 256
+    mc_samples: int = 128
+    penalty_level: float | None = None
+
+    def __post_init__(self) -> None:
+        require(self.n_initial is None or self.n_initial >= 2,
+                f"n_initial: at least 2 points are needed to fit a GP, got {self.n_initial!r}")
+        require(self.num_restarts >= 1, f"num_restarts: must be ≥ 1, got {self.num_restarts!r}")
+        require(self.raw_samples >= self.num_restarts,
+                f"raw_samples: must be ≥ num_restarts, got {self.raw_samples!r}")
+        require(self.mc_samples >= 1, f"mc_samples: must be ≥ 1, got {self.mc_samples!r}")
+        require(self.penalty_level is None or math.isfinite(self.penalty_level),
+                f"penalty_level: must be finite or absent, got {self.penalty_level!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CmaConfig:
+    """CMA-ES options (in the unit cube of the search space).
+
+    sigma0: initial step size as a fraction of each range; 0.3 puts the mean ± 1.7 σ at
+        the bounds, so the first generation covers the box.
+    popsize: λ, or None for CMA's default 4 + ⌊3 ln d⌋.
+    """
+
+    sigma0: float = 0.3
+    popsize: int | None = None
+
+    def __post_init__(self) -> None:
+        require(math.isfinite(self.sigma0) and 0 < self.sigma0 <= 1,
+                f"sigma0: must be in (0, 1], got {self.sigma0!r}")
+        require(self.popsize is None or self.popsize >= 2,
+                f"popsize: must be ≥ 2, got {self.popsize!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TpeConfig:
+    """Optuna TPE options: random start trials, and whether the Parzen estimators are joint."""
+
+    n_startup_trials: int = 10
+    multivariate: bool = True
+
+    def __post_init__(self) -> None:
+        require(self.n_startup_trials >= 1,
+                f"n_startup_trials: must be ≥ 1, got {self.n_startup_trials!r}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class OptimizationConfig:
+    """Everything the three optimizations of one subject need, paper defaults throughout.
+
+    optimizer: ``bo`` (BoTorch), or a baseline: ``random``, ``cma``, ``tpe``.
+    seed: seeds the engine; a trial store remembers it.
+    """
+
+    optimizer: Optimizer = "bo"
+    seed: int = 0
+    stage1: Stage1Config = field(default_factory=Stage1Config)
+    stage2: Stage2Config = field(default_factory=Stage2Config)
+    push: PushConfig = field(default_factory=PushConfig)
+    insertion_cost: InsertionCostConfig = field(default_factory=InsertionCostConfig)
+    push_cost: PushCostConfig = field(default_factory=PushCostConfig)
+    bo: BoConfig = field(default_factory=BoConfig)
+    cma: CmaConfig = field(default_factory=CmaConfig)
+    tpe: TpeConfig = field(default_factory=TpeConfig)
+
+    def __post_init__(self) -> None:
+        require(self.optimizer in OPTIMIZERS,
+                f"optimizer: unknown optimizer {self.optimizer!r}, expected one of {list(OPTIMIZERS)}")
+        require(self.seed >= 0, f"seed: must be a non-negative integer, got {self.seed!r}")
+
+    @property
+    def budgets(self) -> tuple[int, int, int]:
+        """Trials of stage 1, stage 2 and pushing (paper: 60, 50, 30)."""
+        return (self.stage1.budget, self.stage2.budget, self.push.budget)
+
+    def engine_options(self, optimizer: str | None = None, *,
+                       stage: str | None = None) -> BoConfig | CmaConfig | TpeConfig | None:
+        """The options section of ``optimizer`` (default: the configured one); None for random.
+
+        With ``stage``, BO's ``penalty_level`` (unless set) becomes that stage's failure
+        level −G_L e^{−1}: a failed trial (L = e^{−t/T} ≥ e^{−1} for t ≤ T, terms ≥ 0) never
+        scores above it.
+        """
+        name = self.optimizer if optimizer is None else optimizer
+        sections: dict[str, BoConfig | CmaConfig | TpeConfig] = {"bo": self.bo, "cma": self.cma,
+                                                                  "tpe": self.tpe}
+        options = sections.get(name)
+        if stage is not None and isinstance(options, BoConfig) and options.penalty_level is None:
+            cost = self.stage_cost(stage)
+            options = dataclasses.replace(options, penalty_level=-cost.gain_penalty * math.exp(-1.0))
+        return options
+
+    def stage_cost(self, stage: str) -> InsertionCostConfig | PushCostConfig:
+        """The cost config a stage is scored with."""
+        if stage not in STAGES:
+            raise ValueError(f"stage must be one of {list(STAGES)}, got {stage!r}")
+        return self.push_cost if stage == "push" else self.insertion_cost
+
+    def stage_digest(self, stage: str) -> str:
+        """SHA-256 of what determines one stage's trials, for its trial store's header.
+
+        It covers the optimizer and its options, the stage's ranges and its cost, and leaves
+        out the budgets (the suggestions do not depend on them, so a finished optimization
+        can be extended) and the seed (the store keeps that itself).
+        """
+        cost = self.stage_cost(stage)
+        section = to_mapping(getattr(self, stage))
+        section.pop("budget")
+        options = self.engine_options(stage=stage)
+        payload = {"optimizer": self.optimizer, "stage": stage, "ranges": section,
+                   "cost": to_mapping(cost),
+                   "engine": None if options is None else to_mapping(options)}
+        return config_digest(payload)
+
+
+def config_digest(payload: Any) -> str:
+    """SHA-256 hex digest of a JSON-serialisable value, independent of key order."""
+    text = json.dumps(payload, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def load_optimization_config(path: str | Path, *, table: str = "optimization") -> OptimizationConfig:
+    """Read an ``OptimizationConfig`` from the ``[optimization]`` table of a TOML file."""
+    return load_toml(OptimizationConfig, path, table=table)

@@ -1,0 +1,196 @@
+"""The costs J#2 (insertion) and J#3 (pushing) of paper eqs. 2–10, to be maximised.
+
+A cost reads only what a sensorless robot knows about its own trial: the measured TCP pose
+(``x_pos``, ``x_quat``), its setpoint (``xd_pos``, ``xd_quat``), the force estimate
+``f_hat = K (x_d − x)`` (the force the robot applies), time, and the robot's own failure
+signals. It never reads the simulator's ground truth: ``engagement_m``, ``axis_error_m``,
+``phase_error_rad``, ``summary``, nor ``status``.
+
+Failures (paper §V-C): the robot knows that a trial failed when
+
+* its controller stopped it: the record's reason starts with ``safety stop``,
+  ``instability`` or ``timeout`` (``ROBOT_FAILURES``), at ``failure_time_s``;
+* or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8),
+  at the first sample where it did.
+
+The earlier of the two is the failure time t; the trial is taken to stop there (the robot
+returns to the subtask's start), so every term is the maximum over samples with time ≤ t,
+and the penalty is L = e^{−t/T} (T the subtask time); L = 0 without a failure. A reason
+from the simulator's monitors (``blocked: ...``, ``off the shaft: ...``, ``not meshed:
+...``) is a verdict about the true state, which the robot does not have: for the cost such a
+trial simply ran to its end, and only the e_z test can fail it.
+
+Each term is divided by its reference scale from the config, so the gains are unitless:
+J#2 = −(G_xy e_xy/s_xy + G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L) and
+J#3 = −(G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L), with
+
+* e_xy = max √((x_x^d − x_x)² + (x_y^d − x_y)²) [m] (eq. 3),
+* e_z = max |x_z^d − x_z| [m] (eq. 4),
+* e_ψ = max |rotation about world z from x_d to x| [rad] (eq. 5): the z component of the
+  world-frame rotation vector (``rotvec_error``), the orientation error the impedance law
+  acts on, rather than a difference of Euler angles,
+* e_f = max ‖f̂_xyz‖ [N] for the insertion (eq. 6), e_f = max |f_z^d − f̂_z| [N] for the
+  pushing (eq. 10) with f_z^d = −``force_n`` (pressing down is a negative f̂_z).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.optimization.config import InsertionCostConfig, PushCostConfig
+from assemblylearn.robot.rotations import rotvec_error
+from assemblylearn.skill.record import TrialRecord
+
+FloatArray = NDArray[np.float64]
+
+ROBOT_FAILURES = ("safety stop", "instability", "timeout")
+EZ_FAILURE = "e_z over threshold"
+_ROBOT_FAILURE_RE = re.compile(r"^\s*(safety stop|instability|timeout)\b")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CostResult:
+    """One trial's cost.
+
+    value: J (to maximise; ≤ 0).
+    terms: the raw terms, ``e_xy_m`` (insertion only), ``e_z_m``, ``e_psi_rad``, ``e_f_n``
+        and the penalty ``L`` (unitless), each before its gain and reference scale.
+    failure: "" when the robot saw no failure, else one of ``ROBOT_FAILURES`` or
+        ``EZ_FAILURE``.
+    failure_time_s: when the robot saw the failure [s], or None.
+    """
+
+    value: float
+    terms: dict[str, float] = field(default_factory=dict)
+    failure: str = ""
+    failure_time_s: float | None = None
+
+    @property
+    def penalized(self) -> bool:
+        return bool(self.failure)
+
+
+def robot_failure(record: TrialRecord) -> str:
+    """The failure the robot itself signalled (one of ``ROBOT_FAILURES``), or ""."""
+    m = _ROBOT_FAILURE_RE.match(record.reason or "")
+    return m.group(1) if m else ""
+
+
+def failure_penalty(failure_time_s: float, subtask_time_s: float) -> float:
+    """L = e^{−t/T} (eq. 8): 1 for a failure at the start, e^{−1} at the subtask time."""
+    return math.exp(-max(failure_time_s, 0.0) / subtask_time_s)
+
+
+def height_error_m(record: TrialRecord) -> FloatArray:
+    """e_z(t) = |x_z^d(t) − x_z(t)| [m], shape (n,)."""
+    return np.abs(np.asarray(record.xd_pos)[:, 2] - np.asarray(record.x_pos)[:, 2])
+
+
+def ez_exceedance_time_s(record: TrialRecord, threshold_m: float) -> float | None:
+    """The first time [s] at which e_z(t) > ``threshold_m``, or None if it never is."""
+    ez = height_error_m(record)
+    over = np.flatnonzero(np.isfinite(ez) & (ez > threshold_m))
+    return float(record.t[over[0]]) if over.size else None
+
+
+def _check_shapes(record: TrialRecord) -> int:
+    n = int(np.asarray(record.t).shape[0])
+    expected = {"x_pos": (n, 3), "xd_pos": (n, 3), "x_quat": (n, 4), "xd_quat": (n, 4),
+                "f_hat": (n, 6)}
+    for name, shape in expected.items():
+        got = np.shape(getattr(record, name))
+        if got != shape:
+            raise OptimizationError(f"trial record ({record.subtask}): {name} has shape {got}, "
+                                    f"expected {shape} for {n} samples")
+    return n
+
+
+def _max_finite(values: FloatArray) -> float:
+    """Maximum over the finite entries; 0 if there are none (a record cut at its first sample)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    return float(v.max()) if v.size else 0.0
+
+
+def _failure(record: TrialRecord, threshold_m: float) -> tuple[str, float | None]:
+    """The failure the robot sees first and its time, or ("", None)."""
+    candidates: list[tuple[float, str]] = []
+    kind = robot_failure(record)
+    if kind:
+        t_r = record.failure_time_s
+        if t_r is None or not math.isfinite(t_r):
+            t_r = record.sim_time_s
+        candidates.append((float(t_r), kind))
+    t_e = ez_exceedance_time_s(record, threshold_m)
+    if t_e is not None:
+        candidates.append((t_e, EZ_FAILURE))
+    if not candidates:
+        return "", None
+    t_fail, what = min(candidates, key=lambda c: c[0])
+    return what, t_fail
+
+
+def _terms(record: TrialRecord, t_end: float | None) -> dict[str, FloatArray]:
+    """Per-sample errors over the samples the robot ran (time ≤ ``t_end``)."""
+    t = np.asarray(record.t, dtype=float)
+    keep = np.ones(t.shape, dtype=bool) if t_end is None else t <= t_end + 1e-12
+    x, xd = np.asarray(record.x_pos)[keep], np.asarray(record.xd_pos)[keep]
+    q, qd = np.asarray(record.x_quat)[keep], np.asarray(record.xd_quat)[keep]
+    f = np.asarray(record.f_hat)[keep]
+    return {
+        "xy": np.hypot(xd[:, 0] - x[:, 0], xd[:, 1] - x[:, 1]),
+        "z": np.abs(xd[:, 2] - x[:, 2]),
+        "psi": np.abs(rotvec_error(q, qd)[:, 2]) if len(q) else np.zeros(0),
+        "f_xyz": np.linalg.norm(f[:, :3], axis=1),
+        "f_z": f[:, 2],
+    }
+
+
+def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) -> CostResult:
+    """J#2 of one insertion trial (eqs. 2–8); see the module docstring."""
+    cfg = cfg or InsertionCostConfig()
+    _check_shapes(record)
+    failure, t_fail = _failure(record, cfg.ez_threshold_m)
+    err = _terms(record, t_fail)
+    terms = {
+        "e_xy_m": _max_finite(err["xy"]),
+        "e_z_m": _max_finite(err["z"]),
+        "e_psi_rad": _max_finite(err["psi"]),
+        "e_f_n": _max_finite(err["f_xyz"]),
+        "L": 0.0 if t_fail is None else failure_penalty(t_fail, cfg.subtask_time_s),
+    }
+    value = -(cfg.gain_xy * terms["e_xy_m"] / cfg.ref_xy_m
+              + cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
+              + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)
+              + cfg.gain_f * terms["e_f_n"] / cfg.ref_f_n
+              + cfg.gain_penalty * terms["L"])
+    return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
+
+
+def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> CostResult:
+    """J#3 of one pushing trial (eqs. 9–10); see the module docstring.
+
+    e_f = max |f_z^d − f̂_z| with f_z^d = ``cfg.reference_force_z_n`` = −15 N by default:
+    f̂ is the force the robot applies, so pressing down with 15 N gives f̂_z = −15 N and e_f = 0.
+    """
+    cfg = cfg or PushCostConfig()
+    _check_shapes(record)
+    failure, t_fail = _failure(record, cfg.ez_threshold_m)
+    err = _terms(record, t_fail)
+    terms = {
+        "e_z_m": _max_finite(err["z"]),
+        "e_psi_rad": _max_finite(err["psi"]),
+        "e_f_n": _max_finite(np.abs(cfg.reference_force_z_n - err["f_z"])),
+        "L": 0.0 if t_fail is None else failure_penalty(t_fail, cfg.subtask_time_s),
+    }
+    value = -(cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
+              + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)
+              + cfg.gain_f * terms["e_f_n"] / cfg.ref_f_n
+              + cfg.gain_penalty * terms["L"])
+    return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)

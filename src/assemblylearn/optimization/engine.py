@@ -1,0 +1,166 @@
+"""The ask/tell interface every optimizer implements, and the engine registry.
+
+An engine proposes parameters (``ask``) and is told the cost J each one reached (``tell``);
+it maximises J. Trials are sequential, as on a robot: one suggestion is outstanding at a
+time, and ``tell`` must report that one. Given its seed an engine is deterministic: the
+k-th suggestion depends only on the seed and the first k − 1 (parameters, J) pairs.
+
+That is what resuming needs. ``replay(history)`` rebuilds an engine from a store's finished
+trials so that its next suggestion is the one an uninterrupted run would have made:
+
+* engines whose state is a function of the history alone (``bo``, ``random``: each
+  suggestion is computed from the observations and a seed derived from (seed, k)) are just
+  told the history;
+* engines with an internal state that ``ask`` advances (``cma``, ``tpe``: populations,
+  random streams) repeat every ask, check that it gives the stored parameters, then tell.
+
+Engines work in the unit cube of the search space; the parameters they exchange are
+absolute values in the space's units.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Mapping, Sequence
+from typing import ClassVar
+
+import numpy as np
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.optimization.config import OPTIMIZERS, BoConfig, CmaConfig, TpeConfig
+from assemblylearn.optimization.space import SearchSpace
+
+# parameters that agree to this fraction of their range are the same suggestion: the
+# store's JSON keeps floats exactly, so only a different engine build differs by more
+_SAME_SUGGESTION_RTOL = 1e-9
+
+
+def derived_seed(seed: int, *keys: int) -> int:
+    """A 32-bit seed for one step of an engine, from its seed and the step's keys."""
+    return int(np.random.SeedSequence([seed, *keys]).generate_state(1, dtype=np.uint32)[0])
+
+
+class Engine(abc.ABC):
+    """Ask/tell optimizer over ``space``, maximising; deterministic given ``seed``.
+
+    Subclasses implement ``_suggest`` (the next point, absolute values) and ``_observe``.
+    ``history_determines_state`` says whether ``_observe`` alone (without the asks) rebuilds
+    the state, which lets ``replay`` skip the asks.
+    """
+
+    name: ClassVar[str]
+    history_determines_state: ClassVar[bool] = False
+
+    def __init__(self, space: SearchSpace, *, seed: int = 0):
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise OptimizationError(f"seed must be a non-negative integer, got {seed!r}")
+        self.space = space
+        self.seed = int(seed)
+        self._history: list[tuple[dict[str, float], float]] = []
+        self._outstanding: dict[str, float] | None = None
+
+    @property
+    def n_observations(self) -> int:
+        return len(self._history)
+
+    @property
+    def history(self) -> list[tuple[dict[str, float], float]]:
+        """(parameters, J) of every trial told so far, in order."""
+        return [(dict(p), v) for p, v in self._history]
+
+    def ask(self) -> dict[str, float]:
+        """The next parameters to try (absolute values in the space's units)."""
+        if self._outstanding is not None:
+            raise OptimizationError(f"{self.name}: ask() called again before the last suggestion "
+                                    "was told; trials are sequential")
+        params = self._suggest()
+        self._outstanding = dict(params)
+        return dict(params)
+
+    def tell(self, params: Mapping[str, float], value: float) -> None:
+        """Report that ``params`` (the outstanding suggestion) reached J = ``value``."""
+        value = float(value)
+        if not np.isfinite(value):
+            raise OptimizationError(f"{self.name}: J must be finite, got {value!r}")
+        values = {k: float(v) for k, v in params.items()}
+        self.space.to_unit(values)  # checks the names
+        if self._outstanding is not None:
+            if not self.same_params(self._outstanding, values):
+                raise OptimizationError(f"{self.name}: told {values}, but the outstanding suggestion "
+                                        f"is {self._outstanding}")
+        elif not self.history_determines_state:
+            raise OptimizationError(f"{self.name}: tell() without ask(): this engine must be told "
+                                    "the suggestions it made, in order")
+        self._observe(values, value)
+        self._history.append((values, value))
+        self._outstanding = None
+
+    def replay(self, history: Sequence[tuple[Mapping[str, float], float]]) -> None:
+        """Rebuild the state after ``history`` (parameters, J), e.g. a trial store's trials.
+
+        Raises OptimizationError if this engine would not have suggested the stored
+        parameters (the store was written by another engine, seed or library version).
+        """
+        if self._history or self._outstanding is not None:
+            raise OptimizationError(f"{self.name}: replay() needs a fresh engine")
+        for k, (params, value) in enumerate(history):
+            if not self.history_determines_state:
+                asked = self.ask()
+                if not self.same_params(asked, params):
+                    raise OptimizationError(
+                        f"{self.name} (seed {self.seed}) suggests {asked} as trial {k}, but the history "
+                        f"holds {dict(params)}: it was written by another engine, seed or version")
+                params = asked
+            self.tell(params, value)
+
+    def same_params(self, a: Mapping[str, float], b: Mapping[str, float]) -> bool:
+        """Whether two parameter sets are the same suggestion (to 1e-9 of each range)."""
+        if set(a) != set(b):
+            return False
+        return all(abs(float(a[p.name]) - float(b[p.name])) <= _SAME_SUGGESTION_RTOL * p.width
+                   for p in self.space.parameters)
+
+    @abc.abstractmethod
+    def _suggest(self) -> dict[str, float]: ...
+
+    @abc.abstractmethod
+    def _observe(self, params: dict[str, float], value: float) -> None: ...
+
+
+class RandomEngine(Engine):
+    """Random search: suggestion k is uniform in the box, drawn from a stream seeded (seed, k)."""
+
+    name = "random"
+    history_determines_state = True
+
+    def _suggest(self) -> dict[str, float]:
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.n_observations,)))
+        return self.space.from_unit(rng.random(self.space.dim))
+
+    def _observe(self, params: dict[str, float], value: float) -> None:
+        """Random search learns nothing."""
+
+
+def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
+                options: BoConfig | CmaConfig | TpeConfig | None = None) -> Engine:
+    """The engine called ``name`` (``bo``, ``random``, ``cma`` or ``tpe``).
+
+    ``options`` is that engine's config section (None for its defaults). BoTorch, cma and
+    optuna are imported only when their engine is made.
+    """
+    if name not in OPTIMIZERS:
+        raise OptimizationError(f"unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")
+    expected = {"bo": BoConfig, "cma": CmaConfig, "tpe": TpeConfig}.get(name)
+    if options is not None and (expected is None or not isinstance(options, expected)):
+        raise OptimizationError(f"optimizer {name!r} takes {expected.__name__ if expected else 'no'} "
+                                f"options, got {type(options).__name__}")
+    if name == "random":
+        return RandomEngine(space, seed=seed)
+    if name == "bo":
+        from assemblylearn.optimization.bo_engine import BoEngine
+        return BoEngine(space, seed=seed, options=options if isinstance(options, BoConfig) else None)
+    if name == "cma":
+        from assemblylearn.optimization.cma_engine import CmaEngine
+        return CmaEngine(space, seed=seed, options=options if isinstance(options, CmaConfig) else None)
+    from assemblylearn.optimization.tpe_engine import TpeEngine
+    return TpeEngine(space, seed=seed, options=options if isinstance(options, TpeConfig) else None)

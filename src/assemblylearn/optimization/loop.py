@@ -1,0 +1,133 @@
+"""The optimization loop: ask, journal, run, journal, tell, over a trial store.
+
+``run_optimization`` knows nothing about what a trial is: ``objective(params)`` may run a
+simulated subtask, drive a real robot, or evaluate a test function, and returns a
+``TrialOutcome``. For each trial the loop
+
+1. asks the engine for parameters,
+2. journals them in the store (status "running"; durable before the trial starts),
+3. calls the objective,
+4. journals the outcome (J, terms, status, reason, record file),
+5. tells the engine.
+
+It starts from whatever the store holds: the engine is rebuilt from the finished trials
+(``Engine.replay``), so its next suggestion is the one the interrupted run would have
+made next, and a trial that was started but not finished is run again with its journaled
+parameters. So a run killed at any moment and resumed loses no trial, repeats none, and
+with the same seed reaches the same result as one that was never interrupted.
+
+An exception from the objective (or KeyboardInterrupt) propagates: the trial stays
+journaled as started and is run again on resume.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.optimization.engine import Engine
+from assemblylearn.optimization.space import SearchSpace
+from assemblylearn.optimization.store import TrialStore
+from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, best_entry
+
+Objective = Callable[[dict[str, float]], TrialOutcome]
+
+
+@dataclass(frozen=True, kw_only=True)
+class LoopProgress:
+    """Reported after every finished trial: the trial, the best so far, how far along."""
+
+    entry: TrialEntry
+    best: TrialEntry
+    n_done: int
+    budget: int
+    resumed: bool
+
+
+ProgressCallback = Callable[[LoopProgress], None]
+
+
+@dataclass(frozen=True, kw_only=True)
+class OptimizationResult:
+    """All finished trials of the store (in order) and the best one.
+
+    n_resumed: trials that were already finished in the store when the loop started.
+    n_rerun: interrupted trials run again (0 or 1).
+    """
+
+    trials: list[TrialEntry]
+    best: TrialEntry | None
+    n_resumed: int
+    n_rerun: int
+
+    @property
+    def values(self) -> list[float]:
+        return [t.value for t in self.trials]
+
+
+def _check_run(space: SearchSpace, engine: Engine, store: TrialStore, budget: int) -> None:
+    if isinstance(budget, bool) or not isinstance(budget, int) or budget <= 0:
+        raise OptimizationError(f"budget must be a positive number of trials, got {budget!r}")
+    if engine.space.to_json() != space.to_json():
+        raise OptimizationError("the engine was made for another search space than the one given")
+    h = store.header
+    problems = []
+    if h.optimizer != engine.name:
+        problems.append(f"optimizer {h.optimizer!r} ≠ engine {engine.name!r}")
+    if h.seed != engine.seed:
+        problems.append(f"seed {h.seed} ≠ engine seed {engine.seed}")
+    if h.space.to_json() != space.to_json():
+        problems.append("its search space differs from the one given")
+    if problems:
+        raise OptimizationError(f"{store.directory}: the trial store belongs to another run: "
+                                + "; ".join(problems))
+    if store.closed:
+        raise OptimizationError(f"{store.directory}: the trial store is closed")
+
+
+def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, store: TrialStore,
+                     budget: int, progress: ProgressCallback | None = None) -> OptimizationResult:
+    """Run (or resume) an optimization of ``objective`` over ``space`` until ``budget`` trials.
+
+    space: the search space; the objective gets absolute values in its units.
+    objective: ``params -> TrialOutcome``; called once per trial, sequentially.
+    engine: a fresh engine for ``space`` (its name and seed must match the store's header).
+    store: an open ``TrialStore``; it may already hold trials of the same run.
+    budget: total number of trials of the optimization, including those already stored;
+        a store holding more finished trials runs none.
+    progress: called with a ``LoopProgress`` after every trial this call finishes.
+    """
+    _check_run(space, engine, store, budget)
+    finished = store.trials
+    n_resumed = len(finished)
+    engine.replay([(t.params, t.value) for t in finished])
+    pending = store.pending
+    n_rerun = 0
+    for index in range(len(finished), budget):
+        suggested = engine.ask()
+        params = suggested
+        if pending is not None and pending.index == index:
+            if not engine.same_params(suggested, pending.params):
+                raise OptimizationError(
+                    f"{store.directory}: trial {index} was interrupted with {pending.params}, but the "
+                    f"engine rebuilt from the store suggests {suggested}: the store was written by "
+                    "another engine version; it is left as it is")
+            params = dict(pending.params)
+            n_rerun += 1
+        store.begin(index, params)
+        t0 = time.perf_counter()
+        outcome = objective(dict(params))
+        wall = time.perf_counter() - t0
+        if not isinstance(outcome, TrialOutcome):
+            raise OptimizationError(f"the objective must return a TrialOutcome, got {type(outcome).__name__} "
+                                    f"for trial {index}")
+        entry = store.finish(index, outcome, wall_time_s=wall)
+        engine.tell(params, outcome.value)
+        best = store.best
+        if progress is not None and best is not None:
+            progress(LoopProgress(entry=entry, best=best, n_done=index + 1, budget=budget,
+                                  resumed=n_resumed > 0))
+    trials = store.trials
+    return OptimizationResult(trials=trials, best=best_entry(trials), n_resumed=n_resumed, n_rerun=n_rerun)

@@ -1,0 +1,80 @@
+"""learn → optimize → execute through the command line, and its errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.cli.test_cli import run_cli
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    run = tmp_path_factory.mktemp("run")
+    res = run_cli("demos", "synth", "--subjects", "1", "--per-subtask", "3", "--seed", "2",
+                  "--out", str(run / "demos"), "--json")
+    assert res.returncode == 0, res.stderr
+    res = run_cli("learn", str(run / "demos" / "subject-00.h5"), "--out", str(run / "skill-00.h5"),
+                  "--json")
+    assert res.returncode == 0, res.stderr
+    return run
+
+
+@pytest.mark.slow
+def test_optimize_resume_and_execute(run_dir: Path) -> None:
+    args = ("optimize", str(run_dir), "--subject", "00", "--budget", "3,2,2", "--optimizer",
+            "random", "--json")
+    res = run_cli(*args)
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    # the push is skipped when no insertion worked (then it would only push on the shaft top)
+    assert out["trials"] == (5 if out["skipped"] else 7)
+    assert set(out["best"]) == ({"stage1", "stage2"} if out["skipped"] else
+                                {"stage1", "stage2", "push"})
+    journal = run_dir / "optimization" / "00" / "stage1" / "trials.jsonl"
+    before = journal.read_bytes()
+    # a second run without --resume refuses, and leaves the store as it was
+    res = run_cli(*args)
+    assert res.returncode == 2 and "resume" in res.stderr and "Traceback" not in res.stderr
+    assert journal.read_bytes() == before
+    res = run_cli(*args, "--resume")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["resumed_trials"] == out["trials"]
+    assert journal.read_bytes() == before  # nothing repeated
+    for skill in ("nominal", "optimized"):
+        res = run_cli("execute", str(run_dir), "--subject", "00", "--skill", skill, "--reps", "2",
+                      "--json")
+        if skill == "optimized" and out["skipped"]:
+            continue
+        assert res.returncode == 0, res.stderr
+        got = json.loads(res.stdout)
+        assert got["reps"] == 2 and 0 <= got["successes"] <= 2
+        assert set(got) >= {"successes", "reps", "failure_reasons"}
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (("--budget", "3,0,2"), "budget"),
+    (("--budget", "3,2"), "--budget must be three integers"),
+    (("--optimizer", "sgd"), "unknown optimizer"),
+])
+def test_optimize_bad_input_is_one_line(run_dir: Path, extra: tuple[str, ...], message: str) -> None:
+    res = run_cli("optimize", str(run_dir), "--subject", "00", *extra, "--json")
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr and "Traceback" not in res.stderr
+
+
+def test_skill_file_missing_a_subtask(run_dir: Path, tmp_path: Path) -> None:
+    from assemblylearn.skill.nominal import NominalSkill, load_nominal_skill, save_nominal_skill
+
+    full = load_nominal_skill(run_dir / "skill-00.h5")
+    (tmp_path / "demos").mkdir()
+    (tmp_path / "run.json").write_text((run_dir / "run.json").read_text())
+    save_nominal_skill(NominalSkill(subject="00", subtasks={"approach": full["approach"],
+                                                            "insert": full["insert"]}),
+                       tmp_path / "skill-00.h5")
+    res = run_cli("optimize", str(tmp_path), "--subject", "00", "--json")
+    assert res.returncode == 2 and "lacks subtask(s) ['push']" in res.stderr
+    res = run_cli("execute", str(tmp_path / "nowhere"), "--subject", "00")
+    assert res.returncode == 2 and "run.json: missing" in res.stderr

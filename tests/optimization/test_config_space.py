@@ -1,0 +1,163 @@
+"""Config defaults (the paper's), TOML loading and its errors; the three search spaces."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assemblylearn.errors import ConfigError, OptimizationError
+from assemblylearn.optimization import (
+    OptimizationConfig,
+    Parameter,
+    SearchSpace,
+    Stage2Config,
+    insertion_stage1_space,
+    insertion_stage2_space,
+    load_optimization_config,
+    make_engine,
+    pushing_space,
+    stiffness_from_params,
+)
+
+MM, DEG = 1e-3, math.pi / 180.0
+
+
+def test_defaults_are_the_papers() -> None:
+    cfg = OptimizationConfig()
+    assert cfg.optimizer == "bo"
+    assert cfg.budgets == (60, 50, 30)
+    assert cfg.stage1.x_offset_m == (-0.0075, 0.0075) and cfg.stage1.psi_offset_deg == (-5.0, 5.0)
+    assert cfg.stage2.x_offset_m == (-0.001, 0.001) and cfg.stage2.psi_offset_deg == (-1.0, 1.0)
+    assert cfg.stage2.z_offset_m == (-0.015, 0.0)
+    assert cfg.stage2.k_translational_n_per_m == (1000.0, 4000.0)
+    assert cfg.stage2.k_rotational_nm_per_rad == (500.0, 5000.0)
+    assert cfg.push.z_offset_m == (-0.020, 0.0) and cfg.push.alpha_deg == (0.0, 15.0)
+    assert cfg.push.k_z_n_per_m == (1000.0, 4000.0) and cfg.push.omega_rad_per_s == 1.0
+    assert cfg.insertion_cost.subtask_time_s == 4.0 and cfg.push_cost.subtask_time_s == 8.0
+    assert cfg.push_cost.force_n == 15.0
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "opt.toml"
+    p.write_text(text)
+    return p
+
+
+def test_toml_round_trip(tmp_path: Path) -> None:
+    p = write(tmp_path, """
+[optimization]
+optimizer = "tpe"
+seed = 7
+[optimization.stage1]
+x_offset_m = [-0.005, 0.005]
+budget = 12
+[optimization.insertion_cost]
+gain_penalty = 30.0
+""")
+    cfg = load_optimization_config(p)
+    assert cfg.optimizer == "tpe" and cfg.seed == 7
+    assert cfg.stage1.x_offset_m == (-0.005, 0.005) and cfg.budgets == (12, 50, 30)
+    assert cfg.insertion_cost.gain_penalty == 30.0
+
+
+@pytest.mark.parametrize(("text", "words"), [
+    ("[optimization.stage1]\nx_offset_m = [0.01, -0.01]\n",
+     ["stage1", "x_offset_m", "min 0.01", "max -0.01"]),
+    ("[optimization.stage2]\nk_rotational_nm_per_rad = [5000, 500]\n", ["stage2", "k_rotational_nm_per_rad"]),
+    ("[optimization.push]\nalpha_deg = [15, 0]\n", ["push", "alpha_deg"]),
+    ("[optimization.stage1]\nbudget = 0\n", ["stage1", "budget", "0"]),
+    ("[optimization.push]\nbudget = -3\n", ["push", "budget", "-3"]),
+    ("[optimization]\noptimizer = \"sgd\"\n", ["optimizer", "sgd"]),
+    ("[optimization.stage1]\nx_ofset_m = [0, 1]\n", ["x_ofset_m", "unknown"]),
+])
+def test_bad_config_is_a_clear_error(tmp_path: Path, text: str, words: list[str]) -> None:
+    p = write(tmp_path, "[optimization]\n" + text if not text.startswith("[optimization]\n") else text)
+    with pytest.raises(ConfigError) as err:
+        load_optimization_config(p)
+    msg = str(err.value)
+    assert str(p) in msg
+    for w in words:
+        assert w in msg
+
+
+def test_unknown_optimizer_in_code_is_a_clear_error() -> None:
+    space = insertion_stage1_space(x_m=0.0, y_m=0.0, psi_rad=0.0)
+    with pytest.raises(OptimizationError, match="unknown optimizer 'sgd'"):
+        make_engine("sgd", space)
+    with pytest.raises(ValueError, match="unknown optimizer"):
+        OptimizationConfig(optimizer="sgd")  # type: ignore[arg-type]
+
+
+def test_stage_digest_ignores_budget_and_seed_but_not_ranges() -> None:
+    base = OptimizationConfig()
+    other_budget = OptimizationConfig(seed=3, stage1=base.stage1.__class__(budget=5))
+    other_range = OptimizationConfig(stage1=base.stage1.__class__(x_offset_m=(-0.001, 0.001)))
+    assert base.stage_digest("stage1") == other_budget.stage_digest("stage1")
+    assert base.stage_digest("stage1") != other_range.stage_digest("stage1")
+    assert base.stage_digest("stage2") == other_range.stage_digest("stage2")
+    assert base.stage_digest("stage1") != OptimizationConfig(optimizer="random").stage_digest("stage1")
+
+
+# ----------------------------------------------------------------------------- spaces
+def test_stage1_space_is_centred_on_the_learned_pose() -> None:
+    s = insertion_stage1_space(x_m=0.5, y_m=-0.1, psi_rad=0.2)
+    assert s.names == ("x_m", "y_m", "psi_rad")
+    np.testing.assert_allclose(s.lower, [0.5 - 7.5 * MM, -0.1 - 7.5 * MM, 0.2 - 5 * DEG], atol=1e-15)
+    np.testing.assert_allclose(s.upper, [0.5 + 7.5 * MM, -0.1 + 7.5 * MM, 0.2 + 5 * DEG], atol=1e-15)
+    assert [p.unit for p in s.parameters] == ["m", "m", "rad"]
+
+
+def test_stage2_space_per_axis_and_shared() -> None:
+    s = insertion_stage2_space(x_m=0.5, y_m=0.0, psi_rad=0.0, z_f_m=0.2)
+    assert s.dim == 10
+    assert s["z_m"].low == pytest.approx(0.2 - 15 * MM, abs=1e-15) and s["z_m"].high == 0.2
+    assert s["x_m"].low == pytest.approx(0.5 - MM, abs=1e-15)
+    assert s["psi_rad"].high == pytest.approx(DEG, abs=1e-15)
+    assert (s["k_y_n_per_m"].low, s["k_y_n_per_m"].high) == (1000.0, 4000.0)
+    assert (s["k_theta_nm_per_rad"].low, s["k_theta_nm_per_rad"].high) == (500.0, 5000.0)
+    shared = insertion_stage2_space(x_m=0.5, y_m=0.0, psi_rad=0.0, z_f_m=0.2,
+                                    cfg=Stage2Config(stiffness="shared"))
+    assert shared.names == ("x_m", "y_m", "z_m", "psi_rad", "k_translational_n_per_m",
+                            "k_rotational_nm_per_rad")
+
+
+def test_pushing_space() -> None:
+    s = pushing_space(z_opt_m=0.18)
+    assert s.names == ("z_m", "k_z_n_per_m", "alpha_rad")
+    assert (s["z_m"].low, s["z_m"].high) == (pytest.approx(0.16, abs=1e-15), 0.18)
+    assert s["alpha_rad"].low == 0.0 and s["alpha_rad"].high == pytest.approx(15 * DEG, abs=1e-15)
+
+
+def test_unit_cube_round_trip_and_clipping() -> None:
+    s = insertion_stage2_space(x_m=0.5, y_m=0.0, psi_rad=0.0, z_f_m=0.2)
+    u = np.linspace(0.0, 1.0, s.dim)
+    p = s.from_unit(u)
+    assert s.contains(p)
+    np.testing.assert_allclose(s.to_unit(p), u, atol=1e-12)
+    clipped = s.from_unit(np.full(s.dim, 1.5))
+    assert clipped == {q.name: q.high for q in s.parameters}
+    with pytest.raises(OptimizationError, match="missing"):
+        s.to_unit({"x_m": 0.5})
+    assert SearchSpace.from_json(s.to_json()) == s
+
+
+def test_bad_parameter_ranges_are_errors() -> None:
+    with pytest.raises(OptimizationError, match=r"min 2\.0 must be below max 1\.0"):
+        Parameter(name="k", low=2.0, high=1.0, unit="N/m")
+    with pytest.raises(OptimizationError, match="finite"):
+        insertion_stage1_space(x_m=float("nan"), y_m=0.0, psi_rad=0.0)
+    with pytest.raises(OptimizationError, match="repeat"):
+        a = Parameter(name="a", low=0, high=1, unit="")
+        SearchSpace((a, a))
+
+
+def test_stiffness_from_params() -> None:
+    base = np.array([2500.0, 2500, 2500, 500, 500, 500])
+    np.testing.assert_array_equal(stiffness_from_params({"k_z_n_per_m": 1200.0}, base),
+                                  [2500, 2500, 1200, 500, 500, 500])
+    np.testing.assert_array_equal(
+        stiffness_from_params({"k_translational_n_per_m": 3000.0, "k_rotational_nm_per_rad": 900.0,
+                               "x_m": 0.1}, base), [3000, 3000, 3000, 900, 900, 900])

@@ -1,0 +1,212 @@
+"""J#2 and J#3 on hand-built trial records, against values computed by hand.
+
+The records have 4 samples at t = 0, 1, 2, 3 s (T#2 = 4 s). Their ground-truth fields
+(engagement, axis and phase errors, summary) hold values that would change every result if
+a cost read them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from assemblylearn.optimization import (
+    InsertionCostConfig,
+    PushCostConfig,
+    TrialOutcome,
+    insertion_cost,
+    outcome_from_record,
+    pushing_cost,
+    robot_failure,
+)
+from assemblylearn.optimization.costs import EZ_FAILURE
+from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
+from assemblylearn.skill.record import TrialRecord
+
+TOL = 1e-12
+T = np.array([0.0, 1.0, 2.0, 3.0])
+TOOL_DOWN = np.array([0.0, 1.0, 0.0, 0.0])  # 180° about x: the gripper points down
+DPSI = np.array([0.0, 0.01, -0.03, 0.02])  # measured ψ minus setpoint ψ [rad]
+DX = np.array([0.0, 0.001, 0.0, 0.0005])
+DY = np.array([0.0, 0.0, 0.002, 0.0])
+# e_z(t) stays below the 5 mm threshold
+DZ_OK = np.array([0.0, 0.001, 0.003, 0.002])
+F_HAT = np.array([[0, 0, 0], [3, 4, 0], [0, 0, -12], [1, 2, 2]], dtype=float)  # norms 0, 5, 12, 3
+PSI_REF = math.radians(5.0)
+
+
+def record(*, dz: np.ndarray = DZ_OK, f_xyz: np.ndarray = F_HAT, status: str = "success",
+           reason: str = "", failure_time_s: float | None = None) -> TrialRecord:
+    n = len(T)
+    xd = np.column_stack([np.zeros(n), np.zeros(n), 0.10 - 0.01 * T])
+    x = xd + np.column_stack([DX, DY, dz])
+    xd_quat = np.tile(TOOL_DOWN, (n, 1))
+    x_quat = quat_multiply(quat_from_rotvec(np.column_stack([np.zeros(n), np.zeros(n), DPSI])), xd_quat)
+    f_hat = np.zeros((n, 6))
+    f_hat[:, :3] = f_xyz
+    f_hat[:, 3:] = 99.0  # torques: no cost term reads them
+    return TrialRecord(
+        subtask="insert", t=T.copy(), x_pos=x, x_quat=x_quat, xd_pos=xd, xd_quat=xd_quat, f_hat=f_hat,
+        tau=np.zeros((n, 7)), q=np.zeros((n, 7)), dq=np.zeros((n, 7)), q_scene=np.zeros((n, 2)),
+        # ground truth that must not matter
+        engagement_m=np.full(n, 0.5), axis_error_m=np.full(n, 0.5), phase_error_rad=np.full(n, 3.0),
+        summary={"seated": True, "meshed": True, "axis_error_m": 0.5},
+        status=status, reason=reason, failure_time_s=failure_time_s)
+
+
+# hand computation of the success case: e_xy = 2 mm, e_z = 3 mm, e_ψ = 0.03 rad, e_f = 12 N
+SUCCESS_J = -(0.002 / 0.0025 + 0.003 / 0.005 + 0.03 / PSI_REF + 12.0 / 40.0)
+
+
+def test_success_matches_hand_computation() -> None:
+    res = insertion_cost(record())
+    assert res.terms["e_xy_m"] == pytest.approx(0.002, abs=TOL)
+    assert res.terms["e_z_m"] == pytest.approx(0.003, abs=TOL)
+    assert res.terms["e_psi_rad"] == pytest.approx(0.03, abs=TOL)
+    assert res.terms["e_f_n"] == pytest.approx(12.0, abs=TOL)
+    assert res.terms["L"] == 0.0
+    assert res.value == pytest.approx(SUCCESS_J, abs=TOL)
+    assert SUCCESS_J == pytest.approx(-2.0437746770784939, abs=1e-12)
+    assert not res.penalized and res.failure_time_s is None
+
+
+def test_gains_and_reference_scales_apply_per_term() -> None:
+    cfg = InsertionCostConfig(gain_xy=2.0, gain_z=3.0, gain_psi=0.5, gain_f=0.0, ref_xy_m=0.001,
+                              ref_z_m=0.002, ref_psi_deg=1.0, ref_f_n=1.0)
+    expected = -(2.0 * 0.002 / 0.001 + 3.0 * 0.003 / 0.002 + 0.5 * 0.03 / math.radians(1.0))
+    assert insertion_cost(record(), cfg).value == pytest.approx(expected, abs=TOL)
+
+
+def test_safety_stop_cuts_the_terms_at_the_failure_and_adds_the_penalty() -> None:
+    rec = record(status="failed", reason="safety stop: estimated force 41.0 N above 40 N at t=1.000 s",
+                 failure_time_s=1.0)
+    res = insertion_cost(rec)
+    # samples at t ≤ 1 s only: e_xy = 1 mm, e_z = 1 mm, e_ψ = 0.01 rad, e_f = 5 N
+    terms = 0.001 / 0.0025 + 0.001 / 0.005 + 0.01 / PSI_REF + 5.0 / 40.0
+    assert res.failure == "safety stop" and res.failure_time_s == 1.0
+    assert res.terms["L"] == pytest.approx(math.exp(-1.0 / 4.0), abs=TOL)
+    assert res.value == pytest.approx(-(terms + 20.0 * math.exp(-0.25)), abs=TOL)
+    assert res.value == pytest.approx(-16.415607218, abs=1e-8)
+
+
+def test_instability_is_a_failure_at_its_time() -> None:
+    rec = record(status="failed", reason="instability: joint 4 speed 2.80 rad/s beyond the Panda's "
+                 "2.61 rad/s at t=3.000 s", failure_time_s=3.0)
+    res = insertion_cost(rec)
+    assert res.failure == "instability"
+    assert res.value == pytest.approx(SUCCESS_J - 20.0 * math.exp(-3.0 / 4.0), abs=TOL)
+
+
+def test_timeout_without_a_time_fails_at_the_last_sample() -> None:
+    rec = record(status="failed", reason="timeout: subtask not finished in 4 s", failure_time_s=None)
+    res = insertion_cost(rec)
+    assert res.failure == "timeout" and res.failure_time_s == 3.0
+    assert res.value == pytest.approx(SUCCESS_J - 20.0 * math.exp(-0.75), abs=TOL)
+
+
+def test_ez_over_threshold_fails_at_the_first_sample_above_it() -> None:
+    # a gear resting on the shaft top: the setpoint goes on down, e_z passes 5 mm at t = 2 s;
+    # the reason is the simulator's verdict and its failure time (3 s) is not the robot's
+    rec = record(dz=np.array([0.0, 0.001, 0.006, 0.009]), status="failed",
+                 reason="blocked: gear rests on the shaft top, 4.0 mm off its axis (engagement 0.0 mm)",
+                 failure_time_s=3.0)
+    res = insertion_cost(rec)
+    assert res.failure == EZ_FAILURE and res.failure_time_s == 2.0
+    assert res.terms["e_z_m"] == pytest.approx(0.006, abs=TOL)
+    terms = 0.002 / 0.0025 + 0.006 / 0.005 + 0.03 / PSI_REF + 12.0 / 40.0
+    assert res.value == pytest.approx(-(terms + 20.0 * math.exp(-0.5)), abs=TOL)
+
+
+@pytest.mark.parametrize("reason", [
+    "not meshed: teeth 3.1° out of phase",
+    "off the shaft: gear beside the shaft, 12.0 mm from its axis and 3.0 mm below its top",
+    "blocked by the installed gear's teeth: 9.0 mm above the seat, tooth phase error 5.0°",
+])
+def test_ground_truth_verdicts_are_invisible_to_the_cost(reason: str) -> None:
+    # the robot measured the same as in the successful trial: same J, no penalty
+    res = insertion_cost(record(status="failed", reason=reason, failure_time_s=3.0))
+    assert not res.penalized
+    assert res.value == pytest.approx(SUCCESS_J, abs=TOL)
+
+
+def test_ez_test_applies_to_a_trial_the_simulator_called_a_success() -> None:
+    res = insertion_cost(record(dz=np.array([0.0, 0.0, 0.0, 0.007])))
+    assert res.failure == EZ_FAILURE and res.failure_time_s == 3.0
+    assert res.terms["L"] == pytest.approx(math.exp(-0.75), abs=TOL)
+
+
+@pytest.mark.parametrize("t_fail", [0.0, 1.0, 2.0, 3.0])
+def test_penalty_is_exp_minus_t_over_T(t_fail: float) -> None:
+    rec = record(status="failed", reason=f"safety stop: joint 6 torque saturated at 12 N·m for 50 ms "
+                 f"at t={t_fail:.3f} s", failure_time_s=t_fail)
+    assert insertion_cost(rec).terms["L"] == pytest.approx(math.exp(-t_fail / 4.0), abs=TOL)
+
+
+def test_a_later_failure_costs_less_and_T_scales_the_penalty() -> None:
+    def penalty_part(t_fail: float, cfg: InsertionCostConfig) -> float:
+        rec = record(status="failed", reason="safety stop: x", failure_time_s=t_fail)
+        res = insertion_cost(rec, cfg)
+        return cfg.gain_penalty * res.terms["L"]
+
+    cfg4, cfg8 = InsertionCostConfig(), InsertionCostConfig(subtask_time_s=8.0)
+    assert penalty_part(3.0, cfg4) < penalty_part(1.0, cfg4)
+    assert penalty_part(1.0, cfg4) / penalty_part(3.0, cfg4) == pytest.approx(math.exp(0.5), abs=1e-12)
+    assert penalty_part(2.0, cfg8) == pytest.approx(20.0 * math.exp(-0.25), abs=TOL)
+
+
+def test_robot_failure_reads_only_the_reason_prefix() -> None:
+    assert robot_failure(record(reason="safety stop: y")) == "safety stop"
+    assert robot_failure(record(reason="instability: physics diverged")) == "instability"
+    assert robot_failure(record(reason="timeout: 8 s")) == "timeout"
+    assert robot_failure(record(reason="blocked: on top", status="failed")) == ""
+    assert robot_failure(record()) == ""
+
+
+# ----------------------------------------------------------------------------- pushing
+PUSH_DZ = np.array([0.0, 0.002, 0.010, 0.012])  # below the 25 mm threshold
+
+
+def push_record(f_z: np.ndarray, **kw: object) -> TrialRecord:
+    f = np.zeros((4, 3))
+    f[:, 2] = f_z
+    rec = record(dz=PUSH_DZ, f_xyz=f, **kw)  # type: ignore[arg-type]
+    rec.subtask = "push"
+    return rec
+
+
+def test_pushing_cost_matches_hand_computation() -> None:
+    # f̂_z = −10, −15, −20 N: pressing down; f_z^d = −15 N → |f_z^d − f̂_z| = 15, 5, 0, 5
+    res = pushing_cost(push_record(np.array([0.0, -10.0, -15.0, -20.0])))
+    assert res.terms["e_f_n"] == pytest.approx(15.0, abs=TOL)
+    assert "e_xy_m" not in res.terms
+    expected = -(0.012 / 0.025 + 0.03 / PSI_REF + 15.0 / 15.0)
+    assert res.value == pytest.approx(expected, abs=TOL)
+    assert expected == pytest.approx(-1.8237746770784939, abs=1e-12)
+
+
+def test_pushing_force_sign_convention() -> None:
+    cfg = PushCostConfig()
+    assert cfg.reference_force_z_n == -15.0
+    pressing = pushing_cost(push_record(np.full(4, -15.0)))  # the robot presses down with 15 N
+    pulling = pushing_cost(push_record(np.full(4, 15.0)))  # ... pulls up with 15 N
+    assert pressing.terms["e_f_n"] == pytest.approx(0.0, abs=TOL)
+    assert pulling.terms["e_f_n"] == pytest.approx(30.0, abs=TOL)
+
+
+def test_pushing_failure_uses_T3() -> None:
+    rec = push_record(np.full(4, -15.0), status="failed", reason="safety stop: z", failure_time_s=2.0)
+    res = pushing_cost(rec)
+    assert res.terms["L"] == pytest.approx(math.exp(-2.0 / 8.0), abs=TOL)
+    # samples at t ≤ 2 s: e_z = 10 mm
+    expected = -(0.010 / 0.025 + 0.03 / PSI_REF + 0.0 + 20.0 * math.exp(-0.25))
+    assert res.value == pytest.approx(expected, abs=TOL)
+
+
+def test_outcome_from_record_keeps_record_status_and_cost() -> None:
+    rec = record(status="failed", reason="safety stop: q", failure_time_s=1.0)
+    out = outcome_from_record(rec, insertion_cost)
+    assert isinstance(out, TrialOutcome)
+    assert out.record is rec and out.status == "failed" and out.reason == "safety stop: q"
+    assert out.penalized and out.value == pytest.approx(insertion_cost(rec).value, abs=TOL)
