@@ -55,6 +55,24 @@ def _mat2quat(m: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - com
             out[k] = -out[k]
 
 
+@njit(cache=True, nogil=True)
+def rotvec_of_product(a: np.ndarray, b: np.ndarray, out: np.ndarray
+                      ) -> None:  # pragma: no cover - compiled
+    """``out`` = rotation vector of a ⊗ b (quaternions ``wxyz``; with b = q_d⁻¹ this is
+    the world-frame orientation error of a against q_d), shape (3,)."""
+    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    sn = math.sqrt(x * x + y * y + z * z)
+    k = 2.0 * math.atan2(sn, w) / sn if sn > 1e-12 else 2.0
+    out[0] = k * x
+    out[1] = k * y
+    out[2] = k * z
+
+
 def warm_up() -> None:
     """Compile (or load from the on-disk cache) before the first timed step."""
     n = 2
@@ -79,23 +97,11 @@ def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: 
                  ) -> None:  # pragma: no cover - compiled
     quat = np.empty(4)
     _mat2quat(xmat, quat)
-    # orientation error: rotation vector of q ⊗ q_d⁻¹ (world frame)
-    b = sp_qinv[i]
-    w = quat[0] * b[0] - quat[1] * b[1] - quat[2] * b[2] - quat[3] * b[3]
-    x = quat[0] * b[1] + quat[1] * b[0] + quat[2] * b[3] - quat[3] * b[2]
-    y = quat[0] * b[2] - quat[1] * b[3] + quat[2] * b[0] + quat[3] * b[1]
-    z = quat[0] * b[3] + quat[1] * b[2] - quat[2] * b[1] + quat[3] * b[0]
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    sn = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 * math.atan2(sn, w) / sn if sn > 1e-12 else 2.0
     e = np.empty(12)
     e[0] = xpos[0] - sp_pos[i, 0]
     e[1] = xpos[1] - sp_pos[i, 1]
     e[2] = xpos[2] - sp_pos[i, 2]
-    e[3] = k * x
-    e[4] = k * y
-    e[5] = k * z
+    rotvec_of_product(quat, sp_qinv[i], e[3:6])  # orientation error, world frame
     xd = np.zeros(12)  # [ẋ; J̇q̇]
     for r in range(12):
         acc = 0.0

@@ -14,8 +14,6 @@ so an interrupted write leaves the previous file intact.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
@@ -23,6 +21,7 @@ import h5py
 
 from assemblylearn.demos.record import Demonstration
 from assemblylearn.errors import RecordError
+from assemblylearn.storage import atomic_h5
 
 SCHEMA = "assemblylearn.Demonstrations"
 SCHEMA_VERSION = 1
@@ -111,22 +110,12 @@ def _atomic_write(path: Path, old: Sequence[Demonstration], new: Sequence[Demons
     subjects = {d.subject for d in allof}
     if len(subjects) != 1:
         raise RecordError(f"{path}: one subject per file, got {sorted(subjects)}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["schema"] = SCHEMA
-            f.attrs["schema_version"] = SCHEMA_VERSION
-            f.attrs["subject"] = allof[0].subject
-            for i, demo in enumerate(allof):
-                _write_demo(f.create_group(f"demo_{i:05d}"), demo)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_h5(path) as f:
+        f.attrs["schema"] = SCHEMA
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["subject"] = allof[0].subject
+        for i, demo in enumerate(allof):
+            _write_demo(f.create_group(f"demo_{i:05d}"), demo)
 
 
 def demonstrations_by_subtask(demos: Sequence[Demonstration]) -> dict[str, list[Demonstration]]:

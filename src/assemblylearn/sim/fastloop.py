@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from assemblylearn.control.kernel import _mat2quat, control_step
+from assemblylearn.control.kernel import _mat2quat, control_step, rotvec_of_product
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -105,6 +105,26 @@ def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
 
 
 @njit(cache=False, nogil=True)
+def _refresh_model(mc_addr: int, dc_addr: int, q: np.ndarray, dq: np.ndarray, cq: np.ndarray,
+                   cdq: np.ndarray, bias_addr: int, jj_addr: int, jr_addr: int, site: int,
+                   factor: bool) -> None:  # pragma: no cover - compiled
+    """The controller's model at the measured joint state: kinematics, composite inertia
+    (and its factorisation when ``factor``), velocities, C q̇ + g into ``bias``, the TCP
+    Jacobian into the first six rows of ``jj``."""
+    for c in range(7):
+        cq[c] = q[c]
+        cdq[c] = dq[c]
+    _mj_kinematics(mc_addr, dc_addr)
+    _mj_com_pos(mc_addr, dc_addr)
+    _mj_crb(mc_addr, dc_addr)
+    if factor:
+        _mj_factor_m(mc_addr, dc_addr)
+    _mj_com_vel(mc_addr, dc_addr)
+    _mj_rne(mc_addr, dc_addr, 0, bias_addr)
+    _mj_jac_site(mc_addr, dc_addr, jj_addr, jr_addr, site)
+
+
+@njit(cache=False, nogil=True)
 def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr: int,
               site: int, body: int, shaped: bool, q: np.ndarray, dq: np.ndarray,
               cq: np.ndarray, cdq: np.ndarray, jj: np.ndarray, jbinv: np.ndarray,
@@ -124,16 +144,7 @@ def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr:
     bias_addr = bias.ctypes.data
     xpos_addr = xpos.ctypes.data
     for i in range(k0, k1):
-        for c in range(7):
-            cq[c] = q[c]
-            cdq[c] = dq[c]
-        _mj_kinematics(mc_addr, dc_addr)
-        _mj_com_pos(mc_addr, dc_addr)
-        _mj_crb(mc_addr, dc_addr)
-        _mj_factor_m(mc_addr, dc_addr)
-        _mj_com_vel(mc_addr, dc_addr)
-        _mj_rne(mc_addr, dc_addr, 0, bias_addr)
-        _mj_jac_site(mc_addr, dc_addr, jj_addr, jr_addr, site)
+        _refresh_model(mc_addr, dc_addr, q, dq, cq, cdq, bias_addr, jj_addr, jr_addr, site, True)
         _mj_solve_m(mc_addr, dc_addr, jb_addr, jj_addr, 6)
         if shaped:
             _mj_jac_dot(mc_addr, dc_addr, jd_addr, jdr_addr, xpos_addr, body)
@@ -233,16 +244,9 @@ def hand_wrench(i: int, dt: float, xpos: np.ndarray, quat: np.ndarray, vel: np.n
     off_x = state[0] * math.cos(state[1])
     off_y = state[0] * math.sin(state[1])
     psi_off = state[2]
-    b = in_qinv[i]
-    w = quat[0] * b[0] - quat[1] * b[1] - quat[2] * b[2] - quat[3] * b[3]
-    x = quat[0] * b[1] + quat[1] * b[0] + quat[2] * b[3] - quat[3] * b[2]
-    y = quat[0] * b[2] - quat[1] * b[3] + quat[2] * b[0] + quat[3] * b[1]
-    z = quat[0] * b[3] + quat[1] * b[2] - quat[2] * b[1] + quat[3] * b[0]
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    sn = math.sqrt(x * x + y * y + z * z)
-    k = 2.0 * math.atan2(sn, w) / sn if sn > 1e-12 else 2.0
-    rot_err = (k * x, k * y, k * z - psi_off)  # turning the intent about world z by psi_off
+    rot_err = np.empty(3)
+    rotvec_of_product(quat, in_qinv[i], rot_err)
+    rot_err[2] -= psi_off  # the intent turned about world z by psi_off
     t = i * dt
     target = (in_pos[i, 0] + off_x, in_pos[i, 1] + off_y, in_pos[i, 2])
     for r in range(3):
@@ -272,15 +276,7 @@ def run_guided_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, d
     vel = np.empty(6)
     wrench = np.empty(6)
     for i in range(k0, k1):
-        for c in range(7):
-            cq[c] = q[c]
-            cdq[c] = dq[c]
-        _mj_kinematics(mc_addr, dc_addr)
-        _mj_com_pos(mc_addr, dc_addr)
-        _mj_crb(mc_addr, dc_addr)
-        _mj_com_vel(mc_addr, dc_addr)
-        _mj_rne(mc_addr, dc_addr, 0, bias_addr)
-        _mj_jac_site(mc_addr, dc_addr, jj_addr, jr_addr, site)
+        _refresh_model(mc_addr, dc_addr, q, dq, cq, cdq, bias_addr, jj_addr, jr_addr, site, False)
         _mat2quat(xmat, quat)
         for r in range(6):
             s = 0.0

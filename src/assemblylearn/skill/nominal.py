@@ -16,8 +16,6 @@ to a temporary file beside the target, renamed over it only once complete.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +30,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.robot import rotations
 from assemblylearn.skill.plan import SUBTASKS
 from assemblylearn.skill.trajectory import SetpointTrajectory
+from assemblylearn.storage import atomic_h5
 
 FloatArray = NDArray[np.float64]
 
@@ -157,34 +156,24 @@ class NominalSkill:
 def save_nominal_skill(skill: NominalSkill, path: str | Path) -> None:
     """Write ``skill`` to ``path`` atomically (a temporary file beside it, then a rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["schema"] = SCHEMA
-            f.attrs["schema_version"] = SCHEMA_VERSION
-            f.attrs["subject"] = skill.subject
-            f.attrs["provenance_json"] = json.dumps(skill.provenance, sort_keys=True)
-            root = f.create_group("nominal")
-            for name, traj in skill.subtasks.items():
-                g = root.create_group(name)
-                for key, arr in (("t_s", traj.t_s), ("pos_m", traj.pos_m),
-                                 ("quat_wxyz", traj.quat_wxyz)):
-                    g.create_dataset(key, data=arr, compression="gzip", compression_opts=4,
-                                     shuffle=True)
-                g.attrs["rate_hz"] = traj.rate_hz
-                g.attrs["selected_json"] = json.dumps(traj.selected)
-                g.attrs["log_likelihood_json"] = json.dumps(
-                    {k: list(v) for k, v in traj.log_likelihood.items()})
-                g.attrs["sources_json"] = json.dumps(list(traj.sources))
-                g.attrs["details_json"] = json.dumps(traj.details, sort_keys=True)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_h5(path) as f:
+        f.attrs["schema"] = SCHEMA
+        f.attrs["schema_version"] = SCHEMA_VERSION
+        f.attrs["subject"] = skill.subject
+        f.attrs["provenance_json"] = json.dumps(skill.provenance, sort_keys=True)
+        root = f.create_group("nominal")
+        for name, traj in skill.subtasks.items():
+            g = root.create_group(name)
+            for key, arr in (("t_s", traj.t_s), ("pos_m", traj.pos_m),
+                             ("quat_wxyz", traj.quat_wxyz)):
+                g.create_dataset(key, data=arr, compression="gzip", compression_opts=4,
+                                 shuffle=True)
+            g.attrs["rate_hz"] = traj.rate_hz
+            g.attrs["selected_json"] = json.dumps(traj.selected)
+            g.attrs["log_likelihood_json"] = json.dumps(
+                {k: list(v) for k, v in traj.log_likelihood.items()})
+            g.attrs["sources_json"] = json.dumps(list(traj.sources))
+            g.attrs["details_json"] = json.dumps(traj.details, sort_keys=True)
 
 
 def load_nominal_skill(path: str | Path) -> NominalSkill:

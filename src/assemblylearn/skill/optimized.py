@@ -9,8 +9,6 @@ group and renames it over the original: the nominal skill is never at risk.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -20,6 +18,7 @@ import h5py
 from assemblylearn.errors import RecordError
 from assemblylearn.skill.nominal import load_nominal_skill
 from assemblylearn.skill.skill import SubtaskParameters
+from assemblylearn.storage import atomic_h5
 
 
 def save_optimized_parameters(path: str | Path, parameters: Mapping[str, SubtaskParameters],
@@ -27,25 +26,16 @@ def save_optimized_parameters(path: str | Path, parameters: Mapping[str, Subtask
     """Add (or replace) the optimized parameters in the skill file ``path``."""
     path = Path(path)
     load_nominal_skill(path)  # it must be a valid skill file first
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(path, "r") as src, h5py.File(tmp, "w") as dst:
-            for k, v in src.attrs.items():
-                dst.attrs[k] = v
-            for name in src:
-                if name != "optimized":
-                    src.copy(src[name], dst, name=name)
-            g = dst.create_group("optimized")
-            g.attrs["provenance_json"] = json.dumps(provenance, sort_keys=True)
-            for sub, p in parameters.items():
-                g.attrs[f"{sub}_json"] = json.dumps(p.to_dict(), sort_keys=True)
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with h5py.File(path, "r") as src, atomic_h5(path) as dst:
+        for k, v in src.attrs.items():
+            dst.attrs[k] = v
+        for name in src:
+            if name != "optimized":
+                src.copy(src[name], dst, name=name)
+        g = dst.create_group("optimized")
+        g.attrs["provenance_json"] = json.dumps(provenance, sort_keys=True)
+        for sub, p in parameters.items():
+            g.attrs[f"{sub}_json"] = json.dumps(p.to_dict(), sort_keys=True)
 
 
 def load_optimized_parameters(path: str | Path) -> dict[str, SubtaskParameters]:

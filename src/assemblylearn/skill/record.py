@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -14,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.errors import RecordError
+from assemblylearn.storage import atomic_h5
 
 FloatArray = NDArray[np.float64]
 
@@ -73,27 +72,19 @@ class TrialRecord:
 def save_trial_record(record: TrialRecord, path: str | Path) -> None:
     """Write ``record`` to HDF5 at ``path`` atomically (temporary file, then rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            f.attrs["schema"] = "assemblylearn.TrialRecord"
-            f.attrs["schema_version"] = TRIAL_RECORD_SCHEMA
-            f.attrs["subtask"] = record.subtask
-            f.attrs["status"] = record.status
-            f.attrs["reason"] = record.reason
-            f.attrs["failure_time_s"] = (np.nan if record.failure_time_s is None
-                                         else record.failure_time_s)
-            f.attrs["summary_json"] = json.dumps(record.summary)
-            f.attrs["wall_time_s"] = record.wall_time_s
-            for name in _ARRAYS:
-                f.create_dataset(name, data=np.asarray(getattr(record, name)),
-                                 compression="gzip", compression_opts=4, shuffle=True)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_h5(path) as f:
+        f.attrs["schema"] = "assemblylearn.TrialRecord"
+        f.attrs["schema_version"] = TRIAL_RECORD_SCHEMA
+        f.attrs["subtask"] = record.subtask
+        f.attrs["status"] = record.status
+        f.attrs["reason"] = record.reason
+        f.attrs["failure_time_s"] = (np.nan if record.failure_time_s is None
+                                     else record.failure_time_s)
+        f.attrs["summary_json"] = json.dumps(record.summary)
+        f.attrs["wall_time_s"] = record.wall_time_s
+        for name in _ARRAYS:
+            f.create_dataset(name, data=np.asarray(getattr(record, name)),
+                             compression="gzip", compression_opts=4, shuffle=True)
 
 
 def load_trial_record(path: str | Path) -> TrialRecord:
