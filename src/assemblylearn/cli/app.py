@@ -334,6 +334,44 @@ def optimize(
     _emit(out, as_json, "optimize")
 
 
+@app.command("reproduce")
+def reproduce(
+    scenario: ScenarioOpt = "paper",
+    subjects: Annotated[int, typer.Option(min=1, help="Subjects.")] = 15,
+    reps: Annotated[int, typer.Option(min=1, help="Repetitions per method.")] = 10,
+    out: Annotated[Path, typer.Option(help="The run directory.")] = Path("runs/paper"),
+    quick: Annotated[bool, typer.Option(
+        help="3 subjects, 3 repetitions, 3 demonstrations, budgets 16,8,6.")] = False,
+    executor: Annotated[str, typer.Option(help="local (a process per core).")] = "local",
+    workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
+    seed: Annotated[int, typer.Option(help="Seed of the campaign.")] = 0,
+    optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
+    as_json: JsonOpt = False,
+) -> None:
+    """The paper's experiment: per subject teach, learn, execute (HMM), optimize, execute
+    (HMM+BO); resumable; a report with success rates and Wilson intervals."""
+    from rich.progress import Progress
+
+    from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+
+    try:
+        if executor != "local":
+            raise AssemblyLearnError(f"--executor {executor!r} is not available; use 'local'")
+        if optimizer not in ("bo", "random", "cma", "tpe"):
+            raise AssemblyLearnError(f"--optimizer: unknown optimizer {optimizer!r}")
+        cfg = (CampaignConfig.quick(scenario=scenario, seed=seed, optimizer=optimizer) if quick
+               else CampaignConfig(scenario=scenario, subjects=subjects, reps=reps, seed=seed,
+                                   optimizer=optimizer))
+        with Progress(console=err_console, transient=as_json) as bar:
+            task = bar.add_task("subjects", total=cfg.subjects)
+            res = run_campaign(cfg, out, workers=workers, progress=lambda r: bar.advance(task))
+    except (AssemblyLearnError, ValueError) as exc:
+        _fail(exc if isinstance(exc, AssemblyLearnError) else AssemblyLearnError(str(exc)))
+    if not as_json:
+        res = {k: v for k, v in res.items() if k not in ("per_subject",)}
+    _emit(res, as_json, "reproduce")
+
+
 @app.command("execute")
 def execute(
     run: Annotated[Path, typer.Argument(help="The run directory (made by demos synth).")],

@@ -1,0 +1,187 @@
+"""The paper's experiment as a campaign: per subject, teach → learn → execute (HMM) →
+optimize → execute (HMM+BO), every artefact in one run directory.
+
+One subject is one task. Each of its steps is skipped when its output is already in the
+run directory (demonstrations, skill, executions; the optimization resumes from its
+trial stores), and a finished subject leaves ``subjects/ID.json``, so a killed campaign
+resumes without recomputing finished work. Subjects run in parallel on the ``local``
+executor (a process per core, BLAS and torch threads pinned to 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from assemblylearn.config import require
+from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
+from assemblylearn.demos.synth import subject_id, synthesize_subject
+from assemblylearn.demos.teacher import TeacherConfig
+from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+from assemblylearn.evaluation.rundir import RunDir
+
+PAPER_HMM_SUCCESS = 0.19
+PAPER_HMM_BO_SUCCESS = 0.93
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampaignConfig:
+    """What a campaign runs; ``quick()`` is the reduced one the README's main job uses."""
+
+    scenario: str = "paper"
+    subjects: int = 15
+    reps: int = 10
+    seed: int = 0
+    per_subtask: int = 5
+    budgets: tuple[int, int, int] = (60, 50, 30)
+    optimizer: str = "bo"
+
+    def __post_init__(self) -> None:
+        require(self.subjects >= 1, f"subjects must be >= 1, got {self.subjects}")
+        require(self.reps >= 1, f"reps must be >= 1, got {self.reps}")
+        require(self.per_subtask >= 2, f"per_subtask must be >= 2, got {self.per_subtask}")
+        require(all(b >= 1 for b in self.budgets), f"budgets must be >= 1, got {self.budgets}")
+
+    @classmethod
+    def quick(cls, **overrides: Any) -> CampaignConfig:
+        base: dict[str, Any] = {"subjects": 3, "reps": 3, "per_subtask": 3, "budgets": (16, 8, 6)}
+        base.update(overrides)
+        return cls(**base)
+
+
+def _pin_threads() -> None:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+    try:
+        import torch
+
+        torch.set_num_threads(1)
+    except ImportError:  # pragma: no cover - torch is a dependency
+        pass
+
+
+def _json_load(path: Path) -> dict[str, Any] | None:
+    try:
+        data: dict[str, Any] = json.loads(path.read_text())
+        return data
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def _json_dump(path: Path, data: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
+    os.replace(tmp, path)
+
+
+def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
+    """Everything for subject ``index``; each finished step is reused on a rerun."""
+    _pin_threads()
+    from assemblylearn.learning.learner import learn_skill
+    from assemblylearn.learning.plot import plot_learning
+    from assemblylearn.optimization.config import OptimizationConfig
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
+    from assemblylearn.skill.optimized import save_optimized_parameters
+    from assemblylearn.skill.skill import Skill
+
+    wall0 = time.perf_counter()
+    rd = RunDir(Path(root))
+    sid = subject_id(index)
+    done = _json_load(rd.root / "subjects" / f"{sid}.json")
+    if done is not None:
+        done["recomputed"] = False
+        return done
+    sc = load_scenario(cfg.scenario)
+    demos_path = rd.demos(sid)
+    try:
+        demos = read_demonstrations(demos_path)
+    except RecordError:
+        demos = synthesize_subject(sc, index, seed=cfg.seed, per_subtask=cfg.per_subtask,
+                                   cfg=TeacherConfig())
+        write_demonstrations(demos_path, demos)
+    try:
+        nominal = load_nominal_skill(rd.skill(sid))
+    except RecordError:
+        learning = learn_skill(demos)
+        save_nominal_skill(learning.skill, rd.skill(sid))
+        nominal = learning.skill
+        if index == 0:
+            plot_learning(learning, rd.report() / f"fig3-subject-{sid}.png")
+    results: dict[str, Any] = {"subject": sid}
+    nominal_json = rd.execution(sid) / "nominal.json"
+    hmm = _json_load(nominal_json)
+    if hmm is None:
+        hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
+                            reps=cfg.reps)
+        _json_dump(nominal_json, hmm)
+    base = OptimizationConfig(optimizer=cfg.optimizer, seed=cfg.seed)  # type: ignore[arg-type]
+    ocfg = dataclasses.replace(
+        base, stage1=dataclasses.replace(base.stage1, budget=cfg.budgets[0]),
+        stage2=dataclasses.replace(base.stage2, budget=cfg.budgets[1]),
+        push=dataclasses.replace(base.push, budget=cfg.budgets[2]))
+    opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
+                           directory=rd.optimization(sid), resume=True)
+    save_optimized_parameters(rd.skill(sid), opt["parameters"],
+                              {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
+    stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
+    optimized_json = rd.execution(sid) / "optimized.json"
+    bo = _json_load(optimized_json)
+    if bo is None:
+        bo = execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
+                           seed=cfg.seed, subject=index, reps=cfg.reps)
+        _json_dump(optimized_json, bo)
+    results.update({
+        "hmm_successes": hmm["successes"], "hmm_bo_successes": bo["successes"],
+        "reps": cfg.reps, "trials": opt["trials"],
+        "hmm_failure_reasons": hmm["failure_reasons"],
+        "hmm_bo_failure_reasons": bo["failure_reasons"],
+        "stage_values": {s: v["values"] for s, v in opt["stages"].items()},
+        "stage_penalized": {s: v["penalized"] for s, v in opt["stages"].items()},
+        "skipped": opt["skipped"],
+        "sim_time_s": hmm["sim_time_s"] + bo["sim_time_s"],
+        "wall_time_s": time.perf_counter() - wall0, "recomputed": True,
+    })
+    _json_dump(rd.root / "subjects" / f"{sid}.json", results)
+    return results
+
+
+def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
+                 progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Run (or resume) the campaign into ``out``; returns the summary (also in the report)."""
+    from assemblylearn.evaluation.report import write_report
+    from assemblylearn.sim.scenario import load_scenario
+
+    load_scenario(cfg.scenario)  # fail early on a bad scenario
+    rd = RunDir(Path(out))
+    rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
+                   "per_subtask": cfg.per_subtask})
+    wall0 = time.perf_counter()
+    results: list[dict[str, Any]] = []
+    if workers <= 1:
+        for i in range(cfg.subjects):
+            r = run_subject(str(rd.root), cfg, i)
+            results.append(r)
+            if progress:
+                progress(r)
+    else:
+        _pin_threads()
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futs = [pool.submit(run_subject, str(rd.root), cfg, i) for i in range(cfg.subjects)]
+            for fut in as_completed(futs):
+                r = fut.result()
+                results.append(r)
+                if progress:
+                    progress(r)
+    results.sort(key=lambda r: r["subject"])
+    return write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)

@@ -1,0 +1,139 @@
+"""The campaign's report: success rates with Wilson intervals beside the paper's, figures."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import Counter
+from typing import Any
+
+import numpy as np
+
+from assemblylearn.evaluation.rundir import RunDir
+
+Z95 = 1.959963984540054  # two-sided 95 % normal quantile
+
+
+def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (written here: three lines of algebra)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def summarize(cfg: Any, results: list[dict[str, Any]], *, wall_time_s: float) -> dict[str, Any]:
+    from assemblylearn.evaluation.campaign import PAPER_HMM_BO_SUCCESS, PAPER_HMM_SUCCESS
+
+    n = sum(r["reps"] for r in results)
+    hmm = sum(r["hmm_successes"] for r in results)
+    bo = sum(r["hmm_bo_successes"] for r in results)
+    fail_hmm: Counter[str] = Counter()
+    fail_bo: Counter[str] = Counter()
+    for r in results:
+        fail_hmm.update(r["hmm_failure_reasons"])
+        fail_bo.update(r["hmm_bo_failure_reasons"])
+    return {
+        "scenario": cfg.scenario, "subjects": len(results), "reps": cfg.reps,
+        "repetitions": n, "seed": cfg.seed, "optimizer": cfg.optimizer,
+        "budgets": list(cfg.budgets),
+        "hmm_success_rate": hmm / n if n else 0.0,
+        "hmm_success_ci": list(wilson_interval(hmm, n)),
+        "hmm_bo_success_rate": bo / n if n else 0.0,
+        "hmm_bo_success_ci": list(wilson_interval(bo, n)),
+        "paper_hmm_success_rate": PAPER_HMM_SUCCESS,
+        "paper_hmm_bo_success_rate": PAPER_HMM_BO_SUCCESS,
+        "trials_per_subject": [r["trials"] for r in results],
+        "hmm_failure_reasons": dict(fail_hmm), "hmm_bo_failure_reasons": dict(fail_bo),
+        "per_subject": [{k: r[k] for k in ("subject", "hmm_successes", "hmm_bo_successes",
+                                            "trials", "skipped")} for r in results],
+        "sim_time_s": sum(r["sim_time_s"] for r in results),
+        "wall_time_s": wall_time_s,
+        "recomputed_subjects": [r["subject"] for r in results if r.get("recomputed")],
+    }
+
+
+def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = rd.report()
+    out.mkdir(parents=True, exist_ok=True)
+    names = []
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    labels = ["HMM", "HMM+BO"]
+    rates = [summary["hmm_success_rate"], summary["hmm_bo_success_rate"]]
+    cis = [summary["hmm_success_ci"], summary["hmm_bo_success_ci"]]
+    err = np.array([[r - c[0] for r, c in zip(rates, cis, strict=True)],
+                    [c[1] - r for r, c in zip(rates, cis, strict=True)]])
+    x = np.arange(2)
+    ax.bar(x - 0.18, rates, 0.36, yerr=err, capsize=4, label="this simulation (Wilson 95 %)")
+    ax.bar(x + 0.18, [summary["paper_hmm_success_rate"], summary["paper_hmm_bo_success_rate"]],
+           0.36, label="paper (real robot)", color="0.7")
+    ax.set_xticks(x, labels)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{summary['scenario']}: {summary['subjects']} subjects × {summary['reps']} reps")
+    fig.tight_layout()
+    fig.savefig(out / "success_rates.png", dpi=110)
+    plt.close(fig)
+    names.append("success_rates.png")
+    stages = ("stage1", "stage2", "push")
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.4))
+    for ax, st in zip(axes, stages, strict=True):
+        for r in results:
+            v = r["stage_values"].get(st, [])
+            if v:
+                ax.plot(np.arange(1, len(v) + 1), v, lw=0.8, alpha=0.8, label=r["subject"])
+        ax.set_title(st)
+        ax.set_xlabel("trial")
+        ax.set_ylabel("J")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    fig.savefig(out / "costs_per_trial.png", dpi=100)
+    plt.close(fig)
+    names.append("costs_per_trial.png")
+    names += sorted(p.name for p in out.glob("fig3-subject-*.png"))
+    return names
+
+
+def write_report(rd: RunDir, cfg: Any, results: list[dict[str, Any]], *,
+                 wall_time_s: float) -> dict[str, Any]:
+    """``report/summary.json``, ``report/README.md`` and its figures."""
+    summary = summarize(cfg, results, wall_time_s=wall_time_s)
+    figures = _figures(rd, summary, results)
+    out = rd.report()
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
+
+    def pct(x: float) -> str:
+        return f"{100 * x:.0f} %"
+
+    lines = [
+        f"# Campaign report — scenario `{summary['scenario']}`", "",
+        f"{summary['subjects']} subjects × {summary['reps']} repetitions per method "
+        f"({summary['repetitions']} each), seed {summary['seed']}, optimizer "
+        f"{summary['optimizer']}, budgets {summary['budgets']}.", "",
+        "| method | this simulation | 95 % CI (Wilson) | paper (real robot) |",
+        "|---|---|---|---|",
+        f"| HMM | {pct(summary['hmm_success_rate'])} | {pct(summary['hmm_success_ci'][0])}–"
+        f"{pct(summary['hmm_success_ci'][1])} | {pct(summary['paper_hmm_success_rate'])} |",
+        f"| HMM+BO | {pct(summary['hmm_bo_success_rate'])} | "
+        f"{pct(summary['hmm_bo_success_ci'][0])}–{pct(summary['hmm_bo_success_ci'][1])} | "
+        f"{pct(summary['paper_hmm_bo_success_rate'])} |", "",
+        f"Trials per subject: {summary['trials_per_subject']}. Simulated time "
+        f"{summary['sim_time_s']:.0f} s, wall time {summary['wall_time_s']:.0f} s.", "",
+        "Failure reasons, HMM: " + (json.dumps(summary["hmm_failure_reasons"]) or "none"), "",
+        "Failure reasons, HMM+BO: " + (json.dumps(summary["hmm_bo_failure_reasons"]) or "none"),
+        "",
+    ]
+    lines += [f"![{f}]({f})" for f in figures]
+    (out / "README.md").write_text("\n".join(lines) + "\n")
+    summary["report"] = str(out / "README.md")
+    return summary

@@ -1,0 +1,61 @@
+"""The campaign: Wilson intervals, a quick campaign end to end, resume after a kill."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+from assemblylearn.evaluation.report import wilson_interval
+
+
+def test_wilson_interval_golden_values() -> None:
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(3.8415 / 13.8415, abs=1e-4)  # z²/(n + z²)
+    lo, hi = wilson_interval(10, 10)
+    assert hi == pytest.approx(1.0) and lo == pytest.approx(10 / 13.8415, abs=1e-4)
+    lo, hi = wilson_interval(19, 150)
+    assert (lo, hi) == pytest.approx((0.0826, 0.1894), abs=5e-4)
+    with pytest.raises(ValueError, match="subjects"):
+        CampaignConfig(subjects=0)
+
+
+@pytest.mark.slow
+def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
+    cfg = CampaignConfig.quick(subjects=2)
+    res = run_campaign(cfg, tmp_path / "run", workers=2)
+    for key in ("hmm_success_rate", "hmm_bo_success_rate"):
+        rate, (lo, hi) = res[key], res[key.replace("rate", "ci")]
+        assert 0.0 <= lo <= rate <= hi <= 1.0
+    assert (res["repetitions"] == 6 and res["trials_per_subject"] == [30, 30]) or \
+        all(t <= 30 for t in res["trials_per_subject"])
+    report = tmp_path / "run" / "report"
+    assert json.loads((report / "summary.json").read_text())["subjects"] == 2
+    assert (report / "success_rates.png").stat().st_size > 5_000
+    assert "Wilson" in (report / "README.md").read_text()
+
+
+@pytest.mark.slow
+def test_killed_campaign_resumes_without_recomputing_finished_subjects(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "assemblylearn.cli.app", "reproduce", "--quick", "--workers",
+            "1", "--out", str(out), "--json"]
+    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while not (out / "subjects" / "00.json").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.1)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    first = json.loads((out / "subjects" / "00.json").read_text())
+    res = run_campaign(CampaignConfig.quick(), out, workers=1)
+    assert "00" not in res["recomputed_subjects"]
+    assert res["per_subject"][0]["hmm_bo_successes"] == first["hmm_bo_successes"]
+    assert res["subjects"] == 3
