@@ -19,4 +19,4 @@ fi
 # BoTorch needs torch: install the CPU build first (2.13.0 is what this project is tested
 # with), so resolving the project's dependencies does not pull a multi-GB CUDA build.
 .venv/bin/python -m pip install -q 'torch==2.13.0'
-.venv/bin/python -m pip install -q -e '.[test]'
+.venv/bin/python -m pip install -q -e '.[test,ray]'

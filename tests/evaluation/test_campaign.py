@@ -59,3 +59,19 @@ def test_killed_campaign_resumes_without_recomputing_finished_subjects(tmp_path:
     assert "00" not in res["recomputed_subjects"]
     assert res["per_subject"][0]["hmm_bo_successes"] == first["hmm_bo_successes"]
     assert res["subjects"] == 3
+
+
+@pytest.mark.slow
+def test_local_and_ray_executors_give_identical_results(tmp_path: Path) -> None:
+    import ray
+
+    cfg = CampaignConfig.quick(subjects=2, reps=2, budgets=(6, 4, 4))
+    local = run_campaign(cfg, tmp_path / "local", workers=2, executor="local")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = run_campaign(cfg, tmp_path / "ray", workers=2, executor="ray")
+    finally:
+        ray.shutdown()
+    volatile = {"wall_time_s", "report", "recomputed_subjects"}
+    assert {k: v for k, v in local.items() if k not in volatile} == \
+        {k: v for k, v in remote.items() if k not in volatile}

@@ -342,7 +342,9 @@ def reproduce(
     out: Annotated[Path, typer.Option(help="The run directory.")] = Path("runs/paper"),
     quick: Annotated[bool, typer.Option(
         help="3 subjects, 3 repetitions, 3 demonstrations, budgets 16,8,6.")] = False,
-    executor: Annotated[str, typer.Option(help="local (a process per core).")] = "local",
+    executor: Annotated[str, typer.Option(help="local (a process per core) or ray.")] = "local",
+    ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (ray executor).")]
+    = None,
     workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed of the campaign.")] = 0,
     optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
@@ -355,8 +357,8 @@ def reproduce(
     from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 
     try:
-        if executor != "local":
-            raise AssemblyLearnError(f"--executor {executor!r} is not available; use 'local'")
+        if executor not in ("local", "ray"):
+            raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
         if optimizer not in ("bo", "random", "cma", "tpe"):
             raise AssemblyLearnError(f"--optimizer: unknown optimizer {optimizer!r}")
         cfg = (CampaignConfig.quick(scenario=scenario, seed=seed, optimizer=optimizer) if quick
@@ -364,7 +366,8 @@ def reproduce(
                                    optimizer=optimizer))
         with Progress(console=err_console, transient=as_json) as bar:
             task = bar.add_task("subjects", total=cfg.subjects)
-            res = run_campaign(cfg, out, workers=workers, progress=lambda r: bar.advance(task))
+            res = run_campaign(cfg, out, workers=workers, executor=executor,
+                               ray_address=ray_address, progress=lambda r: bar.advance(task))
     except (AssemblyLearnError, ValueError) as exc:
         _fail(exc if isinstance(exc, AssemblyLearnError) else AssemblyLearnError(str(exc)))
     if not as_json:

@@ -156,9 +156,44 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     return results
 
 
+def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | None,
+                progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+    """The same subject tasks as Ray remote functions (on a cluster at ``address``, or on a
+    local Ray; an already initialised Ray is used as it is). Every worker must be able to
+    import this package and reach the run directory (a shared file system on a cluster)."""
+    import ray
+
+    started = False
+    if not ray.is_initialized():
+        if address is None:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        else:
+            ray.init(address=address, log_to_driver=False)
+        started = True
+    try:
+        task = ray.remote(num_cpus=1)(run_subject)
+        pending = [task.remote(root, cfg, i) for i in range(cfg.subjects)]
+        results = []
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            r = ray.get(ready[0])
+            results.append(r)
+            if progress:
+                progress(r)
+        return results
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
+                 executor: str = "local", ray_address: str | None = None,
                  progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
-    """Run (or resume) the campaign into ``out``; returns the summary (also in the report)."""
+    """Run (or resume) the campaign into ``out``; returns the summary (also in the report).
+
+    executor: ``local`` (a process per worker) or ``ray``; both run the same subject tasks,
+    each deterministic in (seed, subject), so both give the same results.
+    """
     from assemblylearn.evaluation.report import write_report
     from assemblylearn.sim.scenario import load_scenario
 
@@ -168,7 +203,12 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                    "per_subtask": cfg.per_subtask})
     wall0 = time.perf_counter()
     results: list[dict[str, Any]] = []
-    if workers <= 1:
+    if executor not in ("local", "ray"):
+        raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
+    if executor == "ray":
+        _pin_threads()
+        results = _run_on_ray(str(rd.root), cfg, workers, ray_address, progress)
+    elif workers <= 1:
         for i in range(cfg.subjects):
             r = run_subject(str(rd.root), cfg, i)
             results.append(r)
