@@ -125,7 +125,11 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
         hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
                             reps=cfg.reps)
         _json_dump(nominal_json, hmm)
-    base = OptimizationConfig(optimizer=cfg.optimizer, seed=cfg.seed)  # type: ignore[arg-type]
+    from assemblylearn.config import from_mapping
+
+    base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": cfg.optimizer,
+                                             "seed": cfg.seed},
+                        source=f"scenario {cfg.scenario!r} [optimization]")
     ocfg = dataclasses.replace(
         base, stage1=dataclasses.replace(base.stage1, budget=cfg.budgets[0]),
         stage2=dataclasses.replace(base.stage2, budget=cfg.budgets[1]),

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -63,6 +64,9 @@ class Scenario:
     monitors: MonitorConfig = field(default_factory=MonitorConfig)
     trial: ScriptedTrialConfig = field(default_factory=ScriptedTrialConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    # overrides of the optimization's config (its [optimization] table), kept as given:
+    # the simulated cell does not know the optimizer; the campaign applies them
+    optimization: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         require(self.teach_layout in ("sampled", "nominal"),
