@@ -289,11 +289,8 @@ def optimize(
         b1, b2, b3 = (int(p) for p in parts)
         base = OptimizationConfig() if config is None else load_optimization_config(config)
         try:
-            cfg = dataclasses.replace(
-                base, optimizer=cast(Any, optimizer), seed=seed,
-                stage1=dataclasses.replace(base.stage1, budget=b1),
-                stage2=dataclasses.replace(base.stage2, budget=b2),
-                push=dataclasses.replace(base.push, budget=b3))
+            cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer),
+                                      seed=seed).with_budgets(b1, b2, b3)
         except ValueError as exc:
             raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
         info = rd.read_info()

@@ -68,17 +68,6 @@ def force_estimate(stiffness: FloatArray, err: FloatArray) -> FloatArray:
     return -np.asarray(stiffness) * np.asarray(err)
 
 
-def posture_torque(q: FloatArray, dq: FloatArray, q_posture: FloatArray,
-                   stiffness_nm_per_rad: float, damping_nms_per_rad: float) -> FloatArray:
-    """Joint-space posture torque τ₀ that the null-space projection keeps out of the task."""
-    return stiffness_nm_per_rad * (q_posture - q) - damping_nms_per_rad * dq
-
-
-def cartesian_inertia_inverse(jac: FloatArray, jac_binv: FloatArray) -> FloatArray:
-    """``Λ⁻¹ = J B⁻¹ Jᵀ``, shape (6, 6)."""
-    return jac_binv @ jac.T
-
-
 def gain_matrix(stiffness: FloatArray, damping: FloatArray,
                 mass: FloatArray | None = None) -> FloatArray:
     """``[M⁻¹K  M⁻¹D]``, shape (6, 12): maps ``[Δx; Δẋ]`` to the feedback acceleration.

@@ -73,20 +73,6 @@ def rotvec_of_product(a: np.ndarray, b: np.ndarray, out: np.ndarray
     out[2] = k * z
 
 
-def warm_up() -> None:
-    """Compile (or load from the on-disk cache) before the first timed step."""
-    n = 2
-    jj = np.zeros((12, 7))
-    jj[:6, :6] = np.eye(6)
-    jb = jj[:6].copy()
-    z7 = np.zeros(7)
-    control_step(0, True, jj, jb, z7, z7, z7, np.zeros(3), np.eye(3).ravel(), np.zeros((n, 3)),
-                 np.tile(np.array([1.0, 0.0, 0.0, 0.0]), (n, 1)), np.zeros((n, 6)),
-                 np.zeros((n, 6)), np.zeros((6, 12)), z7, 1.0, 1.0, np.zeros(7),
-                 np.zeros((n, 7)), np.zeros(9), np.zeros((n, 7)), np.zeros((n, 9)),
-                 np.zeros((n, 7)))
-
-
 @njit(cache=True, nogil=True)
 def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: np.ndarray,
                  q: np.ndarray, dq: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,

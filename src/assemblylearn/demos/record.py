@@ -16,10 +16,10 @@ from numpy.typing import NDArray
 
 from assemblylearn.errors import DemonstrationError
 from assemblylearn.robot import rotations
+from assemblylearn.skill.plan import SUBTASKS
 
 FloatArray = NDArray[np.float64]
 
-SUBTASKS = ("approach", "insert", "push")
 DOF_NAMES = ("x", "y", "z", "phi", "theta", "psi")
 QUAT_NORM_TOL = 1e-6
 

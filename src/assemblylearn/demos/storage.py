@@ -84,11 +84,6 @@ def read_demonstrations(path: str | Path, *, subtask: str | None = None) -> list
         return out
 
 
-def file_subject(path: str | Path) -> str:
-    with _open_checked(Path(path)) as f:
-        return str(f.attrs["subject"])
-
-
 def write_demonstrations(path: str | Path, demos: Sequence[Demonstration]) -> None:
     """Create (or replace) ``path`` holding exactly ``demos``, all of one subject."""
     _atomic_write(Path(path), [], demos)
@@ -116,11 +111,3 @@ def _atomic_write(path: Path, old: Sequence[Demonstration], new: Sequence[Demons
         f.attrs["subject"] = allof[0].subject
         for i, demo in enumerate(allof):
             _write_demo(f.create_group(f"demo_{i:05d}"), demo)
-
-
-def demonstrations_by_subtask(demos: Sequence[Demonstration]) -> dict[str, list[Demonstration]]:
-    out: dict[str, list[Demonstration]] = {}
-    for d in demos:
-        out.setdefault(d.subtask, []).append(d)
-    return out
-

@@ -10,7 +10,6 @@ executor (a process per core, BLAS and torch threads pinned to 1).
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 import time
@@ -130,10 +129,7 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": cfg.optimizer,
                                              "seed": cfg.seed},
                         source=f"scenario {cfg.scenario!r} [optimization]")
-    ocfg = dataclasses.replace(
-        base, stage1=dataclasses.replace(base.stage1, budget=cfg.budgets[0]),
-        stage2=dataclasses.replace(base.stage2, budget=cfg.budgets[1]),
-        push=dataclasses.replace(base.push, budget=cfg.budgets[2]))
+    ocfg = base.with_budgets(*cfg.budgets)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
     save_optimized_parameters(rd.skill(sid), opt["parameters"],

@@ -308,6 +308,13 @@ class OptimizationConfig:
                 f"optimizer: unknown optimizer {self.optimizer!r}, expected one of {list(OPTIMIZERS)}")
         require(self.seed >= 0, f"seed: must be a non-negative integer, got {self.seed!r}")
 
+    def with_budgets(self, stage1: int, stage2: int, push: int) -> OptimizationConfig:
+        """This config with other trial budgets (ValueError for a budget <= 0)."""
+        return dataclasses.replace(
+            self, stage1=dataclasses.replace(self.stage1, budget=stage1),
+            stage2=dataclasses.replace(self.stage2, budget=stage2),
+            push=dataclasses.replace(self.push, budget=push))
+
     @property
     def budgets(self) -> tuple[int, int, int]:
         """Trials of stage 1, stage 2 and pushing (paper: 60, 50, 30)."""

@@ -177,12 +177,3 @@ def pose6_from_pos_quat(pos: FloatArray, quat_wxyz: FloatArray, *, unwrap: bool 
         shift = np.where(first + shift > 1.5 * np.pi, shift - 2 * np.pi, shift)
         eul = eul + shift
     return np.concatenate([np.atleast_2d(pos), eul], axis=-1)
-
-
-def yaw_of_z_axis_rotation(rot: FloatArray) -> float:
-    """Heading [rad] of a frame's x axis projected on the world xy plane.
-
-    Used for the gear's turn about the (near-vertical) shaft axis: robust to the small
-    tilts that make Euler psi ill-defined.
-    """
-    return float(np.arctan2(rot[1, 0], rot[0, 0]))
