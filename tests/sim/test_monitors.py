@@ -41,7 +41,10 @@ def test_assessment_and_reasons(paper) -> None:
     seated = np.array([0.5002, 0.0, geo.seat_z_m + 0.0002])
     s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=0.002)
     assert s["seated"] and s["meshed"] and s["on_axis"]
-    s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=0.05)
+    # pressed flank to flank by the wiggle (1.3°): still in mesh
+    s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=math.radians(1.3))
+    assert s["seated"] and s["meshed"]
+    s = monitors.assess_final(geo, mon, tcp_pos=seated, phase_rad=0.08)  # 4.6°
     assert s["seated"] and not s["meshed"]
     on_top = np.array([0.505, 0.0, geo.shaft_top_z_m])
     s = monitors.assess_final(geo, mon, tcp_pos=on_top, phase_rad=0.0)

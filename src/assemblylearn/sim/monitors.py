@@ -24,7 +24,12 @@ class MonitorConfig:
         Panda's reflex) [N]. saturation_time_s: torque saturation this long stops it.
     seated_tolerance_m: gear bottom within this of the shoulder counts as seated.
     axis_tolerance_m: gear axis within this of the shaft axis counts as on axis.
-    meshed_tolerance_deg: tooth phase error within this counts as meshed.
+    meshed_tolerance_deg: tooth phase error within this counts as meshed. A seated gear's
+        teeth overlap the installed gear's over their whole face, so they can only be
+        interleaved; the tolerance separates that from a gear that is not down. 3° is a
+        quarter pitch: pressed flank to flank by the ψ wiggle, meshed gears read up to
+        ±1.3° (±0.38° of backlash plus the contacts' compliance), so 1° failed gears that
+        were in mesh.
     engage_tolerance_m: an ``engage`` goal is met this short of its depth.
     check_interval_steps: how often MuJoCo's warning counters are read [steps]. The
         reflexes (force, saturation, joint speed, state jumps) act at every step inside
@@ -35,7 +40,7 @@ class MonitorConfig:
     saturation_time_s: float = 0.05
     seated_tolerance_m: float = 0.001
     axis_tolerance_m: float = 0.001
-    meshed_tolerance_deg: float = 1.0
+    meshed_tolerance_deg: float = 3.0
     engage_tolerance_m: float = 0.001
     check_interval_steps: int = 100
 
