@@ -177,13 +177,43 @@ def push_record(f_z: np.ndarray, **kw: object) -> TrialRecord:
 
 
 def test_pushing_cost_matches_hand_computation() -> None:
-    # f̂_z = −10, −15, −20 N: pressing down; f_z^d = −15 N → |f_z^d − f̂_z| = 15, 5, 0, 5
+    # f̂_z = 0, −10, −15, −20 N: pressing down; f_z^d = −15 N → |f_z^d − f̂_z| = 15, 5, 0, 5.
+    # The default window is the last second, t ∈ [2, 3] s: e_f = 5 N.
     res = pushing_cost(push_record(np.array([0.0, -10.0, -15.0, -20.0])))
-    assert res.terms["e_f_n"] == pytest.approx(15.0, abs=TOL)
+    assert res.terms["e_f_n"] == pytest.approx(5.0, abs=TOL)
     assert "e_xy_m" not in res.terms
-    expected = -(0.012 / 0.025 + 0.03 / PSI_REF + 15.0 / 15.0)
+    expected = -(0.012 / 0.025 + 0.03 / PSI_REF + 5.0 / 15.0)
     assert res.value == pytest.approx(expected, abs=TOL)
-    assert expected == pytest.approx(-1.8237746770784939, abs=1e-12)
+    assert expected == pytest.approx(-1.1571080104118272, abs=1e-12)
+
+
+def test_pushing_force_error_is_taken_from_the_first_press_on() -> None:
+    # eq. 10 over the whole subtask would give |f_z^d| = 15 N for every push (they all start
+    # out of contact); from the first press on, an overshoot to 35 N reads 20 N
+    over = pushing_cost(push_record(np.array([0.0, -10.0, -15.0, -35.0])))
+    assert over.terms["e_f_n"] == pytest.approx(20.0, abs=TOL)
+    # never pressing with 15 N: the last force_window_s (1 s: t ∈ [2, 3]) → 15 − 12 = 3 N
+    weak = pushing_cost(push_record(np.array([0.0, -10.0, -12.0, -14.0])))
+    assert weak.terms["e_f_n"] == pytest.approx(3.0, abs=TOL)
+    wide = pushing_cost(push_record(np.array([0.0, -10.0, -12.0, -14.0])),
+                        PushCostConfig(force_window_s=1.5))  # t ∈ [1.5, 3]
+    assert wide.terms["e_f_n"] == pytest.approx(3.0, abs=TOL)
+    widest = pushing_cost(push_record(np.array([0.0, -10.0, -12.0, -14.0])),
+                          PushCostConfig(force_window_s=3.0))  # the whole subtask
+    assert widest.terms["e_f_n"] == pytest.approx(15.0, abs=TOL)
+    last = pushing_cost(push_record(np.array([0.0, -10.0, -12.0, -14.0])),
+                        PushCostConfig(force_window_s=0.0))  # the last sample alone
+    assert last.terms["e_f_n"] == pytest.approx(1.0, abs=TOL)
+    with pytest.raises(ValueError, match="force_window_s"):
+        PushCostConfig(force_window_s=-1.0)
+
+
+def test_pushing_force_window_ends_at_the_failure() -> None:
+    # failed at t = 2 s: the window is t ∈ [1, 2] s, f̂_z = −10, −15 → e_f = 5 N,
+    # not the −40 N the record holds after the stop
+    rec = push_record(np.array([0.0, -10.0, -15.0, -40.0]), status="failed",
+                      reason="safety stop: force", failure_time_s=2.0)
+    assert pushing_cost(rec).terms["e_f_n"] == pytest.approx(5.0, abs=TOL)
 
 
 def test_pushing_force_sign_convention() -> None:

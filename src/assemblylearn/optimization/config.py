@@ -190,11 +190,14 @@ class PushCostConfig:
     ref_z_m: the e_z threshold, as for the insertion.
     ref_psi_deg: 5°, as for the insertion.
     ref_f_n: the pressing force: a trial that never presses scores e_f/s_f = 1.
-    ez_threshold_m: ē_z#3; 25 mm is more than the 20 mm the setpoint can go below z_opt, so
-        pressing at the bottom of the range with the lowest stiffness is not by itself a
-        failure, while a gear left far above a setpoint that went on down is.
-    subtask_time_s: T#3 [s] (DESIGN: 8 s, the wiggle needs more than one period at 1 rad/s).
-    gain_penalty: 20, for the same reason as the insertion's.
+    force_window_s: e_f is the maximum over the samples from the first one at which the
+        robot pressed with at least ``force_n`` (or, if it never did or did so only late,
+        from ``force_window_s`` before the end) to the end of what it ran (its failure, if it
+        failed); 0 with no press takes the last sample alone. Every push starts out of
+        contact with f̂_z ≈ 0, so over the whole subtask, eq. 10 read literally, e_f ≥ |f_z^d|
+        for every trial and the term could neither ask for the reference force, which is what
+        the paper wants of it ("making the robot apply a reference force"), nor see an
+        overshoot up to 2 |f_z^d|; from the first press on it sees both.
     """
 
     gain_z: float = 1.0
@@ -205,6 +208,7 @@ class PushCostConfig:
     ref_z_m: float = 0.025
     ref_psi_deg: float = 5.0
     ref_f_n: float = 15.0
+    force_window_s: float = 1.0
     ez_threshold_m: float = 0.025
     subtask_time_s: float = 8.0
 
@@ -214,6 +218,8 @@ class PushCostConfig:
         for name in ("force_n", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
                      "subtask_time_s"):
             _check_positive(name, getattr(self, name))
+        require(self.force_window_s >= 0,
+                f"force_window_s must be >= 0 (0: the whole subtask), got {self.force_window_s}")
 
     @property
     def reference_force_z_n(self) -> float:
@@ -290,10 +296,14 @@ class OptimizationConfig:
 
     optimizer: ``bo`` (BoTorch), or a baseline: ``random``, ``cma``, ``tpe``.
     seed: seeds the engine; a trial store remembers it.
+    recommend: which finished trial each stage returns: ``model`` (the highest posterior
+        mean of a GP fitted to its trials, for every optimizer) or ``observed`` (the
+        highest J); see ``optimization.recommend``.
     """
 
     optimizer: Optimizer = "bo"
     seed: int = 0
+    recommend: str = "model"
     stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: Stage2Config = field(default_factory=Stage2Config)
     push: PushConfig = field(default_factory=PushConfig)
@@ -307,6 +317,8 @@ class OptimizationConfig:
         require(self.optimizer in OPTIMIZERS,
                 f"optimizer: unknown optimizer {self.optimizer!r}, expected one of {list(OPTIMIZERS)}")
         require(self.seed >= 0, f"seed: must be a non-negative integer, got {self.seed!r}")
+        require(self.recommend in ("model", "observed"),
+                f"recommend: expected 'model' or 'observed', got {self.recommend!r}")
 
     def with_budgets(self, stage1: int, stage2: int, push: int) -> OptimizationConfig:
         """This config with other trial budgets (ValueError for a budget <= 0)."""

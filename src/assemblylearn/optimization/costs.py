@@ -30,7 +30,8 @@ J#3 = −(G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L), with
   world-frame rotation vector (``rotvec_error``), the orientation error the impedance law
   acts on, rather than a difference of Euler angles,
 * e_f = max ‖f̂_xyz‖ [N] for the insertion (eq. 6), e_f = max |f_z^d − f̂_z| [N] for the
-  pushing (eq. 10) with f_z^d = −``force_n`` (pressing down is a negative f̂_z).
+  pushing (eq. 10) with f_z^d = −``force_n`` (pressing down is a negative f̂_z), taken over
+  the samples from the robot's first press on (see ``PushCostConfig.force_window_s``).
 """
 
 from __future__ import annotations
@@ -173,6 +174,21 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
     return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
 
 
+def _pressing_window(t: FloatArray, f_z: FloatArray, t_fail: float | None,
+                     cfg: PushCostConfig) -> FloatArray:
+    """f̂_z over the samples e_f#3 is taken on: from the first press with at least the
+    reference force, or ``force_window_s`` before the end if that is earlier, to the end of
+    what the robot ran (``PushCostConfig.force_window_s``)."""
+    t_ran = t[: f_z.size] if t_fail is None else t[t <= t_fail + 1e-12][: f_z.size]
+    if not t_ran.size:
+        return f_z
+    start = t_ran[-1] - cfg.force_window_s
+    pressed = np.flatnonzero(f_z <= cfg.reference_force_z_n)
+    if pressed.size:
+        start = min(start, float(t_ran[pressed[0]]))
+    return f_z[t_ran >= start - 1e-12]
+
+
 def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> CostResult:
     """J#3 of one pushing trial (eqs. 9–10); see the module docstring.
 
@@ -183,10 +199,11 @@ def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> Cost
     _check_shapes(record)
     failure, t_fail = _failure(record, cfg.ez_threshold_m)
     err = _terms(record, t_fail)
+    f_z = _pressing_window(np.asarray(record.t, dtype=float), err["f_z"], t_fail, cfg)
     terms = {
         "e_z_m": _max_finite(err["z"]),
         "e_psi_rad": _max_finite(err["psi"]),
-        "e_f_n": _max_finite(np.abs(cfg.reference_force_z_n - err["f_z"])),
+        "e_f_n": _max_finite(np.abs(cfg.reference_force_z_n - f_z)),
         "L": 0.0 if t_fail is None else failure_penalty(t_fail, cfg.subtask_time_s),
     }
     value = -(cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
