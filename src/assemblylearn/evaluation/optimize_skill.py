@@ -30,6 +30,7 @@ from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.costs import insertion_cost, pushing_cost
 from assemblylearn.optimization.engine import derived_seed, make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
+from assemblylearn.optimization.recommend import recommend
 from assemblylearn.optimization.space import (
     SearchSpace,
     insertion_stage1_space,
@@ -144,17 +145,20 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                          label=f"subject {subject}, {stage}")
     engine = make_engine(cfg.optimizer, space, seed=seed, options=cfg.engine_options(stage=stage))
     with TrialStore.open(directory / stage, header, resume=resume) as store:
-        return run_optimization(space, objective, engine, store, budget,
-                                progress=None if progress is None
-                                else (lambda p: progress(stage, p)))
+        result = run_optimization(space, objective, engine, store, budget,
+                                  progress=None if progress is None
+                                  else (lambda p: progress(stage, p)))
+    picked = recommend(result.trials, space, cfg.recommend, seed=seed)
+    return dataclasses.replace(result, best=picked)
 
 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                      cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
                      progress: Callable[[str, LoopProgress], None] | None = None
                      ) -> dict[str, Any]:
-    """Run the three optimizations; returns per stage the trials' costs and the best,
-    and the optimized parameters per subtask (``insert``, ``push``)."""
+    """Run the three optimizations; returns per stage the trials' costs and the trial it
+    returns (``cfg.recommend``: the GP's best posterior mean, or the best J), and the
+    optimized parameters per subtask (``insert``, ``push``)."""
     directory = Path(directory)
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
     xf = opt.insert_final
@@ -196,6 +200,7 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
         "skipped": skipped,
         "stages": {s: {"values": r.values, "best_value": r.best.value if r.best else None,
                        "best_params": dict(r.best.params) if r.best else None,
+                       "best_index": r.best.index if r.best else None,
                        "penalized": [t.penalized for t in r.trials],
                        "statuses": [t.status for t in r.trials],
                        "n_resumed": r.n_resumed, "n_rerun": r.n_rerun}
@@ -218,7 +223,7 @@ def penalty_band(values: list[float]) -> tuple[float, float] | None:
 
 def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
     """The paper's Figs. 5 and 6: J per trial for each stage, penalised trials' band shaded,
-    the best trial circled."""
+    the trial the stage returns circled."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -236,9 +241,9 @@ def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") 
         ax.plot(k, v, "-", color="0.6", lw=0.8)
         ax.plot(k[~pen], v[~pen], "o", ms=3.5, color="tab:blue", label="trial")
         ax.plot(k[pen], v[pen], "x", ms=4, color="tab:red")
-        if v.size:
-            b = int(np.argmax(v))
-            ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="best")
+        b = st.get("best_index")
+        if v.size and b is not None:
+            ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="returned")
         ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
                       "insertion, sub-optimization 2", "push": "pushing"}.get(name, name))
         ax.set_xlabel("trial")

@@ -68,6 +68,23 @@ def _import_botorch() -> dict[str, Any]:
                 NumericalWarning=NumericalWarning)
 
 
+def fit_gp(bt: dict[str, Any], train_x: Any, train_y: Any) -> Any | None:
+    """A ``SingleTaskGP`` on ``train_x`` (n, d) in the unit cube and ``train_y`` (n, 1), with
+    ``Standardize`` and fitted hyperparameters; None if the fit failed."""
+    gp = bt["SingleTaskGP"](train_x, train_y, outcome_transform=bt["Standardize"](m=1))
+    mll = bt["ExactMarginalLogLikelihood"](gp.likelihood, gp)
+    with warnings.catch_warnings():
+        # the L-BFGS fit may stop at its iteration limit, and the Cholesky factor may
+        # need jitter on near-duplicate points: both still give a usable model
+        warnings.simplefilter("ignore", bt["OptimizationWarning"])
+        warnings.simplefilter("ignore", bt["NumericalWarning"])
+        try:
+            bt["fit_gpytorch_mll"](mll)
+        except bt["ModelFittingError"]:
+            return None
+    return gp
+
+
 class BoEngine(Engine):
     """GP + qLogNEI in the unit cube; Sobol start. See the module docstring.
 
@@ -144,17 +161,9 @@ class BoEngine(Engine):
         with self._torch_step(step_seed):
             train_x = torch.tensor(x, dtype=torch.float64)  # (n, d)
             train_y = torch.tensor(y, dtype=torch.float64)  # (n, 1)
-            gp = bt["SingleTaskGP"](train_x, train_y, outcome_transform=bt["Standardize"](m=1))
-            mll = bt["ExactMarginalLogLikelihood"](gp.likelihood, gp)
-            with warnings.catch_warnings():
-                # the L-BFGS fit may stop at its iteration limit, and the Cholesky factor may
-                # need jitter on near-duplicate points: both still give a usable model
-                warnings.simplefilter("ignore", bt["OptimizationWarning"])
-                warnings.simplefilter("ignore", bt["NumericalWarning"])
-                try:
-                    bt["fit_gpytorch_mll"](mll)
-                except bt["ModelFittingError"]:
-                    return None
+            gp = fit_gp(bt, train_x, train_y)
+            if gp is None:
+                return None
             sampler = bt["SobolQMCNormalSampler"](sample_shape=torch.Size([self.options.mc_samples]),
                                                   seed=step_seed)
             acq = bt["qLogNoisyExpectedImprovement"](model=gp, X_baseline=train_x, sampler=sampler,
