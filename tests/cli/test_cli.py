@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 import sys
@@ -77,8 +78,11 @@ def test_bench_sim_json_has_the_ratios() -> None:
     res = run_cli("bench", "sim", "--repeats", "1", "--json")
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
-    for key in ("rtf_free", "rtf_contact", "rtf_floor_contact", "controller_over_physics"):
+    for key in ("rtf_free", "rtf_contact", "rtf_floor_contact"):
         assert out[key] > 0, key
+    # the controller's share is a difference of two timings: with one repeat on a busy
+    # machine it can come out slightly negative, so only its presence is checked here
+    assert math.isfinite(out["controller_over_physics"])
     assert out["shaped"]["rtf_floor_contact"] > out["shaped"]["rtf_contact"]
 
 

@@ -331,6 +331,29 @@ def optimize(
     _emit(out, as_json, "optimize")
 
 
+def _optimizer_list(text: str | None) -> tuple[str, ...]:
+    if text is None:
+        return ()
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in ("bo", "random", "cma", "tpe")]
+    if bad or not names:
+        raise AssemblyLearnError(f"--optimizers: expected a comma-separated list of bo, random, "
+                                 f"cma, tpe, got {text!r}")
+    return names
+
+
+def _budget_triple(text: str) -> tuple[int, int, int]:
+    parts = text.split(",")
+    try:
+        values = [int(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != 3 or min(values) < 1:
+        raise AssemblyLearnError(f"--budgets: expected three positive trial counts like "
+                                 f"40,35,25 (stage 1, stage 2, pushing), got {text!r}")
+    return (values[0], values[1], values[2])
+
+
 @app.command("reproduce")
 def reproduce(
     scenario: ScenarioOpt = "paper",
@@ -345,6 +368,12 @@ def reproduce(
     workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed of the campaign.")] = 0,
     optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
+    optimizers: Annotated[str | None, typer.Option(
+        help="Comma-separated optimizers (e.g. bo,random,cma,tpe) whose success versus "
+             "trials spent is measured; the baselines run their own optimizations.")] = None,
+    budgets: Annotated[str | None, typer.Option(
+        help="Trials of stage 1, stage 2 and pushing, e.g. 40,35,25 (default 60,50,30; "
+             "--quick: 16,8,6).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's experiment: per subject teach, learn, execute (HMM), optimize, execute
@@ -358,9 +387,12 @@ def reproduce(
             raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
         if optimizer not in ("bo", "random", "cma", "tpe"):
             raise AssemblyLearnError(f"--optimizer: unknown optimizer {optimizer!r}")
-        cfg = (CampaignConfig.quick(scenario=scenario, seed=seed, optimizer=optimizer) if quick
-               else CampaignConfig(scenario=scenario, subjects=subjects, reps=reps, seed=seed,
-                                   optimizer=optimizer))
+        extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
+                                 "optimizers": _optimizer_list(optimizers)}
+        if budgets is not None:
+            extra["budgets"] = _budget_triple(budgets)
+        cfg = (CampaignConfig.quick(**extra) if quick
+               else CampaignConfig(subjects=subjects, reps=reps, **extra))
         with Progress(console=err_console, transient=as_json) as bar:
             task = bar.add_task("subjects", total=cfg.subjects)
             res = run_campaign(cfg, out, workers=workers, executor=executor,

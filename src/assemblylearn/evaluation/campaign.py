@@ -43,8 +43,21 @@ class CampaignConfig:
     per_subtask: int = 5
     budgets: tuple[int, int, int] = (60, 50, 30)
     optimizer: str = "bo"
+    # optimizers whose success-versus-trials curve is measured (``optimizer`` among them
+    # re-uses the HMM+BO optimization; the others run their own into optimization-NAME/)
+    optimizers: tuple[str, ...] = ()
+    curve_points_per_stage: int = 3
 
     def __post_init__(self) -> None:
+        from assemblylearn.optimization.config import OPTIMIZERS
+
+        for name in (self.optimizer, *self.optimizers):
+            require(name in OPTIMIZERS,
+                    f"optimizer: unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")
+        require(len(set(self.optimizers)) == len(self.optimizers),
+                f"optimizers: each optimizer once, got {list(self.optimizers)}")
+        require(self.curve_points_per_stage >= 1,
+                f"curve_points_per_stage must be >= 1, got {self.curve_points_per_stage}")
         require(self.subjects >= 1, f"subjects must be >= 1, got {self.subjects}")
         require(self.reps >= 1, f"reps must be >= 1, got {self.reps}")
         require(self.per_subtask >= 2, f"per_subtask must be >= 2, got {self.per_subtask}")
@@ -86,21 +99,42 @@ def _json_dump(path: Path, data: dict[str, Any]) -> None:
 def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     """Everything for subject ``index``; each finished step is reused on a rerun."""
     _pin_threads()
+    rd = RunDir(Path(root))
+    sid = subject_id(index)
+    done = _json_load(rd.root / "subjects" / f"{sid}.json")
+    if done is None:
+        results = _teach_learn_optimize(rd, cfg, index)
+        _json_dump(rd.root / "subjects" / f"{sid}.json", results)
+    else:
+        results = {**done, "recomputed": False}
+    if cfg.optimizers:
+        results["curves"] = {name: _curve(rd, cfg, index, name, results)
+                             for name in cfg.optimizers}
+    return results
+
+
+def _optimization_config(cfg: CampaignConfig, optimizer: str) -> Any:
+    from assemblylearn.config import from_mapping
+    from assemblylearn.optimization.config import OptimizationConfig
+    from assemblylearn.sim.scenario import load_scenario
+
+    sc = load_scenario(cfg.scenario)
+    base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": optimizer,
+                                             "seed": cfg.seed},
+                        source=f"scenario {cfg.scenario!r} [optimization]")
+    return base.with_budgets(*cfg.budgets)
+
+
+def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
-    from assemblylearn.optimization.config import OptimizationConfig
     from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
     from assemblylearn.skill.skill import Skill
 
     wall0 = time.perf_counter()
-    rd = RunDir(Path(root))
     sid = subject_id(index)
-    done = _json_load(rd.root / "subjects" / f"{sid}.json")
-    if done is not None:
-        done["recomputed"] = False
-        return done
     sc = load_scenario(cfg.scenario)
     demos_path = rd.demos(sid)
     try:
@@ -124,12 +158,7 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
         hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
                             reps=cfg.reps)
         _json_dump(nominal_json, hmm)
-    from assemblylearn.config import from_mapping
-
-    base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": cfg.optimizer,
-                                             "seed": cfg.seed},
-                        source=f"scenario {cfg.scenario!r} [optimization]")
-    ocfg = base.with_budgets(*cfg.budgets)
+    ocfg = _optimization_config(cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
     save_optimized_parameters(rd.skill(sid), opt["parameters"],
@@ -152,8 +181,40 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
         "sim_time_s": hmm["sim_time_s"] + bo["sim_time_s"],
         "wall_time_s": time.perf_counter() - wall0, "recomputed": True,
     })
-    _json_dump(rd.root / "subjects" / f"{sid}.json", results)
     return results
+
+
+def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
+           results: dict[str, Any]) -> dict[str, Any]:
+    """Subject ``index``'s success-versus-trials curve for ``optimizer`` (kept in
+    ``curves/OPTIMIZER/ID.json``); a baseline first runs its own optimization."""
+    from assemblylearn.evaluation.curve import checkpoints, success_curve
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.skill.nominal import load_nominal_skill
+
+    sid = subject_id(index)
+    path = rd.root / "curves" / optimizer / f"{sid}.json"
+    points = checkpoints(cfg.budgets, cfg.curve_points_per_stage)
+    cached = _json_load(path)
+    if cached is not None and cached.get("trials") == points and cached.get("reps") == cfg.reps:
+        return cached
+    wall0 = time.perf_counter()
+    sc = load_scenario(cfg.scenario)
+    nominal = load_nominal_skill(rd.skill(sid))
+    ocfg = _optimization_config(cfg, optimizer)
+    known = {0: int(results["hmm_successes"])}
+    if optimizer == cfg.optimizer:
+        directory = rd.optimization(sid)
+        known[int(results["trials"])] = int(results["hmm_bo_successes"])
+    else:
+        directory = rd.root / f"optimization-{optimizer}" / sid
+        optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
+                         directory=directory, resume=True)
+    curve = success_curve(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
+                          directory=directory, reps=cfg.reps, points=points, known=known)
+    curve.update({"subject": sid, "wall_time_s": time.perf_counter() - wall0})
+    _json_dump(path, curve)
+    return curve
 
 
 def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | None,
@@ -199,8 +260,13 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
 
     load_scenario(cfg.scenario)  # fail early on a bad scenario
     rd = RunDir(Path(out))
+    recommend = _optimization_config(cfg, cfg.optimizer).recommend
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
-                   "per_subtask": cfg.per_subtask})
+                   "per_subtask": cfg.per_subtask, "reps": cfg.reps,
+                   "budgets": list(cfg.budgets), "optimizer": cfg.optimizer,
+                   "recommend": recommend},
+                  identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
+                            "recommend"))
     wall0 = time.perf_counter()
     results: list[dict[str, Any]] = []
     if executor not in ("local", "ray"):

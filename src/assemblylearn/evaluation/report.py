@@ -53,7 +53,28 @@ def summarize(cfg: Any, results: list[dict[str, Any]], *, wall_time_s: float) ->
         "sim_time_s": sum(r["sim_time_s"] for r in results),
         "wall_time_s": wall_time_s,
         "recomputed_subjects": [r["subject"] for r in results if r.get("recomputed")],
+        "success_vs_trials": success_vs_trials(results),
     }
+
+
+def success_vs_trials(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per optimizer, the success rate (and Wilson interval) over all subjects after each
+    number of trials spent (``evaluation.curve``); empty without ``--optimizers``."""
+    out: dict[str, Any] = {}
+    names: list[str] = []
+    for r in results:
+        names += [n for n in r.get("curves", {}) if n not in names]
+    for name in names:
+        curves = [r["curves"][name] for r in results if name in r.get("curves", {})]
+        trials = curves[0]["trials"]
+        if any(c["trials"] != trials for c in curves):
+            raise ValueError(f"curves of {name!r} were measured at different trial counts")
+        n = sum(c["reps"] for c in curves)
+        ok = [sum(c["successes"][i] for c in curves) for i in range(len(trials))]
+        out[name] = {"trials": trials, "successes": ok, "repetitions": n,
+                     "success_rate": [k / n for k in ok],
+                     "ci": [list(wilson_interval(k, n)) for k in ok]}
+    return out
 
 
 def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
@@ -100,6 +121,28 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     fig.savefig(out / "costs_per_trial.png", dpi=100)
     plt.close(fig)
     names.append("costs_per_trial.png")
+    if summary["success_vs_trials"]:
+        fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        for name, c in summary["success_vs_trials"].items():
+            lo = [ci[0] for ci in c["ci"]]
+            hi = [ci[1] for ci in c["ci"]]
+            ax.plot(c["trials"], c["success_rate"], "o-", ms=3.5, label=name)
+            ax.fill_between(c["trials"], lo, hi, alpha=0.15)
+        bounds = np.cumsum(summary["budgets"])[:-1]
+        for b in bounds:
+            ax.axvline(b, color="0.6", lw=0.8, ls=":")
+        ax.axhline(summary["paper_hmm_bo_success_rate"], color="0.4", lw=0.8, ls="--",
+                   label="paper HMM+BO")
+        ax.set_xlabel("trials spent (stage 1 | stage 2 | push)")
+        ax.set_ylabel("success rate of the skill held then")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+        ax.set_title("success versus trials spent (Wilson 95 % bands)")
+        fig.tight_layout()
+        fig.savefig(out / "success_vs_trials.png", dpi=110)
+        plt.close(fig)
+        names.append("success_vs_trials.png")
     names += sorted(p.name for p in out.glob("fig3-subject-*.png"))
     return names
 
@@ -133,6 +176,15 @@ def write_report(rd: RunDir, cfg: Any, results: list[dict[str, Any]], *,
         "Failure reasons, HMM+BO: " + (json.dumps(summary["hmm_bo_failure_reasons"]) or "none"),
         "",
     ]
+    if summary["success_vs_trials"]:
+        curves = summary["success_vs_trials"]
+        trials = next(iter(curves.values()))["trials"]
+        lines += ["Success rate of the skill held after k trials (all subjects):", "",
+                  "| optimizer | " + " | ".join(f"k={k}" for k in trials) + " |",
+                  "|---|" + "---|" * len(trials)]
+        lines += [f"| {name} | " + " | ".join(pct(v) for v in c["success_rate"]) + " |"
+                  for name, c in curves.items()]
+        lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
     (out / "README.md").write_text("\n".join(lines) + "\n")
     summary["report"] = str(out / "README.md")

@@ -53,12 +53,14 @@ class RunDir:
                 raise RecordError(f"{self.info_path}: field {key!r} missing")
         return info
 
-    def write_info(self, info: dict[str, Any]) -> None:
-        """Write run.json atomically; an existing one must describe the same run."""
+    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed")
+                   ) -> None:
+        """Write run.json atomically; an existing one must agree on the ``identity`` keys
+        it holds (what the stored results depend on)."""
         if self.info_path.exists():
             old = self.read_info()
             clash = {k: (old.get(k), v) for k, v in info.items()
-                     if k in ("scenario", "seed") and old.get(k) != v}
+                     if k in identity and k in old and old.get(k) != v}
             if clash:
                 raise RecordError(f"{self.info_path}: this run directory belongs to another "
                                   f"run ({clash}, as (stored, given))")

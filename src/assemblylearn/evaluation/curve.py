@@ -1,0 +1,108 @@
+"""Success versus trials spent: what the robot would execute if it stopped optimizing
+after k trials.
+
+The three optimizations run one after the other (stage 1, stage 2, pushing), so the skill
+"after k trials" is the one the robot holds at that point of the chain: within stage 1 the
+insertion at the trial stage 1 would return from its first k trials (nominal push); within
+stage 2, stage 1's result refined by stage 2's first trials; within the push, the whole
+insertion and the push from its first trials. Each point re-uses the trials already run
+(the stores of the optimization) and executes that skill for the campaign's repetitions at
+the same execution layouts as the HMM and HMM+BO columns, so k = 0 is the nominal skill
+and the last point the optimized one.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.optimize_skill import STAGES, SubjectOptimization
+from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.recommend import recommend
+from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
+from assemblylearn.sim.scenario import Scenario
+from assemblylearn.skill.nominal import NominalSkill
+from assemblylearn.skill.skill import Skill, SubtaskParameters
+
+
+def checkpoints(budgets: tuple[int, int, int], per_stage: int = 3) -> list[int]:
+    """Trial counts to evaluate: 0, then ``per_stage`` evenly spaced points in every stage
+    (its end included), e.g. (60, 50, 30) → 0, 20, 40, 60, 77, 93, 110, 120, 130, 140."""
+    if per_stage < 1:
+        raise ValueError(f"per_stage must be >= 1, got {per_stage}")
+    points, start = [0], 0
+    for b in budgets:
+        points += [start + round(b * j / per_stage) for j in range(1, per_stage + 1)]
+        start += b
+    return sorted(set(points))
+
+
+def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot], k: int,
+                       rule: str) -> dict[str, SubtaskParameters]:
+    """The optimized parameters after the chain's first ``k`` trials (``{}``: nominal)."""
+    if k <= 0:
+        return {}
+    spent = 0
+    picked: dict[str, dict[str, float]] = {}
+    for stage in STAGES:
+        snap = stores.get(stage)
+        if snap is None:
+            break
+        n = min(len(snap.trials), k - spent)
+        if n <= 0:
+            break
+        entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
+        if entry is None:  # pragma: no cover - n >= 1 finished trials
+            raise OptimizationError(f"{snap.directory}: no finished trial")
+        picked[stage] = dict(entry.params)
+        spent += len(snap.trials)
+        if n < len(snap.trials):
+            break
+    insert = picked.get("stage2", picked.get("stage1"))
+    if insert is None:
+        return {}
+    params = {"insert": opt.insert_parameters(insert)}
+    if "push" in picked:
+        params["push"] = opt.push_parameters(picked["push"], insert)
+    return params
+
+
+def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
+    """The stage stores of one subject's optimization that exist."""
+    out = {}
+    for stage in STAGES:
+        d = Path(directory) / stage
+        if (d / HEADER_FILE).exists():
+            out[stage] = TrialStore.load(d)
+    return out
+
+
+def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
+                  cfg: OptimizationConfig, directory: str | Path, reps: int,
+                  points: list[int], known: dict[int, int] | None = None) -> dict[str, Any]:
+    """Successes out of ``reps`` of the skill after each of ``points`` trials.
+
+    known: successes already measured at some points (the HMM and HMM+BO executions, which
+    run at the same layouts), not executed again.
+    """
+    stores = load_stores(directory)
+    total = sum(len(s.trials) for s in stores.values())
+    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
+    known = dict(known or {})
+    trials, successes = [], []
+    for k in points:
+        k_eff = min(k, total)
+        if k_eff in known:
+            n_ok = known[k_eff]
+        else:
+            params = anytime_parameters(opt, stores, k_eff, cfg.recommend)
+            ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params), seed=seed,
+                               subject=subject, reps=reps)
+            n_ok = int(ex["successes"])
+            known[k_eff] = n_ok
+        trials.append(k)
+        successes.append(n_ok)
+    return {"optimizer": cfg.optimizer, "trials": trials, "successes": successes,
+            "reps": reps, "trials_run": total}
