@@ -75,3 +75,26 @@ def test_local_and_ray_executors_give_identical_results(tmp_path: Path) -> None:
     volatile = {"wall_time_s", "report", "recomputed_subjects"}
     assert {k: v for k, v in local.items() if k not in volatile} == \
         {k: v for k, v in remote.items() if k not in volatile}
+
+
+@pytest.mark.slow
+def test_optimizers_give_success_versus_trials_curves(tmp_path: Path) -> None:
+    cfg = CampaignConfig.quick(subjects=1, reps=2, budgets=(6, 4, 4), optimizers=("bo", "random"))
+    res = run_campaign(cfg, tmp_path / "run", workers=1)
+    curves = res["success_vs_trials"]
+    assert set(curves) == {"bo", "random"}
+    for c in curves.values():
+        assert c["trials"] == [0, 2, 4, 6, 7, 9, 10, 11, 13, 14]
+        assert c["success_rate"][0] == res["hmm_success_rate"]  # k = 0: the nominal skill
+        assert all(lo <= r <= hi for r, (lo, hi) in zip(c["success_rate"], c["ci"], strict=True))
+    # the last point of the campaign's own optimizer is its HMM+BO column
+    assert curves["bo"]["success_rate"][-1] == res["hmm_bo_success_rate"]
+    assert (tmp_path / "run" / "optimization-random" / "00" / "stage1" / "trials.jsonl").exists()
+    assert (tmp_path / "run" / "report" / "success_vs_trials.png").stat().st_size > 5_000
+    assert "k=14" in (tmp_path / "run" / "report" / "README.md").read_text()
+    # the results depend on the budgets: the same directory refuses other ones
+    from assemblylearn.errors import RecordError
+
+    with pytest.raises(RecordError, match=r"run\.json.*another run.*budgets"):
+        run_campaign(CampaignConfig.quick(subjects=1, reps=2, budgets=(6, 4, 5)),
+                     tmp_path / "run", workers=1)

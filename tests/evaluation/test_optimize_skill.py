@@ -9,8 +9,13 @@ import pytest
 
 from assemblylearn.demos.synth import synthesize_subject
 from assemblylearn.demos.teacher import TeacherConfig
+from assemblylearn.evaluation.curve import anytime_parameters, checkpoints, load_stores
 from assemblylearn.evaluation.execute import execute_skill
-from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+from assemblylearn.evaluation.optimize_skill import (
+    SubjectOptimization,
+    optimize_subject,
+    stage_figure,
+)
 from assemblylearn.learning.learner import learn_skill
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.skill.skill import Skill
@@ -29,7 +34,8 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     res = optimize_subject(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg,
                            directory=tmp_path / "opt")
     assert res["trials"] == 45 and not res["skipped"]
-    assert res["stages"]["stage1"]["best_value"] == max(res["stages"]["stage1"]["values"])
+    for st in res["stages"].values():  # the returned trial is one that ran
+        assert st["values"][st["best_index"]] == st["best_value"]
     assert (tmp_path / "opt" / "stage1" / "trials.jsonl").exists()
     assert stage_figure(res, tmp_path / "costs.png").stat().st_size > 10_000
     before = execute_skill(paper, Skill(nominal=nominal), seed=SEED, subject=SUBJECT, reps=REPS)
@@ -37,3 +43,14 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
                           seed=SEED, subject=SUBJECT, reps=REPS)
     print(f"nominal {before['successes']}/{REPS}, optimized {after['successes']}/{REPS}")
     assert after["successes"] > before["successes"]
+    # the skill after k trials of the chain: nominal, stage 1's insertion, ..., the result
+    opt = SubjectOptimization(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg)
+    stores = load_stores(tmp_path / "opt")
+    assert anytime_parameters(opt, stores, 0, cfg.recommend) == {}
+    early = anytime_parameters(opt, stores, 10, cfg.recommend)
+    assert set(early) == {"insert"} and early["insert"].dz_final_m == 0.0
+    mid = anytime_parameters(opt, stores, 30, cfg.recommend)  # 5 trials into stage 2
+    assert set(mid) == {"insert"} and mid["insert"] != early["insert"]
+    assert anytime_parameters(opt, stores, 45, cfg.recommend) == res["parameters"]
+    assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res["parameters"]
+    assert checkpoints((25, 10, 10)) == [0, 8, 17, 25, 28, 32, 35, 38, 42, 45]

@@ -68,10 +68,21 @@ def _import_botorch() -> dict[str, Any]:
                 NumericalWarning=NumericalWarning)
 
 
-def fit_gp(bt: dict[str, Any], train_x: Any, train_y: Any) -> Any | None:
+def fit_gp(bt: dict[str, Any], train_x: Any, train_y: Any, *,
+           min_lengthscale: float | None = None) -> Any | None:
     """A ``SingleTaskGP`` on ``train_x`` (n, d) in the unit cube and ``train_y`` (n, 1), with
-    ``Standardize`` and fitted hyperparameters; None if the fit failed."""
+    ``Standardize`` and fitted hyperparameters; None if the fit failed.
+
+    min_lengthscale: a floor on the kernel's lengthscales (unit-cube units) instead of
+    GPyTorch's 0.025.
+    """
     gp = bt["SingleTaskGP"](train_x, train_y, outcome_transform=bt["Standardize"](m=1))
+    if min_lengthscale is not None:
+        from gpytorch.constraints import GreaterThan
+
+        kernel = gp.covar_module
+        kernel = getattr(kernel, "base_kernel", kernel)  # ScaleKernel in older BoTorch
+        kernel.register_constraint("raw_lengthscale", GreaterThan(min_lengthscale))
     mll = bt["ExactMarginalLogLikelihood"](gp.likelihood, gp)
     with warnings.catch_warnings():
         # the L-BFGS fit may stop at its iteration limit, and the Cholesky factor may

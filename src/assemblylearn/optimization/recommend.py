@@ -12,9 +12,17 @@ works at every phase stands out. It is the usual recommendation of noisy Bayesia
 optimization, and it applies to every engine's trials, so that engines are compared on
 how they search rather than on how they pick. Only evaluated parameters are returned: the
 robot has run each of them at least once.
+
+The model's lengthscales are kept above ``MIN_LENGTHSCALE`` of each range: fitted freely
+to a few dozen trials with rare failures, the GP may explain a lucky trial as a narrow peak
+and return it; with the floor it averages over neighbourhoods a third of a range wide. On
+the pushes of 7 subjects (re-using their trials, 10 executions each) the floor raised the
+optimized skill's successes from 63 to 67 of 70.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -25,6 +33,7 @@ from assemblylearn.optimization.trial import TrialEntry, best_entry
 RECOMMENDATIONS = ("observed", "model")
 # below this many trials a GP's noise and lengthscales are guesses: take the best J
 MIN_TRIALS_FOR_MODEL = 5
+MIN_LENGTHSCALE = 0.35  # of the unit cube; see the module docstring
 
 
 def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
@@ -58,10 +67,12 @@ def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: n
         try:
             train_x = torch.tensor(x, dtype=torch.float64)
             train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
-            gp = fit_gp(bt, train_x, train_y)
+            gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
             if gp is None:
                 return None
-            with torch.no_grad():
+            with torch.no_grad(), warnings.catch_warnings():
+                # near-duplicate trials may need jitter on the Cholesky factor
+                warnings.simplefilter("ignore", bt["NumericalWarning"])
                 mean = gp.posterior(train_x).mean.reshape(-1).numpy()
         finally:
             torch.set_num_threads(threads)

@@ -1,0 +1,56 @@
+"""The recommendation rule: a lucky trial among failing neighbours is not returned by the
+model rule, and the observed rule is the plain best J."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from assemblylearn.optimization.recommend import recommend
+from assemblylearn.optimization.space import Parameter, SearchSpace
+from assemblylearn.optimization.trial import TrialEntry
+
+SPACE = SearchSpace((Parameter(name="x", low=0.0, high=1.0, unit="-"),
+                     Parameter(name="y", low=0.0, high=1.0, unit="-")))
+
+
+def entries(points: list[tuple[float, float, float]]) -> list[TrialEntry]:
+    return [TrialEntry(index=i, params={"x": x, "y": y}, value=v, terms={}, status="success",
+                       reason="", penalized=v < -5, record_file=None)
+            for i, (x, y, v) in enumerate(points)]
+
+
+def noisy_landscape(seed: int) -> list[tuple[float, float, float]]:
+    """x < 0.5 fails (J ≈ −17) at most draws, but one trial there was lucky and scored best;
+    x > 0.5 works at every draw (J ≈ −1 ± 0.1)."""
+    rng = np.random.default_rng(seed)
+    pts = []
+    for _ in range(30):
+        x, y = rng.uniform(size=2)
+        v = -17.0 + rng.normal(0, 0.3) if x < 0.5 else -1.0 + rng.normal(0, 0.1)
+        pts.append((float(x), float(y), float(v)))
+    pts.append((0.25, 0.5, -0.4))  # the lucky draw
+    pts += [(0.27, 0.52, -17.2), (0.23, 0.48, -16.9)]  # its neighbours failed
+    return pts
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_model_rule_passes_over_a_lucky_trial_among_failures(seed: int) -> None:
+    trials = entries(noisy_landscape(seed))
+    observed = recommend(trials, SPACE, "observed")
+    model = recommend(trials, SPACE, "model", seed=seed)
+    assert observed is not None and observed.params["x"] == 0.25
+    assert model is not None and model.params["x"] > 0.5
+    # deterministic for the same trials and seed
+    again = recommend(trials, SPACE, "model", seed=seed)
+    assert again is not None and again.index == model.index
+
+
+def test_few_or_equal_trials_fall_back_to_the_best_j() -> None:
+    few = entries([(0.1, 0.1, -3.0), (0.5, 0.5, -1.0), (0.9, 0.9, -2.0)])
+    assert recommend(few, SPACE, "model").index == 1  # type: ignore[union-attr]
+    flat = entries([(0.1 * i, 0.1, -2.0) for i in range(8)])
+    assert recommend(flat, SPACE, "model").index == 0  # type: ignore[union-attr]
+    assert recommend([], SPACE, "model") is None
+    with pytest.raises(ValueError, match="recommendation must be one of"):
+        recommend(few, SPACE, "median")
