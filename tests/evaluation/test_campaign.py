@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
-from assemblylearn.evaluation.report import wilson_interval
+from assemblylearn.evaluation.report import cost_audit, wilson_interval
 
 
 def test_wilson_interval_golden_values() -> None:
@@ -25,6 +25,15 @@ def test_wilson_interval_golden_values() -> None:
     assert (lo, hi) == pytest.approx((0.0826, 0.1894), abs=5e-4)
     with pytest.raises(ValueError, match="subjects"):
         CampaignConfig(subjects=0)
+
+
+def test_cost_audit_counts_what_the_cost_could_not_see() -> None:
+    results = [{"stage_statuses": {"stage1": ["success", "failed", "failed", "success"]},
+                "stage_penalized": {"stage1": [False, False, True, True]}},
+               {"stage_statuses": {"stage1": ["failed"]}, "stage_penalized": {"stage1": [False]}},
+               {"stage_penalized": {}}]  # a subject from before the audit: no statuses
+    assert cost_audit(results) == {"stage1": {"success": 1, "false_success": 2,
+                                              "false_failure": 1, "failure": 1}}
 
 
 @pytest.mark.slow
@@ -40,6 +49,9 @@ def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     assert json.loads((report / "summary.json").read_text())["subjects"] == 2
     assert (report / "success_rates.png").stat().st_size > 5_000
     assert "Wilson" in (report / "README.md").read_text()
+    audit = res["cost_audit"]
+    assert set(audit) >= {"stage1", "stage2"}
+    assert sum(audit["stage1"].values()) == sum(min(t, 16) for t in res["trials_per_subject"])
 
 
 @pytest.mark.slow

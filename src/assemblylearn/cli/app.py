@@ -273,6 +273,7 @@ def optimize(
 
     from rich.progress import BarColumn, Progress, TextColumn
 
+    from assemblylearn.config import from_mapping
     from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
     from assemblylearn.evaluation.rundir import RunDir
     from assemblylearn.optimization.config import OptimizationConfig, load_optimization_config
@@ -287,14 +288,17 @@ def optimize(
             raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
                                      f"got {budget!r}")
         b1, b2, b3 = (int(p) for p in parts)
-        base = OptimizationConfig() if config is None else load_optimization_config(config)
+        info = rd.read_info()
+        sc = load_scenario(info["scenario"])
+        # the scenario's own [optimization] settings, unless a config file is given
+        base = (from_mapping(OptimizationConfig, sc.optimization,
+                             source=f"scenario {info['scenario']!r} [optimization]")
+                if config is None else load_optimization_config(config))
         try:
             cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer),
                                       seed=seed).with_budgets(b1, b2, b3)
         except ValueError as exc:
             raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
-        info = rd.read_info()
-        sc = load_scenario(info["scenario"])
         if not subject.isdigit():
             raise AssemblyLearnError(f"--subject must be a subject ID like 00, got {subject!r}")
         nominal = load_nominal_skill(rd.skill(subject))

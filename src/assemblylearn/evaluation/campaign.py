@@ -134,6 +134,14 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
     from assemblylearn.skill.skill import Skill
 
     wall0 = time.perf_counter()
+    steps: dict[str, float] = {}
+    clock = [wall0]
+
+    def lap(step: str) -> None:
+        now = time.perf_counter()
+        steps[step] = now - clock[0]
+        clock[0] = now
+
     sid = subject_id(index)
     sc = load_scenario(cfg.scenario)
     demos_path = rd.demos(sid)
@@ -143,6 +151,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
         demos = synthesize_subject(sc, index, seed=cfg.seed, per_subtask=cfg.per_subtask,
                                    cfg=TeacherConfig())
         write_demonstrations(demos_path, demos)
+    lap("demonstrations")
     try:
         nominal = load_nominal_skill(rd.skill(sid))
     except RecordError:
@@ -151,6 +160,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
         nominal = learning.skill
         if index == 0:
             plot_learning(learning, rd.report() / f"fig3-subject-{sid}.png")
+    lap("learning")
     results: dict[str, Any] = {"subject": sid}
     nominal_json = rd.execution(sid) / "nominal.json"
     hmm = _json_load(nominal_json)
@@ -158,18 +168,21 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
         hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
                             reps=cfg.reps)
         _json_dump(nominal_json, hmm)
+    lap("hmm_execution")
     ocfg = _optimization_config(cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
     save_optimized_parameters(rd.skill(sid), opt["parameters"],
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
+    lap("optimization")
     optimized_json = rd.execution(sid) / "optimized.json"
     bo = _json_load(optimized_json)
     if bo is None:
         bo = execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
                            seed=cfg.seed, subject=index, reps=cfg.reps)
         _json_dump(optimized_json, bo)
+    lap("hmm_bo_execution")
     results.update({
         "hmm_successes": hmm["successes"], "hmm_bo_successes": bo["successes"],
         "reps": cfg.reps, "trials": opt["trials"],
@@ -177,9 +190,10 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
         "hmm_bo_failure_reasons": bo["failure_reasons"],
         "stage_values": {s: v["values"] for s, v in opt["stages"].items()},
         "stage_penalized": {s: v["penalized"] for s, v in opt["stages"].items()},
+        "stage_statuses": {s: v["statuses"] for s, v in opt["stages"].items()},
         "skipped": opt["skipped"],
         "sim_time_s": hmm["sim_time_s"] + bo["sim_time_s"],
-        "wall_time_s": time.perf_counter() - wall0, "recomputed": True,
+        "wall_time_s": time.perf_counter() - wall0, "step_wall_s": steps, "recomputed": True,
     })
     return results
 

@@ -52,9 +52,38 @@ def summarize(cfg: Any, results: list[dict[str, Any]], *, wall_time_s: float) ->
                                             "trials", "skipped")} for r in results],
         "sim_time_s": sum(r["sim_time_s"] for r in results),
         "wall_time_s": wall_time_s,
+        "step_wall_s": _step_totals(results),
         "recomputed_subjects": [r["subject"] for r in results if r.get("recomputed")],
         "success_vs_trials": success_vs_trials(results),
+        "cost_audit": cost_audit(results),
     }
+
+
+def cost_audit(results: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+    """Per stage, how the cost's verdict (penalised or not) compares with the simulator's
+    (the trial's status), over all subjects' trials. The optimization never reads the
+    status; this is the report's check on what a sensorless cost can see: a
+    ``false_success`` is a trial the robot took for a success while the gear was, say,
+    beside the shaft."""
+    out: dict[str, dict[str, int]] = {}
+    for r in results:
+        for stage, statuses in r.get("stage_statuses", {}).items():
+            c = out.setdefault(stage, {"success": 0, "false_success": 0, "false_failure": 0,
+                                       "failure": 0})
+            for status, pen in zip(statuses, r["stage_penalized"][stage], strict=True):
+                ok = status == "success"
+                key = ("false_failure" if ok else "failure") if pen else \
+                    ("success" if ok else "false_success")
+                c[key] += 1
+    return out
+
+
+def _step_totals(results: list[dict[str, Any]]) -> dict[str, float]:
+    """Wall time per step summed over subjects (processes in parallel: more than the wall)."""
+    total: Counter[str] = Counter()
+    for r in results:
+        total.update(r.get("step_wall_s", {}))
+    return dict(total)
 
 
 def success_vs_trials(results: list[dict[str, Any]]) -> dict[str, Any]:
@@ -176,6 +205,14 @@ def write_report(rd: RunDir, cfg: Any, results: list[dict[str, Any]], *,
         "Failure reasons, HMM+BO: " + (json.dumps(summary["hmm_bo_failure_reasons"]) or "none"),
         "",
     ]
+    if summary["cost_audit"]:
+        lines += ["Trials as the cost saw them against the simulator's verdict (the cost never "
+                  "reads it):", "",
+                  "| stage | success | false success | false failure | failure |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {st} | {c['success']} | {c['false_success']} | {c['false_failure']} | "
+                  f"{c['failure']} |" for st, c in summary["cost_audit"].items()]
+        lines.append("")
     if summary["success_vs_trials"]:
         curves = summary["success_vs_trials"]
         trials = next(iter(curves.values()))["trials"]
