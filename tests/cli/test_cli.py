@@ -122,3 +122,17 @@ def test_bench_demos_json() -> None:
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["demonstrations"] == 15 and out["demonstrations_per_minute"] > 0
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (("--budgets", "40,35"), "--budgets: expected three positive trial counts"),
+    (("--budgets", "40,0,25"), "--budgets: expected three positive trial counts"),
+    (("--optimizers", "bo,gradient"), "--optimizers: expected a comma-separated list"),
+    (("--executor", "slurm"), "--executor must be 'local' or 'ray'"),
+])
+def test_reproduce_refuses_bad_options_before_any_work(tmp_path: Path, args: tuple[str, ...],
+                                                       message: str) -> None:
+    res = run_cli("reproduce", "--quick", "--out", str(tmp_path / "run"), *args)
+    assert res.returncode != 0
+    assert message in res.stderr and "Traceback" not in res.stderr
+    assert not (tmp_path / "run").exists()

@@ -135,17 +135,28 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     plt.close(fig)
     names.append("success_rates.png")
     stages = ("stage1", "stage2", "push")
-    fig, axes = plt.subplots(1, 3, figsize=(15, 3.4))
+    fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
     for ax, st in zip(axes, stages, strict=True):
-        for r in results:
-            v = r["stage_values"].get(st, [])
-            if v:
-                ax.plot(np.arange(1, len(v) + 1), v, lw=0.8, alpha=0.8, label=r["subject"])
+        runs = [np.asarray(r["stage_values"][st], dtype=float) for r in results
+                if r["stage_values"].get(st)]
+        for i, v in enumerate(runs):  # every trial of every subject, faint
+            ax.plot(np.arange(1, v.size + 1), v, ".", ms=2.5, alpha=0.35, color="0.35",
+                    label="trials (all subjects)" if i == 0 else None)
+        n = max((v.size for v in runs), default=0)
+        if n:
+            best = np.full((len(runs), n), np.nan)
+            for i, v in enumerate(runs):
+                best[i, : v.size] = np.maximum.accumulate(v)
+            k = np.arange(1, n + 1)
+            ax.fill_between(k, np.nanpercentile(best, 25, axis=0),
+                            np.nanpercentile(best, 75, axis=0), alpha=0.25, color="tab:blue")
+            ax.plot(k, np.nanmedian(best, axis=0), color="tab:blue", lw=1.6,
+                    label="best so far: median, IQR")
         ax.set_title(st)
         ax.set_xlabel("trial")
         ax.set_ylabel("J")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=6, ncol=2)
+    axes[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(out / "costs_per_trial.png", dpi=100)
     plt.close(fig)
