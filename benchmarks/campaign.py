@@ -1,8 +1,8 @@
 """The campaign benchmark: the full ``paper`` reproduction on 2 workers, its wall time
 against DESIGN's 10-minute target and where the time goes.
 
-    .venv/bin/python benchmarks/campaign.py [--quick] [--workers 2] [--budgets 60,50,30]
-                                           [--out DIR] [--json]
+    .venv/bin/python benchmarks/campaign.py [--scenario paper] [--quick] [--workers 2]
+                                           [--budgets 60,50,30] [--out DIR] [--json]
 
 It runs in a fresh temporary run directory (or ``--out``, which must be new), so nothing is
 reused from an earlier run.
@@ -15,6 +15,7 @@ import json
 import sys
 import tempfile
 from pathlib import Path
+from typing import Any
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 
@@ -23,13 +24,14 @@ TARGET_WALL_S = 600.0
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="paper")
     ap.add_argument("--quick", action="store_true", help="3 subjects, reduced budgets")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--budgets", default=None, help="e.g. 40,35,25")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    extra = {}
+    extra: dict[str, Any] = {"scenario": args.scenario}
     if args.budgets:
         extra["budgets"] = tuple(int(b) for b in args.budgets.split(","))
     cfg = CampaignConfig.quick(**extra) if args.quick else CampaignConfig(**extra)

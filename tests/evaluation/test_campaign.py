@@ -21,6 +21,10 @@ def test_wilson_interval_golden_values() -> None:
     assert lo == 0.0 and hi == pytest.approx(3.8415 / 13.8415, abs=1e-4)  # z²/(n + z²)
     lo, hi = wilson_interval(10, 10)
     assert hi == pytest.approx(1.0) and lo == pytest.approx(10 / 13.8415, abs=1e-4)
+    for n in range(1, 200):  # the interval always holds the rate itself (bars need it)
+        for k in (0, n):
+            lo, hi = wilson_interval(k, n)
+            assert lo <= k / n <= hi
     lo, hi = wilson_interval(19, 150)
     assert (lo, hi) == pytest.approx((0.0826, 0.1894), abs=5e-4)
     with pytest.raises(ValueError, match="subjects"):

@@ -113,12 +113,16 @@ class SubjectOptimization:
 
     def push_start(self, insert_best: dict[str, float]) -> tuple[np.ndarray, str]:
         """The state after the best insertion, where every pushing trial starts, and ""
-        or why that insertion did not put the gear on the shaft."""
+        or the failure the robot saw in that insertion (its safety stop, or e_z over the
+        threshold: what its cost calls a failure; the simulator's verdict is not read)."""
         self.sim.restore(self.insert_start)
         skill = self.skill.with_parameters("insert", self.insert_parameters(insert_best))
         rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
-        return self.sim.snapshot(), "" if rec.succeeded else rec.reason
+        cost = insertion_cost(rec, self.cfg.insertion_cost)
+        seen = "" if not cost.failure else (rec.reason if cost.failure in rec.reason
+                                            else f"{cost.failure} at t={cost.failure_time_s:.3f} s")
+        return self.sim.snapshot(), seen
 
     def push_objective(self, start: np.ndarray, insert_best: dict[str, float]
                        ) -> Callable[[dict[str, float]], TrialOutcome]:
@@ -176,7 +180,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     best2 = _best(results["stage2"], "stage2")
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
-        # no working insertion: a robot would not go on to push from the shaft's top
+        # the robot saw its best insertion fail: it would not go on to push
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
                         skipped={"push": f"the best insertion failed: {insert_failure}"})
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the

@@ -22,7 +22,8 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, centre - half), min(1.0, centre + half))
+    # the interval holds p itself; rounding can put an end a hair inside it at p = 0 or 1
+    return (max(0.0, min(centre - half, p)), min(1.0, max(centre + half, p)))
 
 
 def summarize(cfg: Any, results: list[dict[str, Any]], *, wall_time_s: float) -> dict[str, Any]:

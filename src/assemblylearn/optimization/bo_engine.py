@@ -177,8 +177,12 @@ class BoEngine(Engine):
                 return None
             sampler = bt["SobolQMCNormalSampler"](sample_shape=torch.Size([self.options.mc_samples]),
                                                   seed=step_seed)
-            acq = bt["qLogNoisyExpectedImprovement"](model=gp, X_baseline=train_x, sampler=sampler,
-                                                     prune_baseline=True)
+            with warnings.catch_warnings():
+                # pruning the baseline evaluates the posterior there: near-duplicate trials
+                # may need jitter on its Cholesky factor
+                warnings.simplefilter("ignore", bt["NumericalWarning"])
+                acq = bt["qLogNoisyExpectedImprovement"](model=gp, X_baseline=train_x,
+                                                         sampler=sampler, prune_baseline=True)
             bounds = torch.stack([torch.zeros(self.space.dim, dtype=torch.float64),
                                   torch.ones(self.space.dim, dtype=torch.float64)])  # (2, d)
             with warnings.catch_warnings():
