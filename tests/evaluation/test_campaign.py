@@ -88,7 +88,7 @@ def test_local_and_ray_executors_give_identical_results(tmp_path: Path) -> None:
         remote = run_campaign(cfg, tmp_path / "ray", workers=2, executor="ray")
     finally:
         ray.shutdown()
-    volatile = {"wall_time_s", "report", "recomputed_subjects"}
+    volatile = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects"}
     assert {k: v for k, v in local.items() if k not in volatile} == \
         {k: v for k, v in remote.items() if k not in volatile}
 
