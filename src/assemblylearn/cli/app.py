@@ -283,11 +283,11 @@ def optimize(
 
     rd = RunDir(run)
     try:
-        parts = budget.split(",")
-        if len(parts) != 3 or not all(p.strip().lstrip("-").isdigit() for p in parts):
+        triple = _int_triple(budget)
+        if triple is None:
             raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
                                      f"got {budget!r}")
-        b1, b2, b3 = (int(p) for p in parts)
+        b1, b2, b3 = triple
         info = rd.read_info()
         sc = load_scenario(info["scenario"])
         # the scenario's own [optimization] settings, unless a config file is given
@@ -338,24 +338,31 @@ def optimize(
 def _optimizer_list(text: str | None) -> tuple[str, ...]:
     if text is None:
         return ()
+    from assemblylearn.optimization.config import OPTIMIZERS
+
     names = tuple(n.strip() for n in text.split(",") if n.strip())
-    bad = [n for n in names if n not in ("bo", "random", "cma", "tpe")]
+    bad = [n for n in names if n not in OPTIMIZERS]
     if bad or not names:
         raise AssemblyLearnError(f"--optimizers: expected a comma-separated list of bo, random, "
                                  f"cma, tpe, got {text!r}")
     return names
 
 
-def _budget_triple(text: str) -> tuple[int, int, int]:
-    parts = text.split(",")
+def _int_triple(text: str) -> tuple[int, int, int] | None:
+    """Three comma-separated integers (trial budgets), or None."""
     try:
-        values = [int(p) for p in parts]
+        values = [int(p) for p in text.split(",")]
     except ValueError:
-        values = []
-    if len(values) != 3 or min(values) < 1:
+        return None
+    return (values[0], values[1], values[2]) if len(values) == 3 else None
+
+
+def _budget_triple(text: str) -> tuple[int, int, int]:
+    triple = _int_triple(text)
+    if triple is None or min(triple) < 1:
         raise AssemblyLearnError(f"--budgets: expected three positive trial counts like "
                                  f"40,35,25 (stage 1, stage 2, pushing), got {text!r}")
-    return (values[0], values[1], values[2])
+    return triple
 
 
 @app.command("reproduce")
@@ -389,8 +396,6 @@ def reproduce(
     try:
         if executor not in ("local", "ray"):
             raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
-        if optimizer not in ("bo", "random", "cma", "tpe"):
-            raise AssemblyLearnError(f"--optimizer: unknown optimizer {optimizer!r}")
         extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
                                  "optimizers": _optimizer_list(optimizers)}
         if budgets is not None:

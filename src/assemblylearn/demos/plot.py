@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.demos.record import DOF_NAMES, SUBTASKS, Demonstration
+from assemblylearn.figures import pyplot, save_figure
 
 _UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
 
@@ -23,10 +24,7 @@ def plot_demonstrations(demos: Sequence[Demonstration], path: str | Path, *,
     demonstration to draw bold (the learner's selection). overlays: per subtask a pose
     array, shape (n, 6) [m, rad], drawn dashed (e.g. the smoothed nominal trajectory).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     subtasks = [s for s in SUBTASKS if any(d.subtask == s for d in demos)]
     fig, axes = plt.subplots(len(subtasks), 6, figsize=(18, 3.0 * len(subtasks)), squeeze=False)
@@ -53,9 +51,4 @@ def plot_demonstrations(demos: Sequence[Demonstration], path: str | Path, *,
         axes[row][0].legend(fontsize=6, loc="best")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=90)

@@ -27,6 +27,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
 from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.sim.scenario import Scenario, load_scenario
 
 PAPER_HMM_SUCCESS = 0.19
 PAPER_HMM_BO_SUCCESS = 0.93
@@ -113,12 +114,11 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     return results
 
 
-def _optimization_config(cfg: CampaignConfig, optimizer: str) -> Any:
+def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> Any:
+    """The scenario's [optimization] settings with the campaign's optimizer, seed, budgets."""
     from assemblylearn.config import from_mapping
     from assemblylearn.optimization.config import OptimizationConfig
-    from assemblylearn.sim.scenario import load_scenario
 
-    sc = load_scenario(cfg.scenario)
     base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": optimizer,
                                              "seed": cfg.seed},
                         source=f"scenario {cfg.scenario!r} [optimization]")
@@ -128,7 +128,6 @@ def _optimization_config(cfg: CampaignConfig, optimizer: str) -> Any:
 def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[str, Any]:
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
-    from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
     from assemblylearn.skill.skill import Skill
@@ -169,7 +168,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
                             reps=cfg.reps)
         _json_dump(nominal_json, hmm)
     lap("hmm_execution")
-    ocfg = _optimization_config(cfg, cfg.optimizer)
+    ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
     save_optimized_parameters(rd.skill(sid), opt["parameters"],
@@ -203,7 +202,6 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     """Subject ``index``'s success-versus-trials curve for ``optimizer`` (kept in
     ``curves/OPTIMIZER/ID.json``); a baseline first runs its own optimization."""
     from assemblylearn.evaluation.curve import checkpoints, success_curve
-    from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
 
     sid = subject_id(index)
@@ -215,7 +213,7 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     wall0 = time.perf_counter()
     sc = load_scenario(cfg.scenario)
     nominal = load_nominal_skill(rd.skill(sid))
-    ocfg = _optimization_config(cfg, optimizer)
+    ocfg = _optimization_config(sc, cfg, optimizer)
     known = {0: int(results["hmm_successes"])}
     if optimizer == cfg.optimizer:
         directory = rd.optimization(sid)
@@ -270,11 +268,10 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     each deterministic in (seed, subject), so both give the same results.
     """
     from assemblylearn.evaluation.report import write_report
-    from assemblylearn.sim.scenario import load_scenario
 
-    load_scenario(cfg.scenario)  # fail early on a bad scenario
+    sc = load_scenario(cfg.scenario)  # fail early on a bad scenario
     rd = RunDir(Path(out))
-    recommend = _optimization_config(cfg, cfg.optimizer).recommend
+    recommend = _optimization_config(sc, cfg, cfg.optimizer).recommend
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
                    "per_subtask": cfg.per_subtask, "reps": cfg.reps,
                    "budgets": list(cfg.budgets), "optimizer": cfg.optimizer,

@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.optimization.config import OptimizationConfig
-from assemblylearn.optimization.costs import insertion_cost, pushing_cost
+from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
 from assemblylearn.optimization.engine import derived_seed, make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
 from assemblylearn.optimization.recommend import recommend
@@ -120,9 +121,10 @@ class SubjectOptimization:
         rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
         cost = insertion_cost(rec, self.cfg.insertion_cost)
-        seen = "" if not cost.failure else (rec.reason if cost.failure in rec.reason
-                                            else f"{cost.failure} at t={cost.failure_time_s:.3f} s")
-        return self.sim.snapshot(), seen
+        if cost.failure == EZ_FAILURE:
+            return self.sim.snapshot(), f"{EZ_FAILURE} at t={cost.failure_time_s:.3f} s"
+        # a failure of the robot's own (safety stop, instability, timeout) is its reason
+        return self.sim.snapshot(), rec.reason if cost.failure else ""
 
     def push_objective(self, start: np.ndarray, insert_best: dict[str, float]
                        ) -> Callable[[dict[str, float]], TrialOutcome]:
@@ -228,10 +230,7 @@ def penalty_band(values: list[float]) -> tuple[float, float] | None:
 def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
     """The paper's Figs. 5 and 6: J per trial for each stage, penalised trials' band shaded,
     the trial the stage returns circled."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     stages = summary["stages"]
     fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 3.4), squeeze=False)
@@ -256,12 +255,7 @@ def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") 
         ax.legend(fontsize=7)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path, dpi=100)
 
 
 

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.figures import pyplot, save_figure
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
@@ -108,10 +109,7 @@ def success_vs_trials(results: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     out = rd.report()
     out.mkdir(parents=True, exist_ok=True)
@@ -131,9 +129,7 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     ax.set_ylabel("success rate")
     ax.legend(fontsize=7)
     ax.set_title(f"{summary['scenario']}: {summary['subjects']} subjects × {summary['reps']} reps")
-    fig.tight_layout()
-    fig.savefig(out / "success_rates.png", dpi=110)
-    plt.close(fig)
+    save_figure(fig, out / "success_rates.png", dpi=110)
     names.append("success_rates.png")
     stages = ("stage1", "stage2", "push")
     fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
@@ -158,9 +154,7 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
         ax.set_ylabel("J")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(out / "costs_per_trial.png", dpi=100)
-    plt.close(fig)
+    save_figure(fig, out / "costs_per_trial.png", dpi=100)
     names.append("costs_per_trial.png")
     if summary["success_vs_trials"]:
         fig, ax = plt.subplots(figsize=(6.4, 4.0))
@@ -180,9 +174,7 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
         ax.set_title("success versus trials spent (Wilson 95 % bands)")
-        fig.tight_layout()
-        fig.savefig(out / "success_vs_trials.png", dpi=110)
-        plt.close(fig)
+        save_figure(fig, out / "success_vs_trials.png", dpi=110)
         names.append("success_vs_trials.png")
     names += sorted(p.name for p in out.glob("fig3-subject-*.png"))
     return names

@@ -68,6 +68,20 @@ def _import_botorch() -> dict[str, Any]:
                 NumericalWarning=NumericalWarning)
 
 
+@contextlib.contextmanager
+def seeded_torch(torch: Any, seed: int) -> Iterator[None]:
+    """torch's global generator forked and seeded with ``seed``, and one thread; both as
+    they were afterwards."""
+    threads = torch.get_num_threads()
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        torch.set_num_threads(1)
+        try:
+            yield
+        finally:
+            torch.set_num_threads(threads)
+
+
 def fit_gp(bt: dict[str, Any], train_x: Any, train_y: Any, *,
            min_lengthscale: float | None = None) -> Any | None:
     """A ``SingleTaskGP`` on ``train_x`` (n, d) in the unit cube and ``train_y`` (n, 1), with
@@ -117,19 +131,6 @@ class BoEngine(Engine):
         self.n_plateau_suggestions_ = 0
         self._bt = _import_botorch()
 
-    @contextlib.contextmanager
-    def _torch_step(self, step_seed: int) -> Iterator[None]:
-        """Forked, seeded global generator and one thread, both restored afterwards."""
-        torch = self._bt["torch"]
-        threads = torch.get_num_threads()
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(step_seed)
-            torch.set_num_threads(1)
-            try:
-                yield
-            finally:
-                torch.set_num_threads(threads)
-
     def _sobol_point(self, k: int) -> np.ndarray:
         """Point k of the scrambled Sobol sequence seeded with the engine's seed, shape (d,)."""
         torch = self._bt["torch"]
@@ -169,7 +170,7 @@ class BoEngine(Engine):
         step_seed = derived_seed(self.seed, n)
         x = np.array([self.space.to_unit(p) for p, _ in self._history])  # (n, d)
         y = np.array([[v] for _, v in self._history])  # (n, 1)
-        with self._torch_step(step_seed):
+        with seeded_torch(torch, step_seed):
             train_x = torch.tensor(x, dtype=torch.float64)  # (n, d)
             train_y = torch.tensor(y, dtype=torch.float64)  # (n, 1)
             gp = fit_gp(bt, train_x, train_y)

@@ -138,13 +138,14 @@ def _failure(record: TrialRecord, threshold_m: float) -> tuple[str, float | None
 
 
 def _terms(record: TrialRecord, t_end: float | None) -> dict[str, FloatArray]:
-    """Per-sample errors over the samples the robot ran (time ≤ ``t_end``)."""
+    """Per-sample errors over the samples the robot ran (time ≤ ``t_end``), and their times."""
     t = np.asarray(record.t, dtype=float)
     keep = np.ones(t.shape, dtype=bool) if t_end is None else t <= t_end + 1e-12
     x, xd = np.asarray(record.x_pos)[keep], np.asarray(record.xd_pos)[keep]
     q, qd = np.asarray(record.x_quat)[keep], np.asarray(record.xd_quat)[keep]
     f = np.asarray(record.f_hat)[keep]
     return {
+        "t": t[keep],
         "xy": np.hypot(xd[:, 0] - x[:, 0], xd[:, 1] - x[:, 1]),
         "z": np.abs(xd[:, 2] - x[:, 2]),
         "psi": np.abs(rotvec_error(q, qd)[:, 2]) if len(q) else np.zeros(0),
@@ -174,19 +175,17 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
     return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
 
 
-def _pressing_window(t: FloatArray, f_z: FloatArray, t_fail: float | None,
-                     cfg: PushCostConfig) -> FloatArray:
+def _pressing_window(t: FloatArray, f_z: FloatArray, cfg: PushCostConfig) -> FloatArray:
     """f̂_z over the samples e_f#3 is taken on: from the first press with at least the
     reference force, or ``force_window_s`` before the end if that is earlier, to the end of
-    what the robot ran (``PushCostConfig.force_window_s``)."""
-    t_ran = t[: f_z.size] if t_fail is None else t[t <= t_fail + 1e-12][: f_z.size]
-    if not t_ran.size:
+    what the robot ran (``t``, ``f_z``: those samples; ``PushCostConfig.force_window_s``)."""
+    if not t.size:
         return f_z
-    start = t_ran[-1] - cfg.force_window_s
+    start = t[-1] - cfg.force_window_s
     pressed = np.flatnonzero(f_z <= cfg.reference_force_z_n)
     if pressed.size:
-        start = min(start, float(t_ran[pressed[0]]))
-    return f_z[t_ran >= start - 1e-12]
+        start = min(start, float(t[pressed[0]]))
+    return f_z[t >= start - 1e-12]
 
 
 def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> CostResult:
@@ -199,7 +198,7 @@ def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> Cost
     _check_shapes(record)
     failure, t_fail = _failure(record, cfg.ez_threshold_m)
     err = _terms(record, t_fail)
-    f_z = _pressing_window(np.asarray(record.t, dtype=float), err["f_z"], t_fail, cfg)
+    f_z = _pressing_window(err["t"], err["f_z"], cfg)
     terms = {
         "e_z_m": _max_finite(err["z"]),
         "e_psi_rad": _max_finite(err["psi"]),

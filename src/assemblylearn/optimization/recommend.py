@@ -55,25 +55,19 @@ def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed:
 def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,
                    seed: int = 0) -> np.ndarray | None:
     """The GP's posterior mean of J at each of ``params`` (n,), or None if no fit."""
-    from assemblylearn.optimization.bo_engine import _import_botorch, fit_gp
+    from assemblylearn.optimization.bo_engine import _import_botorch, fit_gp, seeded_torch
 
     bt = _import_botorch()
     torch = bt["torch"]
     x = np.array([space.to_unit(p) for p in params], dtype=float)  # (n, d)
-    threads = torch.get_num_threads()
-    with torch.random.fork_rng(devices=[]):
-        torch.manual_seed(derived_seed(seed, len(params), 0x5EC))
-        torch.set_num_threads(1)
-        try:
-            train_x = torch.tensor(x, dtype=torch.float64)
-            train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
-            gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
-            if gp is None:
-                return None
-            with torch.no_grad(), warnings.catch_warnings():
-                # near-duplicate trials may need jitter on the Cholesky factor
-                warnings.simplefilter("ignore", bt["NumericalWarning"])
-                mean = gp.posterior(train_x).mean.reshape(-1).numpy()
-        finally:
-            torch.set_num_threads(threads)
+    with seeded_torch(torch, derived_seed(seed, len(params), 0x5EC)):
+        train_x = torch.tensor(x, dtype=torch.float64)
+        train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
+        gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
+        if gp is None:
+            return None
+        with torch.no_grad(), warnings.catch_warnings():
+            # near-duplicate trials may need jitter on the Cholesky factor
+            warnings.simplefilter("ignore", bt["NumericalWarning"])
+            mean = gp.posterior(train_x).mean.reshape(-1).numpy()
     return mean if np.all(np.isfinite(mean)) else None
