@@ -65,6 +65,32 @@ def test_video_is_rendered_offscreen(tmp_path: Path) -> None:
     assert out["video_frames"] >= 4 * 15 and video.stat().st_size > 10_000
 
 
+@pytest.mark.slow
+def test_sim_scene_writes_an_mjcf_that_mujoco_loads_and_steps(tmp_path: Path) -> None:
+    import mujoco
+
+    out = tmp_path / "cell" / "scene.xml"
+    res = run_cli("sim", "scene", "--layout-seed", "3", "--out", str(out), "--json")
+    assert res.returncode == 0, res.stderr
+    info = json.loads(res.stdout)
+    m = mujoco.MjModel.from_xml_path(str(out))
+    assert (m.nbody, m.ngeom, m.nmesh) == (info["nbody"], info["ngeom"], info["nmesh"])
+    assert m.nmesh == 61  # 2 × 30 teeth and the shaft's tip, inline
+    d = mujoco.MjData(m)
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    assert all(w.number == 0 for w in d.warning)
+    assert [p.name for p in out.parent.iterdir()] == ["scene.xml"]  # no temporary left
+
+
+def test_sim_scene_refuses_a_directory_and_a_negative_seed(tmp_path: Path) -> None:
+    res = run_cli("sim", "scene", "--out", str(tmp_path), "--json")
+    assert res.returncode == 2 and "is a directory" in res.stderr and res.stdout == ""
+    res = run_cli("sim", "scene", "--out", str(tmp_path / "s.xml"), "--layout-seed", "-1")
+    assert res.returncode == 2 and "--layout-seed" in res.stderr
+    assert not (tmp_path / "s.xml").exists()
+
+
 def test_missing_gl_backend_is_a_clear_message(tmp_path: Path) -> None:
     env = {"MUJOCO_GL": "glfw", "DISPLAY": ""}
     res = run_cli("sim", "trial", "--video", str(tmp_path / "v.mp4"), "--json", env=env)

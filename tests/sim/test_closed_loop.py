@@ -148,12 +148,14 @@ def test_taught_location_5mm_off_is_blocked(paper) -> None:
 
 
 @pytest.mark.slow
-def test_gear_beside_the_shaft_fails_however_low_it_lies(paper) -> None:
+def test_gear_40mm_off_comes_down_on_the_shaft_top(paper) -> None:
+    """A 60 mm gear held 40 mm off the shaft has its tooth ring over the shaft's top."""
     sim = Simulator(paper.sim_config(), paper.sample_layout(3))
-    summary, _records = run_scripted_trial(sim, paper.trial, taught_dx_m=-0.04)
-    assert summary["status"] == "failed"
-    assert summary["engagement_m"] > 0.005  # below the shaft's top …
-    assert "off the shaft" in summary["reason"]  # … but beside it
+    summary, records = run_scripted_trial(sim, paper.trial, taught_dx_m=-0.04)
+    assert summary["status"] == "failed" and summary["failed_subtask"] == "insert"
+    assert abs(summary["engagement_m"]) < 0.0005  # its bottom face at the top's height
+    assert "rests on the shaft top" in summary["reason"]
+    assert records[-1].summary["touches_shaft_top"]
 
 
 @pytest.mark.slow

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from assemblylearn.robot import rotations
 from assemblylearn.sim import monitors
@@ -68,3 +69,28 @@ def test_set_tooth_phase_turns_the_installed_gear_to_that_phase(paper) -> None:
         hinge = sim.data.qpos[sim.model.joint("installed_hinge").qposadr[0]]
         e = monitors.phase_error(sim.geometry, aligned[None], np.array([hinge]))[0]
         assert math.isclose(e, target, abs_tol=1e-12)
+
+
+def test_reasons_follow_what_the_gear_touches(paper) -> None:
+    geo = _geo(paper, Layout(x_m=0.5, y_m=0.0))
+    mon = paper.monitors
+
+    def reason(pos: list[float], touching: set[str]) -> str:
+        s = monitors.assess_final(geo, mon, tcp_pos=np.array(pos), phase_rad=0.0,
+                                  touching=touching)
+        return monitors.why_not_assembled(geo, s)
+
+    top = geo.shaft_top_z_m
+    assert reason([0.53, 0.0, top], {"shaft_top"}).startswith(
+        "blocked: gear rests on the shaft top, 30.0 mm off its axis")
+    assert reason([0.5, 0.055, geo.teeth_top_z_m], {"installed_gear"}).startswith(
+        "blocked: gear rests on the installed gear, 55.0 mm from the shaft axis")
+    assert reason([0.5, -0.055, 0.1], {"housing"}).startswith("blocked: gear rests on the housing")
+    assert reason([0.45, 0.0, top - 0.01], {"shaft_side"}).startswith(
+        "off the shaft: gear against the shaft's side")
+    # touching nothing: held above the shaft, or beside it
+    assert reason([0.51, 0.0, top + 0.004], set()).startswith("not down: gear held 4.0 mm above")
+    assert reason([0.56, 0.0, top - 0.01], set()).startswith("off the shaft: gear beside the shaft")
+    with pytest.raises(ValueError, match="unknown supports"):
+        monitors.assess_final(geo, mon, tcp_pos=np.array([0.5, 0, top]), phase_rad=0.0,
+                              touching={"table"})

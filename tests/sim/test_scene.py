@@ -69,18 +69,16 @@ def test_teeth_in_phase_fit_and_out_of_phase_collide(paper) -> None:
     assert deep and min(deep) < -1e-3  # tip on tip: the teeth would overlap by millimetres
 
 
-def test_only_filtered_pairs_touch(paper) -> None:
+def test_a_seated_gear_touches_only_shaft_shoulder_and_teeth(paper) -> None:
     sim = Simulator(paper.sim_config(), Layout(x_m=0.5, y_m=0.0, tooth_phase_rad=0.1))
     _seat(sim)
-    allowed_prefixes = {("fixed_tooth", "gear_tooth")}
+    hub = ("hole_wall", "hole_base", "hole_chamfer")
     for a, b in _contact_pairs(sim):
-        if (a, b) in allowed_prefixes:
+        if (a, b) == ("fixed_tooth", "gear_tooth"):
             continue
-        hub = {a, b} & {"hole_wall+x", "hole_wall-x", "hole_wall+y", "hole_wall-y",
-                        "hole_chamfer+x", "hole_chamfer-x", "hole_chamfer+y",
-                        "hole_chamfer-y", "hole_base+x", "hole_base-x", "hole_base+y",
-                        "hole_base-y"}
-        assert hub, (a, b)
+        hub_side = [n for n in (a, b) if n.startswith(hub)]
+        other = ({a, b} - set(hub_side))
+        assert hub_side and other <= {"shaft_body", "shaft_tip", "shoulder"}, (a, b)
 
 
 def _write(tmp_path: Path, old: str, new: str) -> Path:

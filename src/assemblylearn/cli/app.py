@@ -105,6 +105,50 @@ def sim_trial(
     _emit(summary, as_json, "sim trial")
 
 
+@sim_app.command("scene")
+def sim_scene(
+    out: Annotated[Path, typer.Option(help="Where to write the MJCF file.")],
+    scenario: ScenarioOpt = "paper",
+    layout_seed: Annotated[int, typer.Option(help="Which layout of the scenario to draw.")] = 0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Write the compiled cell (arm, hand, gear, gearbox; meshes inline) as one MJCF file
+    that MuJoCo's own viewer opens: ``python -m mujoco.viewer --mjcf FILE``."""
+    import os
+    import tempfile
+
+    import mujoco
+
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.simulator import Simulator
+
+    try:
+        if layout_seed < 0:
+            raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
+        if out.is_dir():
+            raise AssemblyLearnError(f"--out {out} is a directory; expected a file such as scene.xml")
+        sc = load_scenario(scenario)
+        layout = sc.sample_layout(layout_seed)
+        sim = Simulator(sc.sim_config(), layout)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+            with os.fdopen(fd, "w") as f:
+                f.write(sim.scene_xml)
+            model = mujoco.MjModel.from_xml_path(tmp)  # what a viewer will load
+            os.replace(tmp, out)
+        except OSError as exc:
+            raise AssemblyLearnError(f"cannot write {out}: {exc.strerror or exc}") from exc
+    except AssemblyLearnError as exc:
+        _fail(exc)
+    _emit({"out": str(out), "scenario": sc.name, "layout_seed": layout_seed,
+           "nbody": model.nbody, "ngeom": model.ngeom, "nmesh": model.nmesh,
+           "layout": {"x_m": layout.x_m, "y_m": layout.y_m,
+                      "psi_deg": math.degrees(layout.psi_rad),
+                      "tooth_phase_deg": math.degrees(layout.tooth_phase_rad)}},
+          as_json, "sim scene")
+
+
 @bench_app.command("sim")
 def bench_sim(
     scenario: ScenarioOpt = "paper",

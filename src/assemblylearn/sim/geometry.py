@@ -1,8 +1,9 @@
 """Convex pieces of the gearbox parts, as vertex arrays for MuJoCo ``<mesh>`` assets.
 
 Every piece is convex (MuJoCo collides the convex hull of a mesh), so a gear's teeth
-are one tapered, end-chamfered prism each. (The square hole and the shaft are built
-from boxes in ``scene.py``: box-box contacts are analytic and much cheaper.)
+are one tapered, end-chamfered prism each, and the shaft's chamfered tip is one square
+frustum. (The square hole, the shaft's body and the gears' webs are boxes in ``scene.py``:
+box-box contacts are analytic and much cheaper.)
 
 All functions return vertices, shape (n, 3) [m], in the part's own frame with z
 along the gear or shaft axis.
@@ -28,19 +29,22 @@ def tooth_prism(
     end_chamfer_m: float,
     end_width_fraction: float,
     leading_end: str,
+    inner_radius_m: float | None = None,
 ) -> FloatArray:
     """One spur-gear tooth centred on the +x axis, as the hull of its corner points.
 
     The tooth profile is the straight-sided (rack-like) approximation of an involute:
     its thickness at radius r is ``s_p - 2 (r - r_p) tan(pressure angle)``, with
-    ``s_p = pi m / 2 - backlash`` at the pitch radius ``r_p = m z / 2``, between the
-    root (``r_p - 1.25 m``) and the tip (``r_p + m``). The leading end (``"bottom"``
+    ``s_p = pi m / 2 - backlash`` at the pitch radius ``r_p = m z / 2``, up to the tip
+    (``r_p + m``). Inward the flanks run on to ``inner_radius_m`` (default: the root,
+    ``r_p - 1.25 m``); below the root neighbouring teeth overlap, so the teeth together
+    are also the gear's rim, solid from ``inner_radius_m`` out. The leading end (``"bottom"``
     at z = 0, or ``"top"`` at z = thickness) is chamfered over ``end_chamfer_m``
     axially to ``end_width_fraction`` of the full width, so two gears pushed together
     axially slide into mesh instead of butting flat on flat.
     """
     r_p = module_m * n_teeth / 2
-    r_root = r_p - 1.25 * module_m
+    r_root = r_p - 1.25 * module_m if inner_radius_m is None else inner_radius_m
     r_tip = r_p + module_m
     s_p = math.pi * module_m / 2 - backlash_m
     tan_a = math.tan(pressure_angle_rad)
@@ -60,6 +64,18 @@ def tooth_prism(
             for z in (z_full, z_far):
                 pts.append((r, sign * half_width(r, 1.0), z))
             pts.append((r, sign * half_width(r, end_width_fraction), z_end))
+    return np.asarray(pts, dtype=float)
+
+
+def square_frustum(*, half_bottom_m: float, half_top_m: float, z_bottom_m: float,
+                   z_top_m: float) -> FloatArray:
+    """A square frustum centred on the z axis: the hull of its 8 corners, shape (8, 3) [m].
+
+    The shaft's chamfered tip is exactly this solid (45° chamfers when the two half
+    sides differ by the height), which no union of boxes is.
+    """
+    pts = [(sx * h, sy * h, z) for h, z in ((half_bottom_m, z_bottom_m), (half_top_m, z_top_m))
+           for sx in (1.0, -1.0) for sy in (1.0, -1.0)]
     return np.asarray(pts, dtype=float)
 
 

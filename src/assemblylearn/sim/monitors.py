@@ -6,6 +6,7 @@ Vectorized over a trial's samples; the simulator calls them on each chunk of ste
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,6 +63,7 @@ class GearboxGeometry:
     hole_half_m: float
     capture_radius_m: float  # clearance + both chamfers: beyond it the gear lands on the top
     shaft_half_diag_m: float
+    gear_tip_radius_m: float  # beyond tip radius + half diagonal nothing of the gear is over the shaft
     pitch_rad: float
     line_of_centres_rad: float
     installed_offset_rad: float
@@ -104,35 +106,81 @@ def phase_error(geo: GearboxGeometry, tcp_quat: FloatArray, installed_angle_rad:
     return wrap(d1 + d2 + p / 2, p)
 
 
+# What the gear can rest on or lean against, as the simulator reads it from the contacts:
+# the shaft's tip (its top face and chamfers), its sides, its shoulder, the installed gear
+# and the housing.
+SUPPORTS = ("shaft_top", "shaft_side", "shoulder", "installed_gear", "housing")
+
+
 def assess_final(geo: GearboxGeometry, cfg: MonitorConfig, *, tcp_pos: FloatArray,
-                 phase_rad: float) -> dict[str, float | bool]:
-    """The gear's final state: seated, on axis, meshed, and the numbers behind them."""
+                 phase_rad: float, touching: Collection[str] | None = None
+                 ) -> dict[str, float | bool]:
+    """The gear's final state: seated, on axis, meshed, and the numbers behind them.
+
+    ``touching``: the SUPPORTS the gear is in contact with (the simulator's contacts);
+    each becomes a ``touches_NAME`` entry. None: not known (a pose alone).
+    """
     ax = float(axis_error(geo, tcp_pos))
     eng = float(engagement(geo, tcp_pos))
     height = float(tcp_pos[2] - geo.seat_z_m)
     on_axis = ax <= cfg.axis_tolerance_m
     seated = bool(on_axis and height <= cfg.seated_tolerance_m)
     meshed = bool(seated and abs(phase_rad) <= math.radians(cfg.meshed_tolerance_deg))
-    return {"axis_error_m": ax, "engagement_m": eng, "height_above_seat_m": height,
-            "on_axis": bool(on_axis), "on_shaft": bool(ax <= geo.capture_radius_m and eng > 0),
-            "seated": seated, "meshed": meshed, "phase_error_rad": float(phase_rad)}
+    out: dict[str, float | bool] = {
+        "axis_error_m": ax, "engagement_m": eng, "height_above_seat_m": height,
+        "on_axis": bool(on_axis), "on_shaft": bool(ax <= geo.capture_radius_m and eng > 0),
+        "seated": seated, "meshed": meshed, "phase_error_rad": float(phase_rad)}
+    if touching is not None:
+        unknown = set(touching) - set(SUPPORTS)
+        if unknown:
+            raise ValueError(f"unknown supports {sorted(unknown)}, expected some of {SUPPORTS}")
+        out.update({f"touches_{name}": name in touching for name in SUPPORTS})
+    return out
+
+
+ENGAGED_M = 0.0005  # below the shaft top by more than this, a gear near the axis is on it
 
 
 def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> str:
-    """A reason naming where the gear is, for a gear that did not reach its goal."""
+    """A reason naming where the gear is, for a gear that did not reach its goal.
+
+    Where the gear stopped follows what it touches (``touches_*``, from the contacts):
+    the shaft's top, the installed gear, the housing, the shoulder, the shaft's side, or
+    nothing. Without contact information (a pose alone) a gear at or above the top and
+    over the shaft is taken to rest on it.
+    """
     ax_mm = 1000 * float(state["axis_error_m"])
     eng_mm = 1000 * float(state["engagement_m"])
-    if ax_mm / 1000 > geo.capture_radius_m + geo.shaft_half_diag_m:
-        where = "below" if eng_mm > 0 else "above"
-        return (f"off the shaft: gear beside the shaft, {ax_mm:.1f} mm from its axis "
-                f"and {abs(eng_mm):.1f} mm {where} its top")
-    if eng_mm < 0.5:
+    height_mm = 1000 * float(state["height_above_seat_m"])
+    where = f"{ax_mm:.1f} mm from the shaft axis and {height_mm:.1f} mm above the seat"
+    if ax_mm / 1000 <= geo.capture_radius_m and eng_mm / 1000 > ENGAGED_M:
+        teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
+        if abs(height_mm - teeth_mm) <= 2.0:
+            return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
+                    f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
+        return (f"stuck on the shaft: {height_mm:.1f} mm above the shoulder, "
+                f"{ax_mm:.2f} mm off the axis (engagement {eng_mm:.1f} mm)")
+    known = "touches_shaft_top" in state
+
+    def touches(name: str) -> bool:
+        return bool(state.get(f"touches_{name}", False))
+
+    over_shaft = ax_mm / 1000 <= geo.gear_tip_radius_m + geo.shaft_half_diag_m
+    if touches("shaft_top") or (not known and over_shaft and eng_mm < 1000 * ENGAGED_M):
         return (f"blocked: gear rests on the shaft top, {ax_mm:.1f} mm off its axis "
                 f"(engagement {eng_mm:.1f} mm)")
-    height_mm = 1000 * float(state["height_above_seat_m"])
-    teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
-    if abs(height_mm - teeth_mm) <= 2.0:
-        return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
-                f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
-    return (f"stuck on the shaft: {height_mm:.1f} mm above the shoulder, "
-            f"{ax_mm:.2f} mm off the axis (engagement {eng_mm:.1f} mm)")
+    if touches("installed_gear"):
+        return f"blocked: gear rests on the installed gear, {where}"
+    if touches("housing"):
+        return f"blocked: gear rests on the housing, {where}"
+    if touches("shoulder"):
+        return f"blocked: gear rests on the shaft's shoulder, {where}"
+    if touches("shaft_side"):
+        return (f"off the shaft: gear against the shaft's side, {ax_mm:.1f} mm from its axis "
+                f"and {abs(eng_mm):.1f} mm below its top")
+    if eng_mm < 0 and over_shaft:
+        return (f"not down: gear held {-eng_mm:.1f} mm above the shaft top, touching nothing, "
+                f"{ax_mm:.1f} mm off its axis")
+    side = "below" if eng_mm > 0 else "above"
+    return (f"off the shaft: gear beside the shaft, {ax_mm:.1f} mm from its axis "
+            f"and {abs(eng_mm):.1f} mm {side} its top")

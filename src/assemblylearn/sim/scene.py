@@ -9,11 +9,24 @@ at ``seat_z``; the shaft's top at ``seat_z + shaft.length_m``.
 The gear to assemble is a child body of the hand whose origin is the TCP: its bottom
 face centre, with z pointing up out of the gear when the tool points down.
 
-Collision filtering (contype / conaffinity bits): the hole's walls and chamfers (bit 2)
-touch only the shaft; its base (bit 8) only the shoulder and the housing; the gear's
-teeth (bit 4) only the installed gear's teeth and the housing. Nothing else collides,
-so a seated gear makes about a dozen contacts instead of ~100. Everything but the teeth
-is a box, so most contacts are MuJoCo's analytic box-box ones, the cheapest it has.
+Solids. Every part is a solid: the gear to assemble is its hub (the square hole's
+walls, their entry chamfers and the hub's bottom), a web of sector boxes from the hub
+to the rim, and 30 teeth whose flanks run on below the root circle, so that together
+they are the rim; the installed gear is the same teeth around a solid web. The shaft is
+a box body under a tip that is one exact square frustum (its 45° chamfers), on a square
+shoulder; the housing is a box. Everything but the teeth and the tip is a box, so most
+contacts are MuJoCo's analytic box-box ones.
+
+Collisions (contype / conaffinity): every geom of the gear in the hand (contype
+``GEAR_BIT``) collides with every geom of the gearbox (conaffinity ``GEAR_BIT``): the
+shaft's tip, body and shoulder, the installed gear's teeth and web, the housing.
+Nothing is filtered but pairs that cannot touch because they are parts of one rigid
+body (the gearbox's own geoms, the gear's own pieces; the arm reaches none of them) and
+one redundant pair: the hole's entry chamfers (``ENTRY_BIT``) collide with the shaft's
+tip only. A chamfer's upper edge is the wall's lower edge and its lower edge the hub
+base's, so whatever else touches a chamfer (the shaft's sides, the shoulder) touches the
+wall or the base at the same place; colliding both doubled those contacts on a seated
+gear (1.7 more per step, 20 % more solver work in a push).
 """
 
 from __future__ import annotations
@@ -37,9 +50,8 @@ from assemblylearn.sim.layout import Layout
 # defaults a 1.5e-4 kg·m² hinge with 0.5 N·m friction turned 20°/s under 0.1 N·m);
 # DRY_FRICTION holds the stiffest stable settings.
 
-HUB_BIT = 2
-TEETH_BIT = 4
-SEAT_BIT = 8
+GEAR_BIT = 2
+ENTRY_BIT = 4  # the hole's entry chamfers: they meet the shaft's tip and nothing else
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -86,6 +98,15 @@ class GearConfig:
     hole_clearance_m: float = 0.0003  # per side, between hole and shaft
     hole_chamfer_m: float = 0.001
     hub_wall_m: float = 0.006
+    # the teeth's flanks run on this far below the root circle, where neighbouring teeth
+    # overlap: the rim under the teeth (1.25 module, as deep as the tooth's dedendum)
+    rim_depth_m: float = 0.0025
+    # the hub and the rim stand out of the web's bottom face by this much, as on most
+    # cast or machined gears: a seated gear rests on its hub alone
+    hub_projection_m: float = 0.0005
+    # boxes around the hub (a multiple of 4, so that they and the hub's square leave no
+    # gap, see _web_geoms); with 8 the web's corners stay 0.2 mm inside the root circle
+    web_sectors: int = 8
     mass_kg: float = 0.33  # a steel gear of this size (7850 kg/m³ × its volume)
 
     def __post_init__(self) -> None:
@@ -105,6 +126,20 @@ class GearConfig:
                 f"got {self.tooth_end_width_fraction}")
         require(self.mass_kg > 0, f"gear.mass_kg must be > 0, got {self.mass_kg}")
         require(self.hub_wall_m > 0, f"gear.hub_wall_m must be > 0, got {self.hub_wall_m}")
+        require(0 < self.rim_depth_m < self.root_radius_m / 2,
+                f"gear.rim_depth_m must be in (0, root radius / 2), got {self.rim_depth_m}")
+        require(0 <= self.hub_projection_m < self.thickness_m / 4,
+                f"gear.hub_projection_m must be in [0, thickness_m / 4), "
+                f"got {self.hub_projection_m}")
+        require(8 <= self.web_sectors <= 64 and self.web_sectors % 4 == 0,
+                f"gear.web_sectors must be a multiple of 4 in [8, 64], got {self.web_sectors}")
+        # the rim is solid only where neighbouring teeth overlap
+        r = self.rim_inner_radius_m
+        width = (math.pi * self.module_m / 2 - self.backlash_m
+                 + 2 * (self.pitch_radius_m - r) * math.tan(math.radians(self.pressure_angle_deg)))
+        require(width > 2 * r * math.sin(math.pi / self.n_teeth),
+                f"gear.rim_depth_m = {self.rim_depth_m} is too shallow: at its inner radius "
+                f"the teeth ({width * 1000:.2f} mm wide) do not yet overlap into a rim")
 
     @property
     def pitch_radius_m(self) -> float:
@@ -121,6 +156,15 @@ class GearConfig:
     @property
     def pitch_angle_rad(self) -> float:
         return 2 * math.pi / self.n_teeth
+
+    @property
+    def rim_inner_radius_m(self) -> float:
+        return self.root_radius_m - self.rim_depth_m
+
+    @property
+    def web_apothem_m(self) -> float:
+        """The web polygon's inner radius: 0.25 mm into the rim, so web and rim overlap."""
+        return self.rim_inner_radius_m + 0.00025
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -151,6 +195,9 @@ class PhysicsConfig:
     contact_solref_s: float = 0.002  # ≈ 2 × timestep: penetration well below the clearance
     contact_friction: float = 0.2  # lubricated steel on steel
     solver_iterations: int = 50
+    # Line-search iterations per Newton iteration. 5 took 27 % fewer solver instructions in
+    # a push, but a gear pressed onto the shoulder then chattered (contact and no contact
+    # on alternate steps, 0 to 90 N) where 10 holds a steady 16 N.
     ls_iterations: int = 10
 
     def __post_init__(self) -> None:
@@ -183,9 +230,13 @@ class GearboxConfig:
                 f"{s.side_m * 1000:.1f} mm shaft: it must stay below {max_clearance:.5f} m "
                 f"or the gear turns freely on it")
         hub_outer = (s.side_m / 2 + g.hole_clearance_m + g.hub_wall_m) * math.sqrt(2)
-        require(hub_outer < g.root_radius_m,
+        require(hub_outer < g.rim_inner_radius_m,
                 f"gear hub (hole + walls, {hub_outer:.4f} m corner radius) must fit inside "
-                f"the tooth root radius {g.root_radius_m:.4f} m")
+                f"the rim's inner radius {g.rim_inner_radius_m:.4f} m")
+        corner = g.web_apothem_m / math.cos(math.pi / g.web_sectors)
+        require(corner < g.root_radius_m,
+                f"gear.web_sectors = {g.web_sectors} is too few: the web's corners "
+                f"({corner * 1000:.2f} mm) would stand out of the rim ({g.root_radius_m * 1000:.2f} mm)")
         require(s.shoulder_half_width_m > self.hole_half_m + g.hole_chamfer_m,
                 f"shaft.shoulder_half_width_m = {s.shoulder_half_width_m} leaves no seat: "
                 f"it must exceed the hole's half width plus its chamfer "
@@ -216,21 +267,27 @@ def _f(values: object) -> str:
     return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
 
 
-def _teeth_meshes(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list[str], list[str]]:
+def _teeth_ring(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list[str], str]:
+    """The teeth as meshes (assets) and the geoms of the ring (XML).
+
+    The ring goes into a welded body of its own: MuJoCo's midphase walks each pair of
+    bodies' trees of geom boxes, and with the ring apart from the hub and web both walks
+    are shorter (8 % fewer instructions per step of an insertion and push, callgrind).
+    """
     g = cfg.gear
     assets, geoms = [], []
     base = geometry.tooth_prism(
         module_m=g.module_m, n_teeth=g.n_teeth, thickness_m=g.thickness_m,
         backlash_m=g.backlash_m, pressure_angle_rad=math.radians(g.pressure_angle_deg),
         end_chamfer_m=g.tooth_end_chamfer_m, end_width_fraction=g.tooth_end_width_fraction,
-        leading_end=leading_end,
+        leading_end=leading_end, inner_radius_m=g.rim_inner_radius_m,
     )
     for k in range(g.n_teeth):
         verts = geometry.rotate_z(base, k * g.pitch_angle_rad)
         name = f"{prefix}tooth{k}"
         assets.append(f'<mesh name="{name}" vertex="{geometry.mesh_vertex_attr(verts)}"/>')
         geoms.append(f'<geom name="{name}" class="{prefix}teeth" type="mesh" mesh="{name}"/>')
-    return assets, geoms
+    return assets, "".join(geoms)
 
 
 def _quat_str(q: tuple[float, float, float, float]) -> str:
@@ -253,15 +310,20 @@ _SIDES = (("+x", 0.0), ("+y", math.pi / 2), ("-x", math.pi), ("-y", -math.pi / 2
 
 
 def _hole_geoms(cfg: GearboxConfig) -> list[str]:
-    """The square hole as boxes only (analytic box-box contacts, the cheapest MuJoCo has).
+    """The hub around the square hole, as boxes only (analytic box-box contacts).
 
     Per side: a wall box above the chamfer (its face is the hole's face), a base box
-    below it set back by the chamfer (it rests on the shoulder), and a thin box turned
-    45° whose face is the entry chamfer. The x walls span the corners.
+    below it set back by the chamfer (the hub's bottom, which rests on the shoulder), and
+    a box turned 45° whose face is the entry chamfer from the bottom face up to the wall,
+    with no step between them. The x walls span the corners. The union is the true
+    solid: the hole is convex, so the material around it is an intersection of
+    half-spaces, and each chamfer box runs the full width of its chamfer (its ends lie
+    in the neighbouring side's material, never in the hole).
     """
     g = cfg.gear
     w, t, c, h = cfg.hole_half_m, g.hub_wall_m, g.hole_chamfer_m, g.thickness_m
     tau = c  # the chamfer box's thickness, into the wall's material
+    off = tau / 2 / math.sqrt(2)
     out = []
     for name, ang in _SIDES:
         along = w + t if name.endswith("x") else w
@@ -270,38 +332,62 @@ def _hole_geoms(cfg: GearboxConfig) -> list[str]:
         out.append(f'<geom name="hole_wall{name}" class="hub" type="box" '
                    f'size="{t / 2:.9g} {along:.9g} {(h - c) / 2:.9g}" '
                    f'pos="{x:.9g} {y:.9g} {c + (h - c) / 2:.9g}" quat="{q}"/>')
+        # the bases of the y sides reach the x sides' bases (set back by c), so the hub's
+        # bottom has no notch at the corners
         x, y = _about_z(ang, w + c + (t - c) / 2, 0.0)
-        out.append(f'<geom name="hole_base{name}" class="seat" type="box" '
-                   f'size="{(t - c) / 2:.9g} {along:.9g} {c / 2:.9g}" '
+        out.append(f'<geom name="hole_base{name}" class="hub" type="box" '
+                   f'size="{(t - c) / 2:.9g} {along if name.endswith("x") else w + c:.9g} '
+                   f'{c / 2:.9g}" '
                    f'pos="{x:.9g} {y:.9g} {c / 2:.9g}" quat="{q}"/>')
-        # the chamfer face runs from (w + c, 0) to (w + eps, c - eps): stopping eps short
-        # of the wall's face keeps it from doubling the wall's contacts on a seated gear
-        eps = 0.1 * c
-        off = tau / 2 / math.sqrt(2)
-        x, y = _about_z(ang, w + (c + eps) / 2 + off, 0.0)
-        out.append(f'<geom name="hole_chamfer{name}" class="hub" type="box" '
-                   f'size="{(c - eps) / math.sqrt(2):.9g} {along:.9g} {tau / 2:.9g}" '
-                   f'pos="{x:.9g} {y:.9g} {(c - eps) / 2 + off:.9g}" '
+        # the chamfer face runs from (w + c, 0) on the bottom face to (w, c) on the wall
+        x, y = _about_z(ang, w + c / 2 + off, 0.0)
+        out.append(f'<geom name="hole_chamfer{name}" class="hub_entry" type="box" '
+                   f'size="{c / math.sqrt(2):.9g} {w + c:.9g} {tau / 2:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {c / 2 + off:.9g}" '
                    f'quat="{_quat_str(_quat_zy(ang, math.pi / 4))}"/>')
     return out
 
 
-def _shaft_tip_geoms(cfg: GearboxConfig) -> list[str]:
-    """The chamfered tip as a core box and four boxes turned 45° whose faces are the chamfer."""
-    s = cfg.shaft
-    half, c = s.side_m / 2, s.tip_chamfer_m
-    top = cfg.shaft_top_z_m
-    tau = c
-    out = [f'<geom name="shaft_tip" class="shaft" type="box" '
-           f'size="{half - c:.9g} {half - c:.9g} {c / 2:.9g}" pos="0 0 {top - c / 2:.9g}"/>']
-    off = tau / 2 / math.sqrt(2)
-    for name, ang in _SIDES:
-        x, y = _about_z(ang, half - c / 2 - off, 0.0)
-        out.append(f'<geom name="shaft_chamfer{name}" class="shaft" type="box" '
-                   f'size="{c / math.sqrt(2):.9g} {half - c / 2:.9g} {tau / 2:.9g}" '
-                   f'pos="{x:.9g} {y:.9g} {top - c / 2 - off:.9g}" '
-                   f'quat="{_quat_str(_quat_zy(ang, -3 * math.pi / 4))}"/>')
+def _web_geoms(cfg: GearboxConfig, *, name: str, cls: str, inner_m: float, z0_m: float,
+               z1_m: float) -> list[str]:
+    """The web between ``inner_m`` (0: a solid disc) and the rim, as boxes around the axis.
+
+    ``web_sectors`` boxes, sector k along 2πk/n, reach from ``inner_m`` to the polygon of
+    apothem ``web_apothem_m`` (inside the rim, see GearConfig), ``z0_m`` to ``z1_m`` high.
+    With ``inner_m`` at the hub's outer half width the boxes cover all between the hub's
+    square and the rim: at a sector boundary (angle π/n off a box's axis) a box reaches
+    in to ``inner / cos(π/n)``, which is where the hub's square ends at that angle or
+    beyond. A solid disc takes n/2 boxes through the axis.
+    """
+    g = cfg.gear
+    n = g.web_sectors
+    ra = g.web_apothem_m
+    a = ra * math.tan(math.pi / n)
+    hz, zc = (z1_m - z0_m) / 2, (z0_m + z1_m) / 2
+    out = []
+    if inner_m <= 0:
+        for k in range(n // 2):
+            q = _quat_str(_quat_zy(2 * math.pi * k / n, 0.0))
+            out.append(f'<geom name="{name}{k}" class="{cls}" type="box" '
+                       f'size="{ra:.9g} {a:.9g} {hz:.9g}" pos="0 0 {zc:.9g}" quat="{q}"/>')
+        return out
+    for k in range(n):
+        ang = 2 * math.pi * k / n
+        x, y = _about_z(ang, (inner_m + ra) / 2, 0.0)
+        out.append(f'<geom name="{name}{k}" class="{cls}" type="box" '
+                   f'size="{(ra - inner_m) / 2:.9g} {a:.9g} {hz:.9g}" '
+                   f'pos="{x:.9g} {y:.9g} {zc:.9g}" quat="{_quat_str(_quat_zy(ang, 0.0))}"/>')
     return out
+
+
+def _shaft_tip(cfg: GearboxConfig) -> tuple[str, str]:
+    """The chamfered tip: one convex mesh, the exact frustum (asset, geom)."""
+    s = cfg.shaft
+    half, c, top = s.side_m / 2, s.tip_chamfer_m, cfg.shaft_top_z_m
+    verts = geometry.square_frustum(half_bottom_m=half, half_top_m=half - c,
+                                    z_bottom_m=top - c, z_top_m=top)
+    return (f'<mesh name="shaft_tip" vertex="{geometry.mesh_vertex_attr(verts)}"/>',
+            '<geom name="shaft_tip" class="shaft_tip" type="mesh" mesh="shaft_tip"/>')
 
 
 def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
@@ -320,13 +406,13 @@ def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
     geoms: list[str] = []
     if collide:
         geoms += _hole_geoms(cfg)
-        tooth_assets, tooth_geoms = _teeth_meshes(cfg, "gear_", "bottom")
+        web = _web_geoms(cfg, name="gear_web", cls="web",
+                         inner_m=cfg.hole_half_m + g.hub_wall_m,
+                         z0_m=g.hub_projection_m, z1_m=h)
+        geoms += web
+        tooth_assets, teeth = _teeth_ring(cfg, "gear_", "bottom")
         assets += tooth_assets
-        geoms += tooth_geoms
-    geoms.append(
-        f'<geom class="visual" type="cylinder" size="{g.root_radius_m} {h / 2 * 0.9}" '
-        f'pos="0 0 {h / 2}" rgba="0.75 0.55 0.2 1"/>'
-    )
+        geoms.append(f'<body name="gear_teeth">{teeth}</body>')
     body = (
         f'<body name="gear" pos="0 0 {tcp_offset_m:.9g}" quat="0 1 0 0">'
         f'<inertial mass="{mass_kg:.9g}" pos="0 0 {h / 2}" diaginertia="{ixx:.9g} {ixx:.9g} {izz:.9g}"/>'
@@ -339,24 +425,25 @@ def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
 def _defaults_xml(cfg: GearboxConfig) -> str:
     p = cfg.physics
     contact = f'solref="{p.contact_solref_s} 1" friction="{p.contact_friction} 0.005 0.0001"'
+    gear = f'contype="{GEAR_BIT}" conaffinity="0" {contact} group="3" density="0"'
+    box = f'contype="0" conaffinity="{GEAR_BIT}" {contact} group="3" density="0"'
     return (
         "<default>"
         + panda_defaults_xml()
         + '<default class="visual"><geom contype="0" conaffinity="0" group="1" density="0"/></default>'
-        + f'<default class="hub"><geom contype="{HUB_BIT}" conaffinity="0" {contact} '
-        'group="3" rgba="0.75 0.55 0.2 1" density="0"/></default>'
-        + f'<default class="gear_teeth"><geom contype="{TEETH_BIT}" conaffinity="0" {contact} '
-        'group="3" rgba="0.8 0.6 0.2 1" density="0"/></default>'
-        + f'<default class="fixed_teeth"><geom contype="0" conaffinity="{TEETH_BIT}" {contact} '
-        'group="3" rgba="0.4 0.45 0.55 1" density="0"/></default>'
-        + f'<default class="shaft"><geom contype="0" conaffinity="{HUB_BIT}" {contact} '
-        'group="3" rgba="0.6 0.62 0.66 1" density="0"/></default>'
-        + f'<default class="seat"><geom contype="{SEAT_BIT}" conaffinity="0" {contact} '
-        'group="3" rgba="0.75 0.55 0.2 1" density="0"/></default>'
-        + f'<default class="shoulder"><geom contype="0" conaffinity="{SEAT_BIT}" {contact} '
-        'group="3" rgba="0.6 0.62 0.66 1" density="0"/></default>'
-        + f'<default class="housing"><geom contype="0" conaffinity="{HUB_BIT | TEETH_BIT | SEAT_BIT}" '
-        f'{contact} rgba="0.3 0.33 0.38 1"/></default>'
+        + f'<default class="hub"><geom {gear} rgba="0.75 0.55 0.2 1"/></default>'
+        + f'<default class="hub_entry"><geom contype="{ENTRY_BIT}" conaffinity="0" {contact} '
+        'group="3" density="0" rgba="0.75 0.55 0.2 1"/></default>'
+        + f'<default class="web"><geom {gear} rgba="0.72 0.52 0.18 1"/></default>'
+        + f'<default class="gear_teeth"><geom {gear} rgba="0.8 0.6 0.2 1"/></default>'
+        + f'<default class="fixed_teeth"><geom {box} rgba="0.4 0.45 0.55 1"/></default>'
+        + f'<default class="fixed_web"><geom {box} rgba="0.37 0.42 0.52 1"/></default>'
+        + f'<default class="shaft"><geom {box} rgba="0.6 0.62 0.66 1"/></default>'
+        + f'<default class="shaft_tip"><geom contype="0" conaffinity="{GEAR_BIT | ENTRY_BIT}" '
+        f'{contact} group="3" density="0" rgba="0.6 0.62 0.66 1"/></default>'
+        + f'<default class="shoulder"><geom {box} rgba="0.6 0.62 0.66 1"/></default>'
+        + f'<default class="housing"><geom contype="0" conaffinity="{GEAR_BIT}" {contact} '
+        'rgba="0.3 0.33 0.38 1"/></default>'
         + "</default>"
     )
 
@@ -392,7 +479,10 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
     mass = g.mass_kg if gear_mass_kg is None else gear_mass_kg
     gear_assets, gear_body = gear_tool_xml(cfg, mass_kg=mass, tcp_offset_m=panda.tcp_offset_m)
     arm = panda_mjcf_body(panda, tool_xml=gear_body)
-    fixed_assets, fixed_teeth = _teeth_meshes(cfg, "fixed_", "top")
+    fixed_assets, fixed_teeth = _teeth_ring(cfg, "fixed_", "top")
+    fixed_web = _web_geoms(cfg, name="fixed_web", cls="fixed_web", inner_m=0.0, z0_m=0.0,
+                           z1_m=g.thickness_m)
+    tip_asset, tip_geom = _shaft_tip(cfg)
     seat = cfg.seat_z_m
     body_len = s.length_m - s.tip_chamfer_m
     hz = cfg.housing.height_m
@@ -413,6 +503,7 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <material name="grid" texture="grid" texrepeat="8 8"/>
 {gear_assets}
 {"".join(fixed_assets)}
+{tip_asset}
 </asset>
 <worldbody>
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
@@ -429,19 +520,16 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
  pos="0 0 {0.001 + s.shoulder_height_m / 2}"/>
 <geom name="shaft_body" class="shaft" type="box" size="{s.side_m / 2} {s.side_m / 2} {body_len / 2}"
  pos="0 0 {seat + body_len / 2}"/>
-{"".join(_shaft_tip_geoms(cfg))}
+{tip_geom}
 </body>
 <body name="installed_gear" pos="0 {cd} 0">
 <joint name="installed_hinge" type="hinge" axis="0 0 1" frictionloss="{ig.frictionloss_nm}"
  damping="{ig.damping_nms}" armature="{ig.armature_kg_m2}" {DRY_FRICTION}/>
 <inertial mass="{g.mass_kg}" pos="0 0 {seat + g.thickness_m / 2}" diaginertia="1e-4 1e-4 1.5e-4"/>
-<geom class="visual" type="cylinder" size="{g.root_radius_m} {g.thickness_m * 0.45}"
- pos="0 0 {seat + g.thickness_m / 2}" rgba="0.4 0.45 0.55 1"/>
 <geom class="visual" type="cylinder" size="0.008 {seat / 2 + g.thickness_m / 2}"
  pos="0 0 {(seat + g.thickness_m) / 2}" rgba="0.6 0.62 0.66 1"/>
-<body name="installed_teeth" pos="0 0 {seat}" quat="{_f(iq)}">
-{"".join(fixed_teeth)}
-</body>
+<body name="installed_web" pos="0 0 {seat}">{"".join(fixed_web)}</body>
+<body name="installed_teeth" pos="0 0 {seat}" quat="{_f(iq)}">{fixed_teeth}</body>
 </body>
 </body>
 </worldbody>

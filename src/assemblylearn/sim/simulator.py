@@ -86,6 +86,7 @@ class SimConfig:
 
 
 SCENE_SPEED_LIMIT_RAD_S = 50.0  # a hand-turned shaft or meshed gear never spins this fast
+TOUCH_GAP_M = 1e-4  # a gear this close to a surface at a trial's end rests on it
 
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
 
@@ -114,7 +115,8 @@ class Simulator:
         )
         gear_mass = cfg.scene.gear.mass_kg
         believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
-        self.model = mujoco.MjModel.from_xml_string(scene_xml(cfg.scene, layout, truth_panda))
+        self.scene_xml = scene_xml(cfg.scene, layout, truth_panda)  # the truth, as MJCF
+        self.model = mujoco.MjModel.from_xml_string(self.scene_xml)
         self.data = mujoco.MjData(self.model)
         self.ctrl_model = mujoco.MjModel.from_xml_string(
             controller_model_xml(cfg.scene, truth_panda, gear_mass_kg=believed_mass))
@@ -125,6 +127,12 @@ class Simulator:
         self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
         self._bearing_qadr = self.model.joint("bearing").qposadr[0]
         self.geometry = self._geometry()
+        self._gear_bodies, self._support_of_geom = self._support_labels()
+        self._gear_geoms = np.array([i for i in range(self.model.ngeom)
+                                     if self.model.geom_bodyid[i] in self._gear_bodies
+                                     and self.model.geom_contype[i]])
+        self._support_geoms = np.array([i for i, s in enumerate(self._support_of_geom)
+                                        if s is not None])
         # the most any joint may move in one step: the arm twice its speed limit, the
         # gearbox's shaft and installed gear SCENE_SPEED_LIMIT
         self._max_jump = np.concatenate([2.0 * DQ_MAX_RAD_S, np.full(
@@ -165,11 +173,57 @@ class Simulator:
             hole_half_m=sc.hole_half_m,
             capture_radius_m=capture,
             shaft_half_diag_m=s.side_m / math.sqrt(2),
+            gear_tip_radius_m=g.tip_radius_m,
             pitch_rad=g.pitch_angle_rad,
             line_of_centres_rad=lay.psi_rad + math.pi / 2,
             installed_offset_rad=lay.psi_rad
             + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
         )
+
+    def _support_labels(self) -> tuple[frozenset[int], list[str | None]]:
+        """The gear's bodies, and per geom which of monitors.SUPPORTS it belongs to."""
+        m = self.model
+        gear = m.body("gear").id
+        gear_bodies = frozenset(b for b in range(m.nbody)
+                                if b == gear or m.body_parentid[b] == gear)
+        installed = m.body("installed_gear").id
+        by_geom: list[str | None] = []
+        for i in range(m.ngeom):
+            name, body = m.geom(i).name, int(m.geom_bodyid[i])
+            if name == "shaft_tip":
+                by_geom.append("shaft_top")
+            elif name == "shaft_body":
+                by_geom.append("shaft_side")
+            elif name == "shoulder":
+                by_geom.append("shoulder")
+            elif name == "housing":
+                by_geom.append("housing")
+            elif body == installed or m.body_parentid[body] == installed:
+                by_geom.append("installed_gear")
+            else:
+                by_geom.append(None)
+        return gear_bodies, by_geom
+
+    def touching(self, gap_m: float = TOUCH_GAP_M) -> frozenset[str]:
+        """What the gear touches now (monitors.SUPPORTS): every support geom within
+        ``gap_m`` [m] of a geom of the gear (MuJoCo's geom distance, after a bounding-sphere
+        cull). A gear resting on an edge is in contact on some steps and not on others; its
+        distance stays within micrometres, so it counts as resting."""
+        m, d = self.model, self.data
+        mujoco.mj_kinematics(m, d)
+        gear, sup = self._gear_geoms, self._support_geoms
+        centres = np.linalg.norm(d.geom_xpos[gear][:, None, :] - d.geom_xpos[sup][None, :, :],
+                                 axis=2)  # (n_gear, n_support)
+        near = centres <= m.geom_rbound[gear][:, None] + m.geom_rbound[sup][None, :] + gap_m
+        fromto = np.zeros(6)
+        out: set[str] = set()
+        for a, b in zip(*np.nonzero(near), strict=True):
+            label = self._support_of_geom[sup[b]]
+            if label in out:
+                continue
+            if mujoco.mj_geomDistance(m, d, int(gear[a]), int(sup[b]), gap_m, fromto) < gap_m:
+                out.add(label)
+        return frozenset(out)
 
     def _check_reach(self) -> None:
         """The seated pose must be reachable within joint limits, or the layout is refused."""
@@ -429,7 +483,8 @@ class Simulator:
         xpos, xquat = log_xpos[sl], log_xquat[sl]
         installed = log_qpos[sl, self._installed_qadr]
         phase = monitors.phase_error(geo, xquat, installed)
-        final = monitors.assess_final(geo, mon, tcp_pos=xpos[-1], phase_rad=float(phase[-1]))
+        final = monitors.assess_final(geo, mon, tcp_pos=xpos[-1], phase_rad=float(phase[-1]),
+                                      touching=self.touching())
         status, reason, t_fail = "success", "", None
         if failure is not None:
             status, reason, t_fail = "failed", failure[1], failure[0] * self.dt_s

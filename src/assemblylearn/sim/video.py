@@ -39,6 +39,43 @@ def check_rendering() -> None:
     _renderer(m, 16, 16).close()
 
 
+def _camera(sim: Simulator) -> mujoco.MjvCamera:
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = [sim.geometry.shaft_xy_m[0], sim.geometry.shaft_xy_m[1] + 0.03,
+                     sim.geometry.seat_z_m + 0.03]
+    cam.distance = 0.45
+    cam.azimuth = 135.0
+    cam.elevation = -22.0
+    return cam
+
+
+def render_frame(sim: Simulator, record: TrialRecord, path: str | Path, *, index: int = -1,
+                 width: int = 960, height: int = 720, azimuth_deg: float = 0.0,
+                 elevation_deg: float = -8.0, distance_m: float = 0.2) -> None:
+    """Write one PNG of ``record``'s sample ``index`` (default: its last) replayed in ``sim``:
+    by default from the side, level with the shaft's top, where a gear stops or goes on."""
+    import imageio.v2 as imageio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    m = sim.model
+    d = mujoco.MjData(m)
+    d.qpos[:N_JOINTS] = record.q[index]
+    d.qpos[N_JOINTS:] = record.q_scene[index]
+    mujoco.mj_forward(m, d)
+    renderer = _renderer(m, height, width)
+    opt = mujoco.MjvOption()
+    opt.geomgroup[COLLISION_GROUP] = 1
+    cam = _camera(sim)
+    cam.lookat[2] = sim.geometry.shaft_top_z_m
+    cam.azimuth, cam.elevation, cam.distance = azimuth_deg, elevation_deg, distance_m
+    try:
+        renderer.update_scene(d, camera=cam, scene_option=opt)
+        imageio.imwrite(path, np.asarray(renderer.render()))
+    finally:
+        renderer.close()  # explicit: its clean-up at interpreter exit raises under OSMesa
+
+
 def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | Path, *,
                    fps: int = 30, width: int = 640, height: int = 480) -> int:
     """Write an MP4 (or GIF, by suffix) of ``records`` replayed in ``sim``; returns frames."""
@@ -51,12 +88,7 @@ def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | P
     renderer = _renderer(m, height, width)
     opt = mujoco.MjvOption()
     opt.geomgroup[COLLISION_GROUP] = 1
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = [sim.geometry.shaft_xy_m[0], sim.geometry.shaft_xy_m[1] + 0.03,
-                     sim.geometry.seat_z_m + 0.03]
-    cam.distance = 0.45
-    cam.azimuth = 135.0
-    cam.elevation = -22.0
+    cam = _camera(sim)
     frames = 0
     try:
         with imageio.get_writer(path, fps=fps, macro_block_size=1) as writer:

@@ -1,0 +1,280 @@
+"""Solids are solid: where a descent stops, what stops it, how deep anything interpenetrates.
+
+Real physics, short horizons: the arm is put above the shaft (IK), then lowered under the
+impedance law; the recorded torques are replayed step by step from the same state (MuJoCo
+is deterministic) so that every contact of every step can be read.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.spatial import ConvexHull
+
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.scene import ENTRY_BIT, GEAR_BIT
+from assemblylearn.sim.scripted import scripted_plans
+from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.trajectory import min_jerk
+
+PENETRATION_MAX_M = 0.0005  # the issue's bound on any pair, any step
+REST_TOL_M = 0.0005  # a gear stopped on a surface: its bottom face within this of it
+K_Z_DESCENT = 600.0  # [N/m] a guarded descent: 45 mm below the shaft top is 27 N < 40 N
+DESCENT_BELOW_TOP_M = 0.045  # 4 mm below the housing's top face
+START_ABOVE_TOP_M = 0.01
+
+
+def _descent(sim: Simulator, dx_m: float, dy_m: float, dpsi_deg: float = 0.0,
+             *, stiffness: np.ndarray | None = None) -> tuple[TrialRecord, np.ndarray]:
+    """Lower the gear from 10 mm above the shaft top (offset dx, dy, dψ) to 45 mm below it.
+
+    Returns the record and the state it started from (for a replay)."""
+    off = {"dx_m": dx_m, "dy_m": dy_m, "dpsi_rad": math.radians(dpsi_deg)}
+    p0, q0 = sim.shaft_top_pose(height_m=START_ABOVE_TOP_M, **off)
+    p1, _ = sim.shaft_top_pose(height_m=-DESCENT_BELOW_TOP_M, **off)
+    sim.place_tcp(p0, q0)
+    start = sim.snapshot()
+    k = sim.cfg.control.stiffness() if stiffness is None else stiffness
+    if stiffness is None:
+        k[2] = K_Z_DESCENT
+    plan = SubtaskPlan(subtask="insert", goal="reach", stiffness=k,
+                       setpoint=min_jerk(pos0=p0, quat0=q0, pos1=p1, quat1=q0, duration_s=1.0,
+                                         dt_s=sim.dt_s, hold_s=0.4))
+    return sim.run_subtask(plan), start
+
+
+def _deepest_penetration(sim: Simulator, start: np.ndarray, rec: TrialRecord
+                         ) -> tuple[float, str]:
+    """Replay ``rec``'s torques from ``start``; the deepest contact of any step [m] and its pair."""
+    m, d = sim.model, sim.data
+    sim.restore(start)
+    deepest, pair = 0.0, ""
+    for k in range(rec.t.size):
+        d.ctrl[:] = rec.tau[k]
+        mujoco.mj_step(m, d)
+        for c in d.contact[: d.ncon]:
+            if -c.dist > deepest:
+                deepest, pair = -c.dist, f"{m.geom(c.geom1).name}/{m.geom(c.geom2).name}"
+    assert all(w.number == 0 for w in d.warning), [w.number for w in d.warning]
+    return deepest, pair
+
+
+def _sweep_cases() -> list[tuple[float, float, float]]:
+    cases = [(0.0, 0.0, 0.0)]
+    for off in (0.005, 0.015, 0.025, 0.035, 0.045, 0.055, 0.060):
+        cases += [(off, 0.0, 0.0), (-off, 0.0, 0.0), (0.0, off, 0.0), (0.0, -off, 0.0)]
+    cases += [(0.0, 0.0, psi) for psi in (-10.0, -6.0, -3.0, 3.0, 6.0, 10.0)]
+    cases += [(0.02, 0.0, 10.0), (-0.02, 0.0, -10.0), (0.0, 0.03, 5.0), (0.0, -0.03, -5.0)]
+    cases += [(0.03, 0.03, 0.0), (-0.03, 0.03, 0.0), (0.025, -0.025, 0.0), (-0.04, -0.04, 7.0)]
+    return cases
+
+
+@pytest.fixture(scope="module")
+def tilted(paper) -> Simulator:
+    """A layout turned by 2° with the installed gear a third of a pitch out of phase."""
+    return Simulator(paper.sim_config(), Layout(
+        x_m=0.51, y_m=-0.01, psi_rad=math.radians(2.0),
+        tooth_phase_rad=paper.scene.gear.pitch_angle_rad / 3))
+
+
+@pytest.mark.slow
+def test_no_descent_interpenetrates_beyond_half_a_millimetre(tilted: Simulator) -> None:
+    cases = _sweep_cases()
+    assert len(cases) >= 40
+    worst = []
+    for dx, dy, dpsi in cases:
+        rec, start = _descent(tilted, dx, dy, dpsi)
+        assert rec.status == "success", (dx, dy, dpsi, rec.reason)  # no reflex, no instability
+        deepest, pair = _deepest_penetration(tilted, start, rec)
+        worst.append((deepest, pair, (dx, dy, dpsi)))
+    deepest, pair, case = max(worst)
+    assert deepest <= PENETRATION_MAX_M, (deepest, pair, case)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("off_m", [0.015, 0.025, 0.035])
+@pytest.mark.parametrize("direction", [(1.0, 0.0), (0.0, -1.0), (-0.6, 0.8)])
+def test_a_gear_off_the_axis_stops_on_the_shaft_top(paper, off_m: float,
+                                                    direction: tuple[float, float]) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    rec, _ = _descent(sim, off_m * direction[0], off_m * direction[1])
+    bottom = rec.x_pos[-1, 2]
+    assert abs(bottom - sim.geometry.shaft_top_z_m) <= REST_TOL_M, bottom
+    assert rec.summary["touches_shaft_top"]
+    # what the robot sees: its setpoint went on down, its estimated force rose
+    assert rec.f_hat[-1, 2] < -0.8 * K_Z_DESCENT * DESCENT_BELOW_TOP_M
+    assert abs(rec.f_hat[0, 2]) < 2.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("direction", [(0.0, -1.0), (1.0, 0.0), (-0.7, -0.7)])
+def test_a_gear_beyond_the_shaft_stops_on_the_housing(paper, direction) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())  # ψ = 0: G's axes are the world's
+    rec, _ = _descent(sim, 0.055 * direction[0], 0.055 * direction[1])
+    assert abs(rec.x_pos[-1, 2] - sim.cfg.scene.housing.height_m) <= REST_TOL_M
+    assert rec.summary["touches_housing"] and not rec.summary["touches_shaft_top"]
+    assert rec.status == "success"
+    insert = SubtaskPlan(subtask="insert", goal="engage", engagement_m=0.01,
+                         stiffness=rec_stiffness(sim), setpoint=_hold_here(sim))
+    assert "rests on the housing" in sim.run_subtask(insert).reason
+
+
+def rec_stiffness(sim: Simulator) -> np.ndarray:
+    k = sim.cfg.control.stiffness()
+    k[2] = K_Z_DESCENT
+    return k
+
+
+def _hold_here(sim: Simulator):
+    from assemblylearn.skill.trajectory import hold
+    p, q = sim.tcp_pose()
+    return hold(pos=p - np.array([0.0, 0.0, 0.01]), quat=q, duration_s=0.2, dt_s=sim.dt_s)
+
+
+@pytest.mark.slow
+def test_a_gear_beyond_the_shaft_towards_the_installed_gear_stops_on_it(paper) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    rec, _ = _descent(sim, 0.0, 0.055)
+    z = rec.x_pos[rec.t > 1.0, 2] - sim.geometry.teeth_top_z_m
+    assert z.min() >= -REST_TOL_M  # it never sinks into the installed gear …
+    assert np.median(z) <= REST_TOL_M  # … and lies on it
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known defect: a gear pressed onto the installed gear's "
+                   "chamfered tooth ends chatters (up to 10 mm) against its hinge's stiff dry "
+                   "friction (solimp 0.99-0.999); with MuJoCo's default friction impedance it "
+                   "rests still but the hinge then creeps at 3.5°/s under half its friction torque")
+def test_a_gear_resting_on_the_installed_gear_is_still(paper) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    rec, _ = _descent(sim, 0.0, 0.055)
+    z = rec.x_pos[rec.t > 1.0, 2] - sim.geometry.teeth_top_z_m
+    assert np.ptp(z) <= REST_TOL_M
+
+
+@pytest.mark.slow
+def test_a_centred_descent_seats(paper) -> None:
+    sim = Simulator(paper.sim_config(), Layout(x_m=0.5, y_m=0.0, tooth_phase_rad=0.0))
+    rec, _ = _descent(sim, 0.0, 0.0)
+    assert rec.summary["seated"], rec.summary
+    assert rec.summary["touches_shoulder"]
+
+
+def _insertion(sim: Simulator, paper, dx_m: float, dy_m: float) -> TrialRecord:
+    """The scripted insertion at the default stiffness, from the approach pose over the offset."""
+    plans = scripted_plans(sim, paper.trial, taught_dx_m=dx_m, taught_dy_m=dy_m)
+    p, q = sim.shaft_top_pose(height_m=paper.trial.approach_height_m, dx_m=dx_m, dy_m=dy_m)
+    sim.place_tcp(p, q)
+    return sim.run_subtask(plans[1])
+
+
+# The geometry's capture region is 3.3 mm along a side; under the arm's compliance the gear
+# is guided in from 2.8 mm in all eight directions (3.0-3.2 mm: 5 to 7 of 8, by layout).
+CAPTURED_MM = (0.0, 1.0, 2.0, 2.8)
+DIRECTIONS = [(math.cos(a), math.sin(a)) for a in np.arange(8) * math.pi / 4]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout_seed", [None, 7])
+def test_the_chamfers_guide_the_gear_in_from_2_8_mm(paper, layout_seed: int | None) -> None:
+    """Clearance 0.3 mm + chamfers 2 mm (shaft) and 1 mm (hole): the geometry captures 3.3 mm."""
+    lay = paper.layout.nominal() if layout_seed is None else paper.sample_layout(layout_seed)
+    sim = Simulator(paper.sim_config(), lay)
+    missed = []
+    for r_mm in CAPTURED_MM:
+        for ux, uy in DIRECTIONS[: 1 if r_mm == 0 else None]:
+            rec = _insertion(sim, paper, r_mm * ux / 1000, r_mm * uy / 1000)
+            if rec.status != "success":
+                missed.append((r_mm, round(ux, 2), round(uy, 2), rec.reason))
+    assert not missed, missed
+    for ux, uy in DIRECTIONS[::2]:  # along the sides, beyond the capture region (3.5 mm: 3 of 4)
+        rec = _insertion(sim, paper, 0.0038 * ux, 0.0038 * uy)
+        assert rec.status == "failed" and "rests on the shaft top" in rec.reason, rec.reason
+
+
+# ---------------------------------------------------------------- the geometry itself
+def _inside_gear(sim: Simulator, pts_gear: np.ndarray) -> np.ndarray:
+    """Which points (gear frame, shape (n, 3) [m]) lie inside any of the gear's solids."""
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    gear = m.body("gear").id
+    r_g, p_g = d.xmat[gear].reshape(3, 3), d.xpos[gear]
+    world = pts_gear @ r_g.T + p_g
+    inside = np.zeros(len(world), dtype=bool)
+    for i in range(m.ngeom):
+        b = m.geom_bodyid[i]
+        if b != gear and m.body_parentid[b] != gear:
+            continue
+        r, p = d.geom_xmat[i].reshape(3, 3), d.geom_xpos[i]
+        local = (world - p) @ r
+        if m.geom_type[i] == mujoco.mjtGeom.mjGEOM_BOX:
+            inside |= np.all(np.abs(local) <= m.geom_size[i] + 1e-9, axis=1)
+        else:
+            mesh = m.geom_dataid[i]
+            v = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+            eq = ConvexHull(v).equations
+            inside |= np.all(local @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1)
+    return inside
+
+
+def test_the_gear_is_solid_from_its_hole_to_its_rim(paper) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    sc = sim.cfg.scene
+    g, w, c = sc.gear, sc.hole_half_m, sc.gear.hole_chamfer_m
+    rng = np.random.default_rng(0)
+    n = 40_000
+    pts = np.column_stack([rng.uniform(-g.root_radius_m, g.root_radius_m, (n, 2)),
+                           rng.uniform(g.hub_projection_m + 1e-5, g.thickness_m - 1e-5, n)])
+    r = np.hypot(pts[:, 0], pts[:, 1])
+    half = np.max(np.abs(pts[:, :2]), axis=1)
+    inside = _inside_gear(sim, pts)
+    # the hole, and its entry chamfer (a hole wider by c - z below z = c), is empty …
+    hole = half < w + np.maximum(c - pts[:, 2], 0.0) - 1e-6
+    assert not np.any(inside & hole)
+    # … and everything else out to the rim's solid part is material
+    solid = ~hole & (half > w + np.maximum(c - pts[:, 2], 0.0) + 1e-6) & (r < g.rim_inner_radius_m)
+    assert np.all(inside[solid]), pts[solid & ~inside][:5]
+
+
+def test_the_shaft_tip_is_the_exact_frustum(paper) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    m, d = sim.model, sim.data
+    mujoco.mj_forward(m, d)
+    g = m.geom("shaft_tip").id
+    mesh = m.geom_dataid[g]
+    v = m.mesh_vert[m.mesh_vertadr[mesh]: m.mesh_vertadr[mesh] + m.mesh_vertnum[mesh]]
+    world = v @ d.geom_xmat[g].reshape(3, 3).T + d.geom_xpos[g]
+    shaft = m.body("shaft").id
+    local = (world - d.xpos[shaft]) @ d.xmat[shaft].reshape(3, 3)  # in the shaft's frame
+    s = sim.cfg.scene.shaft
+    top = sim.cfg.scene.shaft_top_z_m
+    half, c = s.side_m / 2, s.tip_chamfer_m
+    expected = {(sx * h, sy * h, z) for h, z in ((half, top - c), (half - c, top))
+                for sx in (1, -1) for sy in (1, -1)}
+    assert len(local) == 8
+    for p in local:
+        assert min(np.linalg.norm(p - np.array(e)) for e in expected) < 1e-6, p
+
+
+def test_every_gear_solid_collides_with_every_gearbox_solid(paper) -> None:
+    """Nothing is filtered but the entry chamfers' redundant pairs (they meet the tip only)."""
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    m = sim.model
+    gear_ids = [i for i in range(m.ngeom) if m.geom_contype[i]]
+    box_ids = [i for i in range(m.ngeom) if m.geom_conaffinity[i]]
+    names = {m.geom(i).name.rstrip("0123456789") for i in gear_ids}
+    assert {"hole_wall+x", "hole_base+x", "hole_chamfer+x", "gear_web", "gear_tooth"} <= names
+    assert {m.geom(i).name.rstrip("0123456789") for i in box_ids} == {
+        "shaft_tip", "shaft_body", "shoulder", "housing", "fixed_tooth", "fixed_web"}
+    for a in gear_ids:
+        for b in box_ids:
+            collides = bool(m.geom_contype[a] & m.geom_conaffinity[b])
+            chamfer = m.geom_contype[a] == ENTRY_BIT
+            expected = not chamfer or m.geom(b).name == "shaft_tip"
+            assert collides == expected, (m.geom(a).name, m.geom(b).name)
+    assert GEAR_BIT != ENTRY_BIT
