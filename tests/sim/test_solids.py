@@ -145,16 +145,37 @@ def test_a_gear_beyond_the_shaft_towards_the_installed_gear_stops_on_it(paper) -
     assert np.median(z) <= REST_TOL_M  # … and lies on it
 
 
-@pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known defect: a gear pressed onto the installed gear's "
-                   "chamfered tooth ends chatters (up to 10 mm) against its hinge's stiff dry "
-                   "friction (solimp 0.99-0.999); with MuJoCo's default friction impedance it "
-                   "rests still but the hinge then creeps at 3.5°/s under half its friction torque")
-def test_a_gear_resting_on_the_installed_gear_is_still(paper) -> None:
+def test_the_installed_gears_hinge_comes_to_rest(paper) -> None:
+    """Its dry friction stops a spinning installed gear, with no limit cycle after it."""
     sim = Simulator(paper.sim_config(), paper.layout.nominal())
-    rec, _ = _descent(sim, 0.0, 0.055)
-    z = rec.x_pos[rec.t > 1.0, 2] - sim.geometry.teeth_top_z_m
-    assert np.ptp(z) <= REST_TOL_M
+    m, d = sim.model, sim.data
+    dof = m.jnt_dofadr[m.joint("installed_hinge").id]
+    for w0 in (0.1, 1.0, 3.0):
+        sim.reset()
+        d.qvel[dof] = w0
+        w = []
+        for _ in range(300):
+            d.ctrl[:] = d.qfrc_bias[:7]
+            mujoco.mj_step(m, d)
+            w.append(d.qvel[dof])
+        assert np.max(np.abs(w[150:])) < 1e-3, (w0, np.max(np.abs(w[150:])))
+
+
+@pytest.mark.slow
+def test_a_gear_set_down_on_the_installed_gear_comes_to_rest(paper) -> None:
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    p0, q0 = sim.shaft_top_pose(height_m=START_ABOVE_TOP_M, dy_m=0.055)
+    p1, _ = sim.shaft_top_pose(height_m=-DESCENT_BELOW_TOP_M, dy_m=0.055)
+    sim.place_tcp(p0, q0)
+    k = sim.cfg.control.stiffness()
+    k[2] = K_Z_DESCENT
+    rec = sim.run_subtask(SubtaskPlan(
+        subtask="insert", goal="reach", stiffness=k,
+        setpoint=min_jerk(pos0=p0, quat0=q0, pos1=p1, quat1=q0, duration_s=1.0,
+                          dt_s=sim.dt_s, hold_s=2.0)))
+    z = rec.x_pos[rec.t > 2.5, 2] - sim.geometry.teeth_top_z_m
+    assert np.ptp(z) <= 0.2e-3 and abs(np.median(z)) <= REST_TOL_M
+    assert rec.summary["touches_installed_gear"]
 
 
 @pytest.mark.slow

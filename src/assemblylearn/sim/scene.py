@@ -36,7 +36,6 @@ from dataclasses import dataclass, field
 
 from assemblylearn.config import require
 from assemblylearn.robot.panda import (
-    DRY_FRICTION,
     PandaConfig,
     panda_actuators_xml,
     panda_defaults_xml,
@@ -47,8 +46,14 @@ from assemblylearn.sim.layout import Layout
 
 # MuJoCo's dry friction is a soft constraint: below the friction torque a joint still
 # creeps at a speed set by its inertia and the constraint's stiffness (with MuJoCo's
-# defaults a 1.5e-4 kg·m² hinge with 0.5 N·m friction turned 20°/s under 0.1 N·m);
-# DRY_FRICTION holds the stiffest stable settings.
+# defaults a 1.5e-4 kg·m² hinge with 0.5 N·m friction turned 20°/s under 0.1 N·m).
+# The arm's joints use DRY_FRICTION (the stiffest settings). On the gearbox's light
+# hinges its near-hard impedance (0.99-0.999) held them in a limit cycle (the installed
+# gear turned ±0.5 rad/s, flipping every few steps, for ever); with MuJoCo's default
+# impedance, the 2 ms time constant and the installed gear's train inertia (0.02 kg·m²)
+# they come to rest, and creep 0.15°/s (installed gear) and 0.03°/s (shaft) under half
+# their friction torque.
+SCENE_DRY_FRICTION = 'solreffriction="0.002 1" solimpfriction="0.9 0.95 0.001"'
 
 GEAR_BIT = 2
 ENTRY_BIT = 4  # the hole's entry chamfers: they meet the shaft's tip and nothing else
@@ -178,7 +183,11 @@ class InstalledGearConfig:
 
     frictionloss_nm: float = 1.0
     damping_nms: float = 0.05
-    armature_kg_m2: float = 2e-3  # the gear train behind it, reflected to its axis
+    # the gear train behind it, reflected to its axis (see SCENE_DRY_FRICTION: at 2e-3
+    # kg·m² the hinge chattered, and a gear set down on its teeth was kicked up by
+    # millimetres). Friction, not inertia, resists the push's wiggle: its inertial torque
+    # is ~4e-3 N·m against 1 N·m of friction.
+    armature_kg_m2: float = 0.02
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -513,7 +522,7 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <geom name="housing" class="housing" type="box" size="{hs} {hs} {hz / 2}" pos="0 {cd / 2} {-hz / 2}"/>
 <body name="shaft">
 <joint name="bearing" type="hinge" axis="0 0 1" frictionloss="{s.bearing_frictionloss_nm}"
- damping="{s.bearing_damping_nms}" armature="{s.bearing_armature_kg_m2}" {DRY_FRICTION}/>
+ damping="{s.bearing_damping_nms}" armature="{s.bearing_armature_kg_m2}" {SCENE_DRY_FRICTION}/>
 <inertial mass="0.2" pos="0 0 {seat}" diaginertia="1e-4 1e-4 5e-5"/>
 <geom name="shoulder" class="shoulder" type="box"
  size="{s.shoulder_half_width_m} {s.shoulder_half_width_m} {s.shoulder_height_m / 2}"
@@ -524,7 +533,7 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 </body>
 <body name="installed_gear" pos="0 {cd} 0">
 <joint name="installed_hinge" type="hinge" axis="0 0 1" frictionloss="{ig.frictionloss_nm}"
- damping="{ig.damping_nms}" armature="{ig.armature_kg_m2}" {DRY_FRICTION}/>
+ damping="{ig.damping_nms}" armature="{ig.armature_kg_m2}" {SCENE_DRY_FRICTION}/>
 <inertial mass="{g.mass_kg}" pos="0 0 {seat + g.thickness_m / 2}" diaginertia="1e-4 1e-4 1.5e-4"/>
 <geom class="visual" type="cylinder" size="0.008 {seat / 2 + g.thickness_m / 2}"
  pos="0 0 {(seat + g.thickness_m) / 2}" rgba="0.6 0.62 0.66 1"/>
