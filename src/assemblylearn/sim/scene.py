@@ -279,9 +279,10 @@ def _f(values: object) -> str:
 def _teeth_ring(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list[str], str]:
     """The teeth as meshes (assets) and the geoms of the ring (XML).
 
-    The ring goes into a welded body of its own: MuJoCo's midphase walks each pair of
-    bodies' trees of geom boxes, and with the ring apart from the hub and web both walks
-    are shorter (8 % fewer instructions per step of an insertion and push, callgrind).
+    The ring goes into a welded body of its own (the installed gear's web too): MuJoCo's
+    midphase walks each pair of bodies' trees of geom boxes, and with the ring apart from
+    the hub and web the walks are a quarter shorter (callgrind, the scripted insertion and
+    push: 63 instead of 88 thousand instructions per step in the walk, 3 % in all).
     """
     g = cfg.gear
     assets, geoms = [], []
@@ -415,10 +416,9 @@ def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
     geoms: list[str] = []
     if collide:
         geoms += _hole_geoms(cfg)
-        web = _web_geoms(cfg, name="gear_web", cls="web",
-                         inner_m=cfg.hole_half_m + g.hub_wall_m,
-                         z0_m=g.hub_projection_m, z1_m=h)
-        geoms += web
+        geoms += _web_geoms(cfg, name="gear_web", cls="web",
+                            inner_m=cfg.hole_half_m + g.hub_wall_m,
+                            z0_m=g.hub_projection_m, z1_m=h)
         tooth_assets, teeth = _teeth_ring(cfg, "gear_", "bottom")
         assets += tooth_assets
         geoms.append(f'<body name="gear_teeth">{teeth}</body>')
