@@ -120,7 +120,7 @@ def sim_scene(
     import mujoco
 
     from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.sim.simulator import truth_scene_xml
 
     try:
         if layout_seed < 0:
@@ -129,12 +129,12 @@ def sim_scene(
             raise AssemblyLearnError(f"--out {out} is a directory; expected a file such as scene.xml")
         sc = load_scenario(scenario)
         layout = sc.sample_layout(layout_seed)
-        sim = Simulator(sc.sim_config(), layout)
+        xml = truth_scene_xml(sc.sim_config(), layout)
         out.parent.mkdir(parents=True, exist_ok=True)
         try:
             fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
             with os.fdopen(fd, "w") as f:
-                f.write(sim.scene_xml)
+                f.write(xml)
             model = mujoco.MjModel.from_xml_path(tmp)  # what a viewer will load
             os.replace(tmp, out)
         except OSError as exc:

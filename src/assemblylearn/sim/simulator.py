@@ -97,6 +97,19 @@ def pose_error(pos: FloatArray, quat: FloatArray, pos_d: FloatArray, quat_d: Flo
     return np.concatenate([pos - pos_d, rotations.rotvec_error(quat, quat_d)], axis=-1)
 
 
+def _truth_panda(cfg: SimConfig) -> PandaConfig:
+    """The simulated arm: the Panda with the joint friction the controller does not know."""
+    mm = cfg.mismatch
+    return PandaConfig(frictionloss_nm=mm.joint_frictionloss_nm if mm.enabled else 0.0,
+                       damping_nms=mm.joint_damping_nms if mm.enabled else 0.0,
+                       tcp_offset_m=cfg.tcp_offset_m)
+
+
+def truth_scene_xml(cfg: SimConfig, layout: Layout) -> str:
+    """The simulated cell at ``layout`` (the truth the Simulator steps) as one MJCF document."""
+    return scene_xml(cfg.scene, layout, _truth_panda(cfg))
+
+
 class Simulator:
     """The truth and the controller's model of one layout; steps physics at 1 kHz.
 
@@ -108,15 +121,10 @@ class Simulator:
         self.layout = layout
         mm = cfg.mismatch
         on = mm.enabled
-        truth_panda = PandaConfig(
-            frictionloss_nm=mm.joint_frictionloss_nm if on else 0.0,
-            damping_nms=mm.joint_damping_nms if on else 0.0,
-            tcp_offset_m=cfg.tcp_offset_m,
-        )
+        truth_panda = _truth_panda(cfg)
         gear_mass = cfg.scene.gear.mass_kg
         believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
-        self.scene_xml = scene_xml(cfg.scene, layout, truth_panda)  # the truth, as MJCF
-        self.model = mujoco.MjModel.from_xml_string(self.scene_xml)
+        self.model = mujoco.MjModel.from_xml_string(truth_scene_xml(cfg, layout))
         self.data = mujoco.MjData(self.model)
         self.ctrl_model = mujoco.MjModel.from_xml_string(
             controller_model_xml(cfg.scene, truth_panda, gear_mass_kg=believed_mass))

@@ -49,6 +49,22 @@ def _camera(sim: Simulator) -> mujoco.MjvCamera:
     return cam
 
 
+def _collision_view() -> mujoco.MjvOption:
+    opt = mujoco.MjvOption()
+    opt.geomgroup[COLLISION_GROUP] = 1
+    return opt
+
+
+def _render_sample(renderer: mujoco.Renderer, d: mujoco.MjData, record: TrialRecord, i: int,
+                   cam: mujoco.MjvCamera, opt: mujoco.MjvOption) -> np.ndarray:
+    """One image of ``record``'s sample ``i``: its joint state put into ``d`` and drawn."""
+    d.qpos[:N_JOINTS] = record.q[i]
+    d.qpos[N_JOINTS:] = record.q_scene[i]
+    mujoco.mj_forward(renderer.model, d)
+    renderer.update_scene(d, camera=cam, scene_option=opt)
+    return np.asarray(renderer.render())
+
+
 def render_frame(sim: Simulator, record: TrialRecord, path: str | Path, *, index: int = -1,
                  width: int = 960, height: int = 720, azimuth_deg: float = 0.0,
                  elevation_deg: float = -8.0, distance_m: float = 0.2) -> None:
@@ -58,20 +74,13 @@ def render_frame(sim: Simulator, record: TrialRecord, path: str | Path, *, index
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    m = sim.model
-    d = mujoco.MjData(m)
-    d.qpos[:N_JOINTS] = record.q[index]
-    d.qpos[N_JOINTS:] = record.q_scene[index]
-    mujoco.mj_forward(m, d)
-    renderer = _renderer(m, height, width)
-    opt = mujoco.MjvOption()
-    opt.geomgroup[COLLISION_GROUP] = 1
+    renderer = _renderer(sim.model, height, width)
     cam = _camera(sim)
     cam.lookat[2] = sim.geometry.shaft_top_z_m
     cam.azimuth, cam.elevation, cam.distance = azimuth_deg, elevation_deg, distance_m
     try:
-        renderer.update_scene(d, camera=cam, scene_option=opt)
-        imageio.imwrite(path, np.asarray(renderer.render()))
+        imageio.imwrite(path, _render_sample(renderer, mujoco.MjData(sim.model), record, index,
+                                             cam, _collision_view()))
     finally:
         renderer.close()  # explicit: its clean-up at interpreter exit raises under OSMesa
 
@@ -83,11 +92,9 @@ def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | P
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    m = sim.model
-    d = mujoco.MjData(m)
-    renderer = _renderer(m, height, width)
-    opt = mujoco.MjvOption()
-    opt.geomgroup[COLLISION_GROUP] = 1
+    d = mujoco.MjData(sim.model)
+    renderer = _renderer(sim.model, height, width)
+    opt = _collision_view()
     cam = _camera(sim)
     frames = 0
     try:
@@ -96,11 +103,7 @@ def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | P
                 dt = float(rec.t[1] - rec.t[0]) if rec.t.size > 1 else 1e-3
                 stride = max(1, round(1.0 / (fps * dt)))
                 for i in range(0, rec.t.size, stride):
-                    d.qpos[:N_JOINTS] = rec.q[i]
-                    d.qpos[N_JOINTS:] = rec.q_scene[i]
-                    mujoco.mj_forward(m, d)
-                    renderer.update_scene(d, camera=cam, scene_option=opt)
-                    writer.append_data(np.asarray(renderer.render()))  # type: ignore[attr-defined]
+                    writer.append_data(_render_sample(renderer, d, rec, i, cam, opt))  # type: ignore[attr-defined]
                     frames += 1
     finally:
         renderer.close()  # explicit: its clean-up at interpreter exit raises under OSMesa
