@@ -18,6 +18,7 @@ from assemblylearn.evaluation.optimize_skill import (
 )
 from assemblylearn.learning.learner import learn_skill
 from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.store import TrialStore
 from assemblylearn.skill.skill import Skill
 
 SEED, SUBJECT, REPS = 1, 0, 8
@@ -34,8 +35,21 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     res = optimize_subject(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg,
                            directory=tmp_path / "opt")
     assert res["trials"] == 45 and not res["skipped"]
-    for st in res["stages"].values():  # the returned trial is one that ran
+    # the push's 10: 7 searched, then its 3 best successes run once more each
+    assert len(res["stages"]["push"]["values"]) == 7 and len(res["stages"]["confirm"]["values"]) == 3
+    for name in ("stage1", "stage2", "push"):  # the returned trial is one that ran
+        st = res["stages"][name]
         assert st["values"][st["best_index"]] == st["best_value"]
+        assert not st["penalized"][st["best_index"]] or all(st["penalized"])
+    # the first trial of each stage is the skill the robot had: stage 1 at the learned pose
+    xf = nominal["insert"].final_pose
+    first = TrialStore.load(tmp_path / "opt" / "stage1").trials[0].params
+    assert first == {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]}
+    s2 = TrialStore.load(tmp_path / "opt" / "stage2").trials[0].params
+    assert s2["z_m"] == xf[2] and s2["k_z_n_per_m"] == paper.control.stiffness()[2]
+    p0 = TrialStore.load(tmp_path / "opt" / "push").trials[0].params  # the paper's ranges hold it
+    assert p0 == {"z_m": nominal["push"].final_pose[2], "k_z_n_per_m": 2500.0, "alpha_rad": 0.0}
+    assert res["nominal_moved_into_box"] == {}
     assert (tmp_path / "opt" / "stage1" / "trials.jsonl").exists()
     assert stage_figure(res, tmp_path / "costs.png").stat().st_size > 10_000
     before = execute_skill(paper, Skill(nominal=nominal), seed=SEED, subject=SUBJECT, reps=REPS)

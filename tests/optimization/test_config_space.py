@@ -21,6 +21,7 @@ from assemblylearn.optimization import (
     pushing_space,
     stiffness_from_params,
 )
+from assemblylearn.optimization.config import PushConfig
 
 MM, DEG = 1e-3, math.pi / 180.0
 
@@ -161,3 +162,14 @@ def test_stiffness_from_params() -> None:
     np.testing.assert_array_equal(
         stiffness_from_params({"k_translational_n_per_m": 3000.0, "k_rotational_nm_per_rad": 900.0,
                                "x_m": 0.1}, base), [3000, 3000, 3000, 900, 900, 900])
+
+
+def test_the_push_confirmation_takes_at_most_a_third_of_its_budget() -> None:
+    assert PushConfig(budget=30).confirm_plan() == (24, 3, 2)
+    assert PushConfig(budget=25).confirm_plan() == (19, 3, 2)
+    assert PushConfig(budget=10).confirm_plan() == (7, 3, 1)  # fewer runs first
+    assert PushConfig(budget=6).confirm_plan() == (4, 2, 1)  # then fewer candidates
+    assert PushConfig(budget=2).confirm_plan() == (2, 0, 1)
+    assert PushConfig(budget=30, confirm_candidates=0).confirm_plan() == (30, 0, 2)
+    with pytest.raises(ValueError, match="confirm_runs: must be a whole number"):
+        PushConfig(confirm_runs=-1)

@@ -21,7 +21,7 @@ from assemblylearn.optimization import (
     pushing_cost,
     robot_failure,
 )
-from assemblylearn.optimization.costs import EZ_FAILURE
+from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
 from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
 from assemblylearn.skill.record import TrialRecord
 
@@ -240,3 +240,24 @@ def test_outcome_from_record_keeps_record_status_and_cost() -> None:
     assert isinstance(out, TrialOutcome)
     assert out.record is rec and out.status == "failed" and out.reason == "safety stop: q"
     assert out.penalized and out.value == pytest.approx(insertion_cost(rec).value, abs=TOL)
+
+
+def test_a_push_that_ends_short_of_the_taught_height_is_a_failure_the_robot_sees() -> None:
+    # the TCP ends at 0.10 − 0.03 + 0.012 = 82 mm (the last sample: the window is 0.1 s)
+    rec = push_record(np.full(4, -15.0))
+    home = pushing_cost(rec, home_z_m=0.0815)  # 0.5 mm above where the taught pushes ended
+    assert home.failure == "" and home.terms["L"] == 0.0
+    short = pushing_cost(rec, home_z_m=0.0805)  # 1.5 mm: stopped short
+    assert short.failure == NOT_HOME_FAILURE and short.failure_time_s == 3.0
+    assert short.terms["L"] == pytest.approx(math.exp(-3.0 / 8.0), abs=TOL)
+    assert short.value == pytest.approx(home.value - 20.0 * math.exp(-3.0 / 8.0), abs=TOL)
+    # without the taught height, or with the test off, the paper's J#3 as written
+    assert pushing_cost(rec).failure == ""
+    assert pushing_cost(rec, PushCostConfig(home_tolerance_m=0.0), home_z_m=0.0805).failure == ""
+    # a failure the robot saw earlier keeps its time
+    stopped = push_record(np.full(4, -15.0), reason="safety stop: force", status="failed",
+                          failure_time_s=1.0)
+    res = pushing_cost(stopped, home_z_m=0.0805)
+    assert res.failure == "safety stop" and res.failure_time_s == 1.0
+    with pytest.raises(ValueError, match="home_tolerance_m"):
+        PushCostConfig(home_tolerance_m=-0.001)

@@ -143,3 +143,26 @@ def test_engines_leave_global_random_states_alone() -> None:
     finally:
         np.random.set_state(np_outer)  # noqa: NPY002
         torch.random.set_rng_state(torch_outer)
+
+
+@pytest.mark.parametrize("name", ENGINES)
+def test_given_initial_points_come_first_and_resume_like_own_suggestions(name: str) -> None:
+    centre = SPACE.from_unit(np.full(SPACE.dim, 0.5))
+    corner = SPACE.from_unit(np.array([0.1, 0.9, 0.2]))
+    n = 8 if name == "bo" else 12
+    asked, values = run(make_engine(name, SPACE, seed=7, initial=[centre, corner]), n)
+    assert asked[0] == centre and asked[1] == corner
+    own = run(make_engine(name, SPACE, seed=7), n - 2)[0]
+    if name in ("bo", "random"):  # the design after the given points is the engine's own
+        assert asked[2:] == own
+    for k in (1, 2, n - 1):
+        fresh = make_engine(name, SPACE, seed=7, initial=[centre, corner])
+        fresh.replay(list(zip(asked[:k], values[:k], strict=True)))
+        assert fresh.ask() == asked[k]
+
+
+def test_an_initial_point_outside_the_box_is_refused() -> None:
+    outside = SPACE.from_unit(np.full(SPACE.dim, 0.5))
+    outside["x_m"] += 1.0
+    with pytest.raises(OptimizationError, match=r"initial point 0 .* outside the search space"):
+        make_engine("random", SPACE, seed=0, initial=[outside])

@@ -3,10 +3,12 @@ model rule, and the observed rule is the plain best J."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from assemblylearn.optimization.recommend import recommend
+from assemblylearn.optimization.recommend import confirmed, rank, recommend
 from assemblylearn.optimization.space import Parameter, SearchSpace
 from assemblylearn.optimization.trial import TrialEntry
 
@@ -54,3 +56,43 @@ def test_few_or_equal_trials_fall_back_to_the_best_j() -> None:
     assert recommend([], SPACE, "model") is None
     with pytest.raises(ValueError, match="recommendation must be one of"):
         recommend(few, SPACE, "median")
+
+
+@pytest.mark.parametrize("rule", ["observed", "model"])
+def test_a_lone_success_among_failures_is_returned(rule: str) -> None:
+    # 39 failures (J ≈ −12, the penalty) and one success (J ≈ −1.1): the model's floor
+    # averages the success away, but a stage never returns a failure while a success exists
+    rng = np.random.default_rng(3)
+    pts = [(float(x), float(y), -12.0 + float(rng.normal(0, 0.5))) for x, y in rng.uniform(size=(39, 2))]
+    pts.insert(16, (0.8, 0.2, -1.1))
+    trials = entries(pts)
+    picked = recommend(trials, SPACE, rule, seed=0)
+    assert picked is not None and picked.index == 16
+
+
+def test_a_penalised_trial_with_the_best_j_is_not_returned() -> None:
+    # penalised is what the robot saw, not a J threshold: a failure may score above a success
+    trials = entries([(0.1, 0.1, -3.0), (0.5, 0.5, -1.0), (0.9, 0.9, -2.0)])
+    trials[1] = dataclasses.replace(trials[1], penalized=True)
+    assert recommend(trials, SPACE, "observed").index == 2  # type: ignore[union-attr]
+    everything_failed = [dataclasses.replace(t, penalized=True) for t in trials]
+    assert recommend(everything_failed, SPACE, "observed").index == 1  # type: ignore[union-attr]
+
+
+def test_rank_lists_each_parameter_set_once_best_first() -> None:
+    trials = entries([(0.1, 0.1, -3.0), (0.5, 0.5, -1.0), (0.5, 0.5, -1.5), (0.9, 0.9, -2.0)])
+    assert [t.index for t in rank(trials, SPACE, "observed")] == [1, 3, 0]
+
+
+def test_confirmation_picks_the_candidate_that_succeeded_most_often() -> None:
+    lucky, steady = entries([(0.2, 0.2, -0.5), (0.7, 0.7, -1.0)])
+
+    def rerun(c: TrialEntry, j: int, value: float, failed: bool) -> TrialEntry:
+        return dataclasses.replace(c, index=10 + j, params={**c.params, "repeat": float(j)},
+                                   value=value, penalized=failed)
+
+    reruns = [rerun(lucky, 1, -9.0, True), rerun(lucky, 2, -0.6, False),
+              rerun(steady, 1, -1.1, False), rerun(steady, 2, -1.0, False)]
+    assert confirmed([lucky, steady], reruns) is steady
+    assert confirmed([lucky, steady], []) is lucky  # no re-runs: the better J, ranked first
+    assert confirmed([], reruns) is None

@@ -18,10 +18,11 @@ from typing import Any
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.execute import execute_skill
-from assemblylearn.evaluation.optimize_skill import STAGES, SubjectOptimization
+from assemblylearn.evaluation.optimize_skill import CONFIRM, REPEAT, STAGES, SubjectOptimization
 from assemblylearn.optimization.config import OptimizationConfig
-from assemblylearn.optimization.recommend import recommend
+from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
+from assemblylearn.optimization.trial import TrialEntry
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters
@@ -46,17 +47,20 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         return {}
     spent = 0
     picked: dict[str, dict[str, float]] = {}
-    for stage in STAGES:
+    for stage in (*STAGES, CONFIRM):
         snap = stores.get(stage)
         if snap is None:
             break
         n = min(len(snap.trials), k - spent)
         if n <= 0:
             break
-        entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
+        if stage == CONFIRM:
+            entry = _confirmed_after(stores["push"].trials, snap.trials, n)
+        else:
+            entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
         if entry is None:  # pragma: no cover - n >= 1 finished trials
             raise OptimizationError(f"{snap.directory}: no finished trial")
-        picked[stage] = dict(entry.params)
+        picked["push" if stage == CONFIRM else stage] = dict(entry.params)
         spent += len(snap.trials)
         if n < len(snap.trials):
             break
@@ -69,10 +73,22 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     return params
 
 
+def _confirmed_after(push: list[TrialEntry], confirm: list[TrialEntry], n: int) -> TrialEntry | None:
+    """The push the confirmation returns after its first ``n`` re-runs: its candidates are
+    the pushes it re-runs, in the order it runs them."""
+    candidates: list[TrialEntry] = []
+    for t in confirm:
+        base = {k: v for k, v in t.params.items() if k != REPEAT}
+        match = next((e for e in push if e.params == base), None)
+        if match is not None and match not in candidates:
+            candidates.append(match)
+    return confirmed(candidates, confirm[:n], label=REPEAT)
+
+
 def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
     """The stage stores of one subject's optimization that exist."""
     out = {}
-    for stage in STAGES:
+    for stage in (*STAGES, CONFIRM):
         d = Path(directory) / stage
         if (d / HEADER_FILE).exists():
             out[stage] = TrialStore.load(d)

@@ -11,8 +11,21 @@ Every trial starts where its subtask starts: the robot returns there after each 
 cell leaves wherever the previous push turned it: each pushing trial meets it at a tooth
 phase drawn from the trial's parameters (so a resumed trial sees the same phase).
 
-Each stage has its own trial store (``optimization/ID/stage1`` …), so a killed
-optimization resumes in the stage it was in, and finished stages are not run again.
+Every stage's first trial is the skill the robot already has: the nominal parameters
+(stage 1: the learned final pose; stage 2: stage 1's result with the learned depth and
+the controller's stiffness; pushing: the learned push's depth, with K_z and α brought into
+their ranges where the nominal values lie outside). Since no stage returns a trial the
+robot saw fail while one it saw succeed exists (``optimization.recommend``), the optimized
+skill is never worse than the nominal one as the robot measured both.
+
+The push's last trials confirm: its best candidates (successes, ranked by the stage's
+rule) run again at tooth phases of their own, and the push returns the candidate that
+succeeded most often (``PushConfig.confirm_plan``; the re-runs carry a ``repeat`` number,
+which only draws the phase).
+
+Each stage has its own trial store (``optimization/ID/stage1``, ``stage2``, ``push``,
+``confirm``), so a killed optimization resumes in the stage it was in, and finished stages
+are not run again.
 """
 
 from __future__ import annotations
@@ -27,12 +40,16 @@ import numpy as np
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.figures import pyplot, save_figure
-from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.config import OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
-from assemblylearn.optimization.engine import derived_seed, make_engine
+from assemblylearn.optimization.engine import Engine, derived_seed, make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
-from assemblylearn.optimization.recommend import recommend
+from assemblylearn.optimization.recommend import confirmed, rank, recommend
 from assemblylearn.optimization.space import (
+    ROTATIONAL_STIFFNESS,
+    SHARED_STIFFNESS,
+    TRANSLATIONAL_STIFFNESS,
+    Parameter,
     SearchSpace,
     insertion_stage1_space,
     insertion_stage2_space,
@@ -40,7 +57,7 @@ from assemblylearn.optimization.space import (
     stiffness_from_params,
 )
 from assemblylearn.optimization.store import StoreHeader, TrialStore
-from assemblylearn.optimization.trial import TrialOutcome, outcome_from_record
+from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.sim.simulator import Simulator
@@ -48,6 +65,8 @@ from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
 STAGES = ("stage1", "stage2", "push")
+CONFIRM = "confirm"  # the push's re-runs of its best candidates
+REPEAT = "repeat"  # the confirmation's extra parameter: the re-run's number
 # the repetition index of the layout the optimization runs at: the parts as placed for
 # autonomous work, with one draw of the per-repetition jitter
 OPTIMIZATION_REPETITION = 1_000_000
@@ -136,26 +155,90 @@ class SubjectOptimization:
             skill = self.skill.with_parameters("push", self.push_parameters(params, insert_best))
             rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
                             subtasks=["push"])[-1]
-            return outcome_from_record(rec, lambda r: pushing_cost(r, self.cfg.push_cost))
+            return outcome_from_record(rec, lambda r: pushing_cost(
+                r, self.cfg.push_cost, home_z_m=float(self.push_final[2])))
 
         return objective
+
+    # --------------------------------------------------------------- nominal points
+    def nominal_stiffness_params(self) -> dict[str, float]:
+        """The controller's stiffness under the names of stage 2's space (both modes)."""
+        k = self.k_default
+        out = {n: float(k[i]) for i, n in enumerate(TRANSLATIONAL_STIFFNESS + ROTATIONAL_STIFFNESS)}
+        out[SHARED_STIFFNESS[0]] = float(k[0])
+        out[SHARED_STIFFNESS[1]] = float(k[3])
+        return out
+
+    def push_nominal(self) -> dict[str, float]:
+        """The nominal push's depth, K_z and α (before they are brought into the box)."""
+        return {"z_m": float(self.push_final[2]), "k_z_n_per_m": float(self.k_default[2]),
+                "alpha_rad": 0.0}
+
+
+class FixedEngine(Engine):
+    """Hands out its given points and nothing else: the push's confirmation re-runs."""
+
+    name = "fixed"
+    history_determines_state = True
+
+    def _suggest(self) -> dict[str, float]:
+        raise OptimizationError("fixed: all given points were handed out")
+
+    def _observe(self, params: dict[str, float], value: float) -> None:
+        """Nothing to learn."""
+
+
+def nominal_point(space: SearchSpace, values: dict[str, float]) -> tuple[dict[str, float], list[str]]:
+    """``values`` (a superset of the space's names) brought into the box, and the names
+    that had to be moved."""
+    point, moved = {}, []
+    for p in space.parameters:
+        v = float(values[p.name])
+        point[p.name] = min(max(v, p.low), p.high)
+        if point[p.name] != v:
+            moved.append(p.name)
+    return point, moved
 
 
 def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
                cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
-               subject: int, progress: Callable[[str, LoopProgress], None] | None
-               ) -> OptimizationResult:
-    seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
-    header = StoreHeader(optimizer=cfg.optimizer, seed=seed, space=space,
-                         config_hash=cfg.stage_digest(stage),
+               subject: int, progress: Callable[[str, LoopProgress], None] | None,
+               initial: list[dict[str, float]]) -> OptimizationResult:
+    """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
+    the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns."""
+    if stage == CONFIRM:
+        seed = derived_seed(cfg.seed, subject, len(STAGES))
+        digest = config_digest({"push": cfg.stage_digest("push"), "points": initial})
+        engine: Engine = FixedEngine(space, seed=seed, initial=initial)
+    else:
+        seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
+        digest = config_digest({"stage": cfg.stage_digest(stage), "initial": initial})
+        engine = make_engine(cfg.optimizer, space, seed=seed,
+                             options=cfg.engine_options(stage=stage), initial=initial)
+    header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
                          label=f"subject {subject}, {stage}")
-    engine = make_engine(cfg.optimizer, space, seed=seed, options=cfg.engine_options(stage=stage))
     with TrialStore.open(directory / stage, header, resume=resume) as store:
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)))
     picked = recommend(result.trials, space, cfg.recommend, seed=seed)
     return dataclasses.replace(result, best=picked)
+
+
+def confirmation_space(push: SearchSpace, runs: int) -> SearchSpace:
+    """The push's space and the re-run's number (which only draws the tooth phase)."""
+    return SearchSpace(push.parameters + (Parameter(name=REPEAT, low=0.0, high=float(max(runs, 1)),
+                                                    unit="-"),))
+
+
+def confirmation_points(candidates: list[TrialEntry], runs: int) -> list[dict[str, float]]:
+    return [{**c.params, REPEAT: float(j)} for c in candidates for j in range(1, runs + 1)]
+
+
+def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int,
+                    n: int) -> list[TrialEntry]:
+    """The push's best ``n`` trials the robot saw succeed, ranked by ``rule``."""
+    return [e for e in rank(trials, space, rule, seed=seed) if not e.penalized][:n]
 
 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
@@ -169,41 +252,62 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
     xf = opt.insert_final
     results: dict[str, OptimizationResult] = {}
+    moved: dict[str, list[str]] = {}
     s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1)
+    first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
-                                   progress=progress)
+                                   progress=progress, initial=[first1])
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
                                 z_f_m=xf[2], cfg=cfg.stage2)
+    first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
+                                                 **opt.nominal_stiffness_params()})
     results["stage2"] = _run_stage("stage2", s2, opt.insert_objective, cfg, directory,
                                    cfg.stage2.budget, resume=resume, subject=subject,
-                                   progress=progress)
+                                   progress=progress, initial=[first2])
     best2 = _best(results["stage2"], "stage2")
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
         # the robot saw its best insertion fail: it would not go on to push
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
-                        skipped={"push": f"the best insertion failed: {insert_failure}"})
+                        skipped={"push": f"the best insertion failed: {insert_failure}"},
+                        moved=moved)
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
     # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
     # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
     # the push could never press; the range is taken below the push's learned final pose.
     s3 = pushing_space(z_opt_m=float(opt.push_final[2]), cfg=cfg.push)
-    results["push"] = _run_stage("push", s3, opt.push_objective(start, best2), cfg, directory,
-                                 cfg.push.budget, resume=resume, subject=subject,
-                                 progress=progress)
+    first3, moved["push"] = nominal_point(s3, opt.push_nominal())
+    n_search, n_cand, n_runs = cfg.push.confirm_plan()
+    objective3 = opt.push_objective(start, best2)
+    results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
+                                 resume=resume, subject=subject, progress=progress,
+                                 initial=[first3])
+    push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
+    candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
+                                 n=n_cand)
+    if candidates and n_runs:
+        points = confirmation_points(candidates, n_runs)
+        conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
+                          len(points), resume=resume, subject=subject, progress=progress,
+                          initial=points)
+        pick = confirmed(candidates, conf.trials, label=REPEAT)
+        results[CONFIRM] = dataclasses.replace(conf, best=None)
+        results["push"] = dataclasses.replace(results["push"], best=pick)
     best3 = _best(results["push"], "push")
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
-                                   "push": opt.push_parameters(best3, best2)}, skipped={})
+                                   "push": opt.push_parameters(best3, best2)}, skipped={},
+                    moved=moved)
 
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
-             parameters: dict[str, SubtaskParameters], skipped: dict[str, str]
-             ) -> dict[str, Any]:
+             parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
+             moved: dict[str, list[str]]) -> dict[str, Any]:
     return {
         "parameters": parameters,
         "skipped": skipped,
+        "nominal_moved_into_box": {s: m for s, m in moved.items() if m},
         "stages": {s: {"values": r.values, "best_value": r.best.value if r.best else None,
                        "best_params": dict(r.best.params) if r.best else None,
                        "best_index": r.best.index if r.best else None,
@@ -248,7 +352,8 @@ def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") 
         if v.size and b is not None:
             ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="returned")
         ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
-                      "insertion, sub-optimization 2", "push": "pushing"}.get(name, name))
+                      "insertion, sub-optimization 2", "push": "pushing",
+                      CONFIRM: "pushing, best candidates re-run"}.get(name, name))
         ax.set_xlabel("trial")
         ax.set_ylabel("J (to maximise)")
         ax.grid(alpha=0.3)

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -123,8 +123,9 @@ class BoEngine(Engine):
     name = "bo"
     history_determines_state = True
 
-    def __init__(self, space: SearchSpace, *, seed: int = 0, options: BoConfig | None = None):
-        super().__init__(space, seed=seed)
+    def __init__(self, space: SearchSpace, *, seed: int = 0, options: BoConfig | None = None,
+                 initial: Sequence[Mapping[str, float]] = ()):
+        super().__init__(space, seed=seed, initial=initial)
         self.options = options or BoConfig()
         self.n_initial_ = self.options.n_initial or 2 * space.dim + 1
         self.n_sobol_fallbacks_ = 0
@@ -139,8 +140,9 @@ class BoEngine(Engine):
 
     def _suggest(self) -> dict[str, float]:
         n = self.n_observations
-        if n < self.n_initial_:
-            return self.space.from_unit(self._sobol_point(n))
+        k = n - self.n_given  # the Sobol design follows the given points
+        if k < self.n_initial_:
+            return self.space.from_unit(self._sobol_point(k))
         y = np.array([v for _, v in self._history])
         level = self.options.penalty_level
         if level is not None and float(np.max(y)) <= level:
@@ -149,15 +151,15 @@ class BoEngine(Engine):
             # improvement then keeps sampling next to the luckiest failures. The Sobol
             # sequence goes on covering the box instead, until a first trial succeeds.
             self.n_plateau_suggestions_ += 1
-            return self.space.from_unit(self._sobol_point(n))
+            return self.space.from_unit(self._sobol_point(k))
         if np.ptp(y) <= 1e-12 * max(1.0, float(np.max(np.abs(y)))):
             # all J equal: Standardize would divide by zero and the GP holds no information
             self.n_sobol_fallbacks_ += 1
-            return self.space.from_unit(self._sobol_point(n))
+            return self.space.from_unit(self._sobol_point(k))
         u = self._gp_candidate(n)
         if u is None:
             self.n_sobol_fallbacks_ += 1
-            return self.space.from_unit(self._sobol_point(n))
+            return self.space.from_unit(self._sobol_point(k))
         return self.space.from_unit(u)
 
     def _observe(self, params: dict[str, float], value: float) -> None:

@@ -14,7 +14,7 @@ engine's private state (seeded with the engine's seed) and swaps the caller's ba
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -32,8 +32,9 @@ class CmaEngine(Engine):
     name = "cma"
     history_determines_state = False
 
-    def __init__(self, space: SearchSpace, *, seed: int = 0, options: CmaConfig | None = None):
-        super().__init__(space, seed=seed)
+    def __init__(self, space: SearchSpace, *, seed: int = 0, options: CmaConfig | None = None,
+                 initial: Sequence[Mapping[str, float]] = ()):
+        super().__init__(space, seed=seed, initial=initial)
         if space.dim < 2:
             raise OptimizationError("cma: CMA-ES needs at least 2 search variables")
         import cma
@@ -74,6 +75,9 @@ class CmaEngine(Engine):
         u = self._population.pop(0)
         self._generation.append(u)
         return self.space.from_unit(u)
+
+    def _observe_given(self, params: dict[str, float], value: float) -> None:
+        """A given point is not one of cma's samples: its generations stay its own."""
 
     def _observe(self, params: dict[str, float], value: float) -> None:
         self._values.append(value)

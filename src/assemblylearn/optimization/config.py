@@ -124,6 +124,10 @@ class PushConfig:
     k_z_n_per_m: vertical stiffness range [N/m]; the other axes keep stage 2's values.
     alpha_deg: wiggle amplitude range [deg] (absolute).
     omega_rad_per_s: wiggle angular frequency (not searched).
+    confirm_candidates, confirm_runs: the push's last trials run its best candidates again,
+        ``confirm_runs`` times each, at tooth phases of their own, and the stage returns the
+        one that succeeded most often (``optimize_skill``). At most a third of the budget
+        goes to it: with less budget, fewer runs, then fewer candidates. 0 turns it off.
     """
 
     z_offset_m: tuple[float, float] = (-0.020, 0.0)
@@ -131,6 +135,8 @@ class PushConfig:
     alpha_deg: tuple[float, float] = (0.0, 15.0)
     omega_rad_per_s: float = 1.0
     budget: int = 30
+    confirm_candidates: int = 3
+    confirm_runs: int = 2
 
     def __post_init__(self) -> None:
         _check_range("z_offset_m", self.z_offset_m)
@@ -140,6 +146,20 @@ class PushConfig:
         require(self.alpha_deg[0] >= 0, "alpha_deg: the wiggle amplitude cannot be negative")
         _check_positive("omega_rad_per_s", self.omega_rad_per_s)
         _check_budget(self.budget)
+        for name in ("confirm_candidates", "confirm_runs"):
+            value = getattr(self, name)
+            require(isinstance(value, int) and not isinstance(value, bool) and value >= 0,
+                    f"{name}: must be a whole number >= 0, got {value!r}")
+
+    def confirm_plan(self) -> tuple[int, int, int]:
+        """(search trials, candidates, runs per candidate) of the budget; see the class."""
+        c, r = self.confirm_candidates, self.confirm_runs
+        while c * r > self.budget // 3:
+            if r > 1:
+                r -= 1
+            else:
+                c -= 1
+        return self.budget - c * r, c, r
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -198,6 +218,11 @@ class PushCostConfig:
         for every trial and the term could neither ask for the reference force, which is what
         the paper wants of it ("making the robot apply a reference force"), nor see an
         overshoot up to 2 |f_z^d|; from the first press on it sees both.
+    home_tolerance_m: a push that ends with the TCP higher than the taught pushes ended by
+        more than this is a failure the robot sees ("not home"); 0 turns the test off (the
+        paper's J#3 as written). 1 mm, the seated tolerance the cell is judged by: the
+        taught final heights of the 15 subjects of `paper` lie within 0.35 mm of the seat.
+    home_window_s: the final height is the median of the TCP height over this last time.
     """
 
     gain_z: float = 1.0
@@ -211,6 +236,8 @@ class PushCostConfig:
     force_window_s: float = 1.0
     ez_threshold_m: float = 0.025
     subtask_time_s: float = 8.0
+    home_tolerance_m: float = 0.001
+    home_window_s: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("gain_z", "gain_psi", "gain_f", "gain_penalty"):
@@ -220,6 +247,9 @@ class PushCostConfig:
             _check_positive(name, getattr(self, name))
         require(self.force_window_s >= 0,
                 f"force_window_s must be >= 0 (0: the whole subtask), got {self.force_window_s}")
+        require(math.isfinite(self.home_tolerance_m) and self.home_tolerance_m >= 0,
+                f"home_tolerance_m must be >= 0 (0: no test), got {self.home_tolerance_m}")
+        _check_positive("home_window_s", self.home_window_s)
 
     @property
     def reference_force_z_n(self) -> float:

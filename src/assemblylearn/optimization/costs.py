@@ -13,7 +13,17 @@ Failures (paper §V-C): the robot knows that a trial failed when
 * or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8),
   at the first sample where it did.
 
-The earlier of the two is the failure time t; the trial is taken to stop there (the robot
+* for the push, given the height at which the taught pushes ended (``home_z_m``: the
+  learned final pose x_f#3, where every demonstration left the gear seated): its TCP ended
+  more than ``PushCostConfig.home_tolerance_m`` above that height (``NOT_HOME_FAILURE``), at
+  the end of what it ran. A sensorless robot knows both numbers: it measures its own pose,
+  and the parts' height does not change when they are re-placed on the table. Without the
+  test, J#3 cannot tell a push that stopped 2 mm short, the gear's teeth on the installed
+  gear's or its hub on a burr, from one that pressed home: both press with some force and
+  end near their setpoint (``home_tolerance_m = 0`` turns it off: the paper's J#3 as
+  written).
+
+The earlier of these is the failure time t; the trial is taken to stop there (the robot
 returns to the subtask's start), so every term is the maximum over samples with time ≤ t,
 and the penalty is L = e^{−t/T} (T the subtask time); L = 0 without a failure. A reason
 from the simulator's monitors (``blocked: ...``, ``off the shaft: ...``, ``not meshed:
@@ -52,6 +62,7 @@ FloatArray = NDArray[np.float64]
 
 ROBOT_FAILURES = ("safety stop", "instability", "timeout")
 EZ_FAILURE = "e_z over threshold"
+NOT_HOME_FAILURE = "not home"
 _ROBOT_FAILURE_RE = re.compile(r"^\s*(safety stop|instability|timeout)\b")
 
 
@@ -188,15 +199,31 @@ def _pressing_window(t: FloatArray, f_z: FloatArray, cfg: PushCostConfig) -> Flo
     return f_z[t >= start - 1e-12]
 
 
-def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None) -> CostResult:
+def final_height_m(record: TrialRecord, window_s: float) -> float:
+    """The TCP's height at the end of a record: the median over its last ``window_s`` [m]."""
+    t = np.asarray(record.t, dtype=float)
+    z = np.asarray(record.x_pos, dtype=float)[:, 2]
+    keep = np.isfinite(z) & (t >= t[-1] - window_s - 1e-12)
+    return float(np.median(z[keep])) if np.any(keep) else math.nan
+
+
+def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None, *,
+                 home_z_m: float | None = None) -> CostResult:
     """J#3 of one pushing trial (eqs. 9–10); see the module docstring.
 
     e_f = max |f_z^d − f̂_z| with f_z^d = ``cfg.reference_force_z_n`` = −15 N by default:
     f̂ is the force the robot applies, so pressing down with 15 N gives f̂_z = −15 N and e_f = 0.
+    home_z_m: the TCP height the taught pushes ended at [m]; with it (and
+    ``cfg.home_tolerance_m`` > 0) a push that ends higher than that by more than the
+    tolerance is a failure the robot sees (``NOT_HOME_FAILURE``).
     """
     cfg = cfg or PushCostConfig()
-    _check_shapes(record)
+    n = _check_shapes(record)
     failure, t_fail = _failure(record, cfg.ez_threshold_m)
+    if not failure and home_z_m is not None and cfg.home_tolerance_m > 0 and n:
+        z_end = final_height_m(record, cfg.home_window_s)
+        if not math.isfinite(z_end) or z_end - float(home_z_m) > cfg.home_tolerance_m:
+            failure, t_fail = NOT_HOME_FAILURE, float(np.asarray(record.t)[-1])
     err = _terms(record, t_fail)
     f_z = _pressing_window(err["t"], err["f_z"], cfg)
     terms = {

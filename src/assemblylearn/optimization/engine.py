@@ -16,6 +16,12 @@ trials so that its next suggestion is the one an uninterrupted run would have ma
 
 Engines work in the unit cube of the search space; the parameters they exchange are
 absolute values in the space's units.
+
+``initial`` points are given trials: the first asks return them, in order, before the
+engine's own suggestions (the optimization of a skill starts with its nominal parameters,
+so that the robot has measured the skill it already has). Each engine learns from them as
+from its own trials, except CMA-ES, whose generations must be its own samples; it starts
+its mean at the box's centre, which is where the nominal parameters of a stage lie.
 """
 
 from __future__ import annotations
@@ -51,13 +57,24 @@ class Engine(abc.ABC):
     name: ClassVar[str]
     history_determines_state: ClassVar[bool] = False
 
-    def __init__(self, space: SearchSpace, *, seed: int = 0):
+    def __init__(self, space: SearchSpace, *, seed: int = 0,
+                 initial: Sequence[Mapping[str, float]] = ()):
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise OptimizationError(f"seed must be a non-negative integer, got {seed!r}")
         self.space = space
         self.seed = int(seed)
+        self._initial = [{k: float(v) for k, v in p.items()} for p in initial]
+        for k, p in enumerate(self._initial):
+            if not space.contains(p):
+                raise OptimizationError(f"initial point {k} {p} lies outside the search space "
+                                        f"{space.to_json()}")
         self._history: list[tuple[dict[str, float], float]] = []
         self._outstanding: dict[str, float] | None = None
+
+    @property
+    def n_given(self) -> int:
+        """How many of the first trials are the given ``initial`` points."""
+        return len(self._initial)
 
     @property
     def n_observations(self) -> int:
@@ -73,7 +90,8 @@ class Engine(abc.ABC):
         if self._outstanding is not None:
             raise OptimizationError(f"{self.name}: ask() called again before the last suggestion "
                                     "was told; trials are sequential")
-        params = self._suggest()
+        n = self.n_observations
+        params = self._given(self._initial[n]) if n < self.n_given else self._suggest()
         self._outstanding = dict(params)
         return dict(params)
 
@@ -91,7 +109,10 @@ class Engine(abc.ABC):
         elif not self.history_determines_state:
             raise OptimizationError(f"{self.name}: tell() without ask(): this engine must be told "
                                     "the suggestions it made, in order")
-        self._observe(values, value)
+        if self.n_observations < self.n_given:
+            self._observe_given(values, value)
+        else:
+            self._observe(values, value)
         self._history.append((values, value))
         self._outstanding = None
 
@@ -123,6 +144,14 @@ class Engine(abc.ABC):
     @abc.abstractmethod
     def _suggest(self) -> dict[str, float]: ...
 
+    def _given(self, params: dict[str, float]) -> dict[str, float]:
+        """Hand out a given initial point (engines with a sampler state may register it)."""
+        return dict(params)
+
+    def _observe_given(self, params: dict[str, float], value: float) -> None:
+        """Learn from a given initial point's J; by default as from an own suggestion."""
+        self._observe(params, value)
+
     @abc.abstractmethod
     def _observe(self, params: dict[str, float], value: float) -> None: ...
 
@@ -134,7 +163,8 @@ class RandomEngine(Engine):
     history_determines_state = True
 
     def _suggest(self) -> dict[str, float]:
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(self.n_observations,)))
+        k = self.n_observations - self.n_given
+        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(k,)))
         return self.space.from_unit(rng.random(self.space.dim))
 
     def _observe(self, params: dict[str, float], value: float) -> None:
@@ -142,11 +172,12 @@ class RandomEngine(Engine):
 
 
 def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
-                options: BoConfig | CmaConfig | TpeConfig | None = None) -> Engine:
+                options: BoConfig | CmaConfig | TpeConfig | None = None,
+                initial: Sequence[Mapping[str, float]] = ()) -> Engine:
     """The engine called ``name`` (``bo``, ``random``, ``cma`` or ``tpe``).
 
-    ``options`` is that engine's config section (None for its defaults). BoTorch, cma and
-    optuna are imported only when their engine is made.
+    ``options`` is that engine's config section (None for its defaults); ``initial`` the
+    given first trials. BoTorch, cma and optuna are imported only when their engine is made.
     """
     if name not in OPTIMIZERS:
         raise OptimizationError(f"unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")
@@ -155,12 +186,15 @@ def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
         raise OptimizationError(f"optimizer {name!r} takes {expected.__name__ if expected else 'no'} "
                                 f"options, got {type(options).__name__}")
     if name == "random":
-        return RandomEngine(space, seed=seed)
+        return RandomEngine(space, seed=seed, initial=initial)
     if name == "bo":
         from assemblylearn.optimization.bo_engine import BoEngine
-        return BoEngine(space, seed=seed, options=options if isinstance(options, BoConfig) else None)
+        return BoEngine(space, seed=seed, initial=initial,
+                     options=options if isinstance(options, BoConfig) else None)
     if name == "cma":
         from assemblylearn.optimization.cma_engine import CmaEngine
-        return CmaEngine(space, seed=seed, options=options if isinstance(options, CmaConfig) else None)
+        return CmaEngine(space, seed=seed, initial=initial,
+                     options=options if isinstance(options, CmaConfig) else None)
     from assemblylearn.optimization.tpe_engine import TpeEngine
-    return TpeEngine(space, seed=seed, options=options if isinstance(options, TpeConfig) else None)
+    return TpeEngine(space, seed=seed, initial=initial,
+                     options=options if isinstance(options, TpeConfig) else None)

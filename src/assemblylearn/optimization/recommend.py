@@ -1,37 +1,42 @@
 """Which finished trial an optimization returns: the recommendation rule.
 
-``observed``: the trial with the highest J. With a noisy objective that is the luckiest
-draw rather than the best parameters: a pushing trial meets the installed gear at a tooth
-phase of its own, and parameters that pressed home at a lucky phase may be stopped by the
-force reflex at an unlucky one, which the single best J cannot show.
+Whatever the rule, a stage never returns a trial the robot saw fail (its cost penalised it:
+a safety stop, e_z over the threshold, a push that did not end home) while a trial it saw
+succeed exists; only when every trial failed does it return the best of them. The rule
+ranks the trials the robot saw succeed:
 
-``model``: the finished trial with the highest posterior mean of a GP fitted to all the
-trials (the same ``SingleTaskGP`` the ``bo`` engine uses, noise learned), so that a
-trial's neighbours vote: a lucky J among failing neighbours is pulled down, a region that
-works at every phase stands out. It is the usual recommendation of noisy Bayesian
-optimization, and it applies to every engine's trials, so that engines are compared on
-how they search rather than on how they pick. Only evaluated parameters are returned: the
-robot has run each of them at least once.
+``observed``: by J. The insertion's trials restart from one saved state and are
+deterministic, so for them the best J is the best measurement.
+
+``model``: by the posterior mean of a GP fitted to all the trials (the same
+``SingleTaskGP`` the ``bo`` engine uses, noise learned), so that a trial's neighbours vote:
+a success among failing neighbours ranks below one in a region that works throughout. Only
+evaluated parameters are returned: the robot has run each of them at least once.
 
 The model's lengthscales are kept above ``MIN_LENGTHSCALE`` of each range: fitted freely
-to a few dozen trials with rare failures, the GP may explain a lucky trial as a narrow peak
-and return it; with the floor it averages over neighbourhoods a third of a range wide. On
-the pushes of 7 subjects (re-using their trials, 10 executions each) the floor raised the
-optimized skill's successes from 63 to 67 of 70.
+to a few dozen trials with rare failures, the GP may explain a lucky trial as a narrow peak;
+with the floor it averages over neighbourhoods a third of a range wide (chosen on seed 0's
+pushes, before the rule was restricted to successes).
+
+The push is noisy (each trial meets the installed gear at a tooth phase of its own), so
+its best J may be a lucky draw. Its optimization ends by running its best candidates again
+(``optimize_skill``: the confirmation), and ``confirmed`` picks the one that succeeded most
+often over all its runs.
 """
 
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 
 import numpy as np
 
 from assemblylearn.optimization.engine import derived_seed
 from assemblylearn.optimization.space import SearchSpace
-from assemblylearn.optimization.trial import TrialEntry, best_entry
+from assemblylearn.optimization.trial import TrialEntry
 
 RECOMMENDATIONS = ("observed", "model")
-# below this many trials a GP's noise and lengthscales are guesses: take the best J
+# below this many trials a GP's noise and lengthscales are guesses: rank by J
 MIN_TRIALS_FOR_MODEL = 5
 MIN_LENGTHSCALE = 0.35  # of the unit cube; see the module docstring
 
@@ -39,17 +44,54 @@ MIN_LENGTHSCALE = 0.35  # of the unit cube; see the module docstring
 def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
               ) -> TrialEntry | None:
     """The trial to return under ``rule`` (``observed`` or ``model``); None if no trial."""
+    ranked = rank(entries, space, rule, seed=seed)
+    return ranked[0] if ranked else None
+
+
+def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
+         ) -> list[TrialEntry]:
+    """The trials the robot saw succeed (all trials if none did), best first under
+    ``rule``, each parameter set once (its earliest trial)."""
     if rule not in RECOMMENDATIONS:
         raise ValueError(f"recommendation must be one of {RECOMMENDATIONS}, got {rule!r}")
-    if rule == "observed" or len(entries) < MIN_TRIALS_FOR_MODEL:
-        return best_entry(entries)
-    y = np.array([e.value for e in entries], dtype=float)
-    if np.ptp(y) <= 1e-12 * max(1.0, float(np.max(np.abs(y)))):
-        return best_entry(entries)
-    mean = posterior_mean(space, [e.params for e in entries], y, seed=seed)
-    if mean is None:
-        return best_entry(entries)
-    return entries[int(np.argmax(mean))]
+    entries = list(entries)
+    if not entries:
+        return []
+    score = np.array([e.value for e in entries], dtype=float)
+    if rule == "model" and len(entries) >= MIN_TRIALS_FOR_MODEL \
+            and np.ptp(score) > 1e-12 * max(1.0, float(np.max(np.abs(score)))):
+        mean = posterior_mean(space, [e.params for e in entries], score, seed=seed)
+        if mean is not None:
+            score = mean
+    ok = [i for i, e in enumerate(entries) if not e.penalized] or list(range(len(entries)))
+    order = sorted(ok, key=lambda i: (-score[i], i))
+    out: list[TrialEntry] = []
+    seen: set[tuple[tuple[str, float], ...]] = set()
+    for i in order:
+        key = tuple(sorted(entries[i].params.items()))
+        if key not in seen:
+            seen.add(key)
+            out.append(entries[i])
+    return out
+
+
+def confirmed(candidates: Sequence[TrialEntry], reruns: Sequence[TrialEntry],
+              label: str = "repeat") -> TrialEntry | None:
+    """The candidate that succeeded most often over its own trial and its re-runs (ties:
+    the higher mean J, then the earlier candidate); None without candidates.
+
+    reruns: trials whose parameters are a candidate's plus ``label`` (the re-run's number).
+    """
+    best: tuple[int, float, int] | None = None
+    pick: TrialEntry | None = None
+    for k, cand in enumerate(candidates):
+        runs = [cand] + [r for r in reruns
+                         if {n: v for n, v in r.params.items() if n != label} == cand.params]
+        n_ok = sum(not r.penalized for r in runs)
+        key = (n_ok, float(np.mean([r.value for r in runs])), -k)
+        if best is None or key > best:
+            best, pick = key, cand
+    return pick
 
 
 def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import warnings
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,8 +38,9 @@ class TpeEngine(Engine):
     name = "tpe"
     history_determines_state = False
 
-    def __init__(self, space: SearchSpace, *, seed: int = 0, options: TpeConfig | None = None):
-        super().__init__(space, seed=seed)
+    def __init__(self, space: SearchSpace, *, seed: int = 0, options: TpeConfig | None = None,
+                 initial: Sequence[Mapping[str, float]] = ()):
+        super().__init__(space, seed=seed, initial=initial)
         import optuna
 
         self._optuna = optuna
@@ -61,6 +62,14 @@ class TpeEngine(Engine):
             self._trial = self._study.ask(self._distributions)
         u = np.array([self._trial.params[f"u{i}"] for i in range(self.space.dim)])
         return self.space.from_unit(u)
+
+    def _given(self, params: dict[str, float]) -> dict[str, float]:
+        """A given point is enqueued, so that the study's next trial is it."""
+        u = np.clip(self.space.to_unit(params), 0.0, 1.0)
+        with _quiet_optuna(self._optuna):
+            self._study.enqueue_trial({f"u{i}": float(v) for i, v in enumerate(u)})
+            self._trial = self._study.ask(self._distributions)
+        return dict(params)
 
     def _observe(self, params: dict[str, float], value: float) -> None:
         with _quiet_optuna(self._optuna):
