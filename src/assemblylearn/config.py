@@ -10,6 +10,7 @@ that names the source file and the dotted field path.
 from __future__ import annotations
 
 import dataclasses
+import math
 import tomllib
 import types
 import typing
@@ -54,6 +55,8 @@ def _convert(value: Any, tp: Any, where: str, source: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{source}: field '{where}' must be a number, got {value!r}")
+        if not math.isfinite(value):  # no setting of the cell is infinite or undefined
+            raise ConfigError(f"{source}: field '{where}' must be a finite number, got {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -103,20 +106,43 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], *, source: str = "<confi
         raise ConfigError(f"{source}{where}: {exc}") from exc
 
 
-def load_toml(cls: type[T], path: str | Path, *, table: str | None = None) -> T:
-    """Load config ``cls`` from TOML file ``path`` (optionally from one top-level table)."""
+def read_toml(path: str | Path) -> dict[str, Any]:
+    """The tables of TOML file ``path``; ConfigError naming the file if it is none."""
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"{path}: is a directory, expected a TOML file")
     try:
-        with path.open("rb") as fh:
-            data: Mapping[str, Any] = tomllib.load(fh)
+        return tomllib.loads(path.read_bytes().decode("utf-8"))
     except FileNotFoundError as exc:
         raise ConfigError(f"{path}: no such config file") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not a TOML file (TOML is UTF-8 text; byte {exc.start} is "
+                          "not)") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from exc
-    if table is not None:
-        if table not in data:
-            raise ConfigError(f"{path}: missing table [{table}]")
-        data = data[table]
+
+
+def read_toml_table(path: str | Path, table: str) -> dict[str, Any]:
+    """One top-level table of a TOML file."""
+    data = read_toml(path)
+    if table not in data:
+        raise ConfigError(f"{path}: missing table [{table}]")
+    if not isinstance(data[table], dict):
+        raise ConfigError(f"{path}: '{table}' must be a table")
+    return dict(data[table])
+
+
+def merged(base: Mapping[str, Any], over: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``over``'s keys replacing its own, tables merged key by key."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = merged(out[k], v) if isinstance(v, Mapping) and isinstance(out.get(k), Mapping) else v
+    return out
+
+
+def load_toml(cls: type[T], path: str | Path, *, table: str | None = None) -> T:
+    """Load config ``cls`` from TOML file ``path`` (optionally from one top-level table)."""
+    data = read_toml(path) if table is None else read_toml_table(path, table)
     return from_mapping(cls, data, source=str(path))
 
 

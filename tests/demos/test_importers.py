@@ -61,7 +61,7 @@ def _quat_rows(n: int = 50, rate: float = 500.0) -> list[list[str]]:
 
 
 def test_csv_quaternion_columns_resampled_to_1khz(tmp_path: Path) -> None:
-    d = import_csv(_write_csv(tmp_path / "a.csv", _quat_rows()), subject="s", subtask="insert")
+    d = import_csv(_write_csv(tmp_path / "a.csv", _quat_rows()), subject="07", subtask="insert")
     assert d.rate_hz == 1000.0 and np.allclose(np.diff(d.t), 1e-3)
     assert d.n_samples == 99  # 49 steps of 2 ms
     k = 50  # t = 0.05 s, between two source samples at 500 Hz
@@ -76,7 +76,7 @@ def test_csv_o_t_ee_columns(tmp_path: Path) -> None:
     for i in range(20):
         m, _ = _golden_pose(i / 1000)
         rows.append([f"{i / 1000:.6f}", *(f"{v:.12f}" for v in m.T.reshape(-1))])
-    d = import_csv(_write_csv(tmp_path / "b.csv", rows), subject="s", subtask="push")
+    d = import_csv(_write_csv(tmp_path / "b.csv", rows), subject="07", subtask="push")
     m, q = _golden_pose(0.0)
     assert np.allclose(d.pos[0], m[:3, 3]) and np.allclose(d.quat[0], q)
 
@@ -95,7 +95,7 @@ def test_csv_o_t_ee_columns(tmp_path: Path) -> None:
 def test_csv_bad_input_names_file_and_row(tmp_path: Path, edit, message: str) -> None:
     path = _write_csv(tmp_path / "bad.csv", edit(_quat_rows()))
     with pytest.raises(DemonstrationError, match=re.escape(str(path)) + ".*" + message):
-        import_csv(path, subject="s", subtask="insert")
+        import_csv(path, subject="07", subtask="insert")
 
 
 def _franka_state(ts, t: float, ros1: bool):
@@ -162,7 +162,7 @@ def _write_bag(path: Path, ros1: bool, n: int = 30) -> Path:
 def test_bag_written_with_rosbags_imports_to_the_same_poses(tmp_path: Path, ros1: bool,
                                                              topic: str) -> None:
     bag = _write_bag(tmp_path / ("demo.bag" if ros1 else "demo_bag"), ros1)
-    d = import_rosbag(bag, topic=topic, subject="s", subtask="insert")
+    d = import_rosbag(bag, topic=topic, subject="07", subtask="insert")
     assert d.n_samples == 30 and d.t[0] == 0.0
     for k in (0, 17, 29):
         m, q = _golden_pose(100.0 + k / 1000)
@@ -174,4 +174,4 @@ def test_bag_written_with_rosbags_imports_to_the_same_poses(tmp_path: Path, ros1
 def test_bag_without_the_topic_names_it(tmp_path: Path) -> None:
     bag = _write_bag(tmp_path / "demo.bag", ros1=True)
     with pytest.raises(DemonstrationError, match=r"demo\.bag: no topic '/nope' in the bag"):
-        import_rosbag(bag, topic="/nope", subject="s", subtask="insert")
+        import_rosbag(bag, topic="/nope", subject="07", subtask="insert")

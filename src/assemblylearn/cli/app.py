@@ -17,15 +17,28 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from assemblylearn.cli.common import (
+    FIGURE_SUFFIXES,
+    VIDEO_SUFFIXES,
+    check_out_dir,
+    check_output,
+    check_subject,
+    fail,
+    guarded,
+)
 from assemblylearn.errors import AssemblyLearnError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+# help texts are plain text: units in brackets ([mm], [deg]) and TOML tables
+# ([optimization]) must not be read as rich markup
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="A sensorless robot learns and optimizes a gear assembly.")
-sim_app = typer.Typer(no_args_is_help=True, help="Run the simulated cell.")
-bench_app = typer.Typer(no_args_is_help=True, help="Benchmarks of the speed targets.")
-demos_app = typer.Typer(no_args_is_help=True,
+sim_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help="Run the simulated cell.")
+bench_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                        help="Benchmarks of the speed targets.")
+demos_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                         help="Demonstrations: synthesize, import, show.")
-import_app = typer.Typer(no_args_is_help=True, help="Import recordings as demonstrations.")
+import_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                         help="Import recordings as demonstrations.")
 app.add_typer(sim_app, name="sim")
 app.add_typer(bench_app, name="bench")
 app.add_typer(demos_app, name="demos")
@@ -42,21 +55,22 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
     if as_json:
         sys.stdout.write(json.dumps(result, sort_keys=True) + "\n")
         return
+    from rich.markup import escape
+
     table = Table(title=title)
     table.add_column("key")
     table.add_column("value")
-    for k, v in result.items():
-        table.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    for k, v in result.items():  # values hold user paths: '[bold]' in one is not markup
+        table.add_row(escape(k), escape(f"{v:.4g}" if isinstance(v, float) else str(v)))
     out_console.print(table)
 
 
-def _fail(exc: AssemblyLearnError) -> None:
-    # one plain line (no wrapping or markup): scripts grep it
-    sys.stderr.write(f"error: {exc}\n")
-    raise typer.Exit(code=2)
+def _fail(exc: object) -> None:
+    fail(exc)
 
 
 @sim_app.command("trial")
+@guarded
 def sim_trial(
     scenario: ScenarioOpt = "paper",
     layout_seed: Annotated[int, typer.Option(help="Which layout of the scenario to draw.")] = 0,
@@ -76,10 +90,17 @@ def sim_trial(
 
     if law not in ("shaped", "franka"):
         _fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
+    if layout_seed < 0:
+        _fail(f"--layout-seed must be >= 0, got {layout_seed}")
+    offsets = {"--taught-offset-mm": taught_offset_mm, "--taught-offset-deg": (taught_offset_deg,)}
+    for option, values in offsets.items():
+        if not all(math.isfinite(v) for v in values):
+            _fail(f"{option} must be finite numbers, got {' '.join(str(v) for v in values)}")
     try:
         if video is not None:
             from assemblylearn.sim.video import check_rendering
 
+            check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
             check_rendering()
         sc = load_scenario(scenario)
         layout = sc.sample_layout(layout_seed)
@@ -93,7 +114,7 @@ def sim_trial(
         if video is not None:
             from assemblylearn.sim.video import render_records
 
-            with err_console.status(f"rendering {video}"):
+            with err_console.status(f"rendering {video.name!r}"):
                 summary["video_frames"] = render_records(sim, records, video, fps=fps)
             summary["video"] = str(video)
     except AssemblyLearnError as exc:
@@ -106,6 +127,7 @@ def sim_trial(
 
 
 @sim_app.command("scene")
+@guarded
 def sim_scene(
     out: Annotated[Path, typer.Option(help="Where to write the MJCF file.")],
     scenario: ScenarioOpt = "paper",
@@ -115,12 +137,12 @@ def sim_scene(
     """Write the compiled cell (arm, hand, gear, gearbox; meshes inline) as one MJCF file
     that MuJoCo's own viewer opens: ``python -m mujoco.viewer --mjcf FILE``."""
     import os
-    import tempfile
 
     import mujoco
 
     from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.sim.simulator import truth_scene_xml
+    from assemblylearn.storage import temp_beside
 
     try:
         if layout_seed < 0:
@@ -132,7 +154,7 @@ def sim_scene(
         xml = truth_scene_xml(sc.sim_config(), layout)
         out.parent.mkdir(parents=True, exist_ok=True)
         try:
-            fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+            fd, tmp = temp_beside(out)
             with os.fdopen(fd, "w") as f:
                 f.write(xml)
             model = mujoco.MjModel.from_xml_path(tmp)  # what a viewer will load
@@ -150,6 +172,7 @@ def sim_scene(
 
 
 @bench_app.command("sim")
+@guarded
 def bench_sim(
     scenario: ScenarioOpt = "paper",
     layout_seed: Annotated[int, typer.Option(help="Which layout to run.")] = 0,
@@ -187,12 +210,15 @@ RateOpt = Annotated[float, typer.Option(help="Resample to this rate [Hz].")]
 
 
 @demos_app.command("synth")
+@guarded
 def demos_synth(
     scenario: ScenarioOpt = "paper",
     subjects: Annotated[int, typer.Option(min=1, help="How many subjects.")] = 15,
     per_subtask: Annotated[int, typer.Option(min=2, help="Demonstrations per subtask.")] = 5,
     seed: Annotated[int, typer.Option(help="Seed of the run (layouts, styles, demos).")] = 0,
-    out: Annotated[Path, typer.Option(help="Folder for subject-ID.h5 files.")] = Path("demos"),
+    out: Annotated[Path | None, typer.Option(
+        help="Folder for subject-ID.h5 files, e.g. RUN/demos (RUN becomes the run directory); "
+             "required.")] = None,
     workers: Annotated[int, typer.Option(min=1, help="Subjects simulated in parallel.")] = 1,
     as_json: JsonOpt = False,
 ) -> None:
@@ -201,6 +227,10 @@ def demos_synth(
 
     from assemblylearn.demos.synth import synthesize
 
+    if out is None:
+        _fail("--out is required: the folder for the subject files, e.g. runs/mine/demos")
+    assert out is not None
+    check_out_dir(out, "--out")
     try:
         with Progress(console=err_console, transient=as_json) as progress:
             task = progress.add_task("subjects", total=subjects)
@@ -214,9 +244,11 @@ def demos_synth(
     _emit(res, as_json, "demos synth")
 
 
-def _import(demo_fn: Any, out: Path, as_json: bool) -> None:
+def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool) -> None:
     from assemblylearn.demos.storage import append_demonstrations
 
+    check_subject(subject)
+    check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"))
     try:
         demo = demo_fn()
         total = append_demonstrations(out, [demo])
@@ -228,6 +260,7 @@ def _import(demo_fn: Any, out: Path, as_json: bool) -> None:
 
 
 @import_app.command("csv")
+@guarded
 def demos_import_csv(
     src: Annotated[Path, typer.Argument(help="CSV file: t,x,y,z,qw,qx,qy,qz or t,O_T_EE_0..15.")],
     subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt, rate_hz: RateOpt = 1000.0,
@@ -236,11 +269,12 @@ def demos_import_csv(
     """Import a CSV recording (see the README for its columns)."""
     from assemblylearn.demos.importers import import_csv
 
-    _import(lambda: import_csv(src, subject=subject, subtask=subtask, rate_hz=rate_hz), out,
-            as_json)
+    _import(lambda: import_csv(src, subject=subject, subtask=subtask, rate_hz=rate_hz), src,
+            subject, out, as_json)
 
 
 @import_app.command("rosbag")
+@guarded
 def demos_import_rosbag(
     src: Annotated[Path, typer.Argument(help="ROS 1 .bag or ROS 2 bag folder / .db3 / .mcap.")],
     subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt,
@@ -252,10 +286,11 @@ def demos_import_rosbag(
     from assemblylearn.demos.importers import import_rosbag
 
     _import(lambda: import_rosbag(src, topic=topic, subject=subject, subtask=subtask,
-                                  rate_hz=rate_hz), out, as_json)
+                                  rate_hz=rate_hz), src, subject, out, as_json)
 
 
 @demos_app.command("show")
+@guarded
 def demos_show(
     src: Annotated[Path, typer.Argument(help="A subject file (HDF5).")],
     plot: Annotated[Path | None, typer.Option(help="Write the Fig. 3-style plot (PNG).")] = None,
@@ -265,6 +300,8 @@ def demos_show(
     from assemblylearn.demos.record import SUBTASKS
     from assemblylearn.demos.storage import read_demonstrations
 
+    if plot is not None:
+        check_output(plot, "--plot", inputs=[src], suffixes=FIGURE_SUFFIXES)
     try:
         demos = read_demonstrations(src)
     except AssemblyLearnError as exc:
@@ -287,6 +324,7 @@ def demos_show(
 
 
 @bench_app.command("demos")
+@guarded
 def bench_demos(
     subjects: Annotated[int, typer.Option(min=1, help="Subjects to synthesize.")] = 2,
     workers: Annotated[int, typer.Option(min=1, help="Parallel processes.")] = 2,
@@ -301,14 +339,19 @@ def bench_demos(
 
 
 @app.command("optimize")
+@guarded
 def optimize(
     run: Annotated[Path, typer.Argument(help="The run directory (with skill-ID.h5).")],
     subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
-    budget: Annotated[str, typer.Option(help="Trials of stage 1, stage 2, pushing.")] = "60,50,30",
-    optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
-    seed: Annotated[int, typer.Option(help="Seed of the optimizers.")] = 0,
+    budget: Annotated[str | None, typer.Option(
+        help="Trials of stage 1, stage 2, pushing (default: the config's, 60,50,30).")] = None,
+    optimizer: Annotated[str | None, typer.Option(
+        help="bo, random, cma or tpe (default: the config's, bo).")] = None,
+    seed: Annotated[int | None, typer.Option(
+        help="Seed of the optimizers (default: the config's, 0).")] = None,
     config: Annotated[Path | None, typer.Option(
-        help="TOML file with an [optimization] table (ranges, gains, engines).")] = None,
+        help="TOML file with an [optimization] table (ranges, gains, engines, budgets); its "
+             "keys replace the scenario's, and options given here replace both.")] = None,
     resume: Annotated[bool, typer.Option(help="Continue a killed optimization.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
@@ -317,34 +360,40 @@ def optimize(
 
     from rich.progress import BarColumn, Progress, TextColumn
 
-    from assemblylearn.config import from_mapping
+    from assemblylearn.config import from_mapping, merged, read_toml_table
     from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.optimization.config import OptimizationConfig, load_optimization_config
+    from assemblylearn.optimization.config import OptimizationConfig
     from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
 
     rd = RunDir(run)
     try:
-        triple = _int_triple(budget)
-        if triple is None:
+        triple = None if budget is None else _int_triple(budget)
+        if budget is not None and triple is None:
             raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
                                      f"got {budget!r}")
-        b1, b2, b3 = triple
+        check_subject(subject)
         info = rd.read_info()
         sc = load_scenario(info["scenario"])
-        # the scenario's own [optimization] settings, unless a config file is given
-        base = (from_mapping(OptimizationConfig, sc.optimization,
-                             source=f"scenario {info['scenario']!r} [optimization]")
-                if config is None else load_optimization_config(config))
+        # the scenario's [optimization] settings, then the config file's over them, then
+        # the options given on the command line over both
+        table = dict(sc.optimization)
+        source = f"scenario {info['scenario']!r} [optimization]"
+        if config is not None:
+            table = merged(table, read_toml_table(config, "optimization"))
+            source = f"{config} [optimization] over {source}"
+        base = from_mapping(OptimizationConfig, table, source=source)
         try:
-            cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer),
-                                      seed=seed).with_budgets(b1, b2, b3)
+            cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer or base.optimizer),
+                                      seed=base.seed if seed is None else seed)
+            if triple is not None:
+                cfg = cfg.with_budgets(*triple)
         except ValueError as exc:
             raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
-        if not subject.isdigit():
-            raise AssemblyLearnError(f"--subject must be a subject ID like 00, got {subject!r}")
+        b1, b2, b3 = cfg.budgets
+        optimizer, seed = cfg.optimizer, cfg.seed
         nominal = load_nominal_skill(rd.skill(subject))
         missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
         if missing:
@@ -354,7 +403,8 @@ def optimize(
                       TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
                       console=err_console, transient=as_json) as bar:
             task = bar.add_task(f"subject {subject}", total=total, best="–")
-            offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2}
+            offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2,
+                       "confirm": b1 + b2 + cfg.push.confirm_plan()[0]}
 
             def progress(stage: str, p: Any) -> None:
                 bar.update(task, completed=offsets[stage] + p.n_done,
@@ -371,10 +421,13 @@ def optimize(
                            title=f"subject {subject}, {optimizer}")
     except AssemblyLearnError as exc:
         _fail(exc)
+    for stage, kept in res["superseded"].items():
+        err_console.print(f"note: {stage} started again from the new result of the stage "
+                          f"before it; its earlier trials are kept in {kept}", markup=False)
     out = {"subject": subject, "optimizer": optimizer, "seed": seed, "trials": res["trials"],
            "best": {k: v["best_value"] for k, v in res["stages"].items()},
            "best_params": {k: v["best_params"] for k, v in res["stages"].items()},
-           "skipped": res["skipped"], "figure": str(fig),
+           "skipped": res["skipped"], "figure": str(fig), "superseded": res["superseded"],
            "resumed_trials": sum(v["n_resumed"] for v in res["stages"].values())}
     _emit(out, as_json, "optimize")
 
@@ -410,11 +463,16 @@ def _budget_triple(text: str) -> tuple[int, int, int]:
 
 
 @app.command("reproduce")
+@guarded
 def reproduce(
     scenario: ScenarioOpt = "paper",
-    subjects: Annotated[int, typer.Option(min=1, help="Subjects.")] = 15,
-    reps: Annotated[int, typer.Option(min=1, help="Repetitions per method.")] = 10,
-    out: Annotated[Path, typer.Option(help="The run directory.")] = Path("runs/paper"),
+    subjects: Annotated[int | None, typer.Option(
+        min=1, help="Subjects (default 15; --quick: 3).")] = None,
+    reps: Annotated[int | None, typer.Option(
+        min=1, help="Repetitions per method (default 10; --quick: 3).")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="The run directory (default runs/SCENARIO, with --quick runs/SCENARIO-quick).")]
+    = None,
     quick: Annotated[bool, typer.Option(
         help="3 subjects, 3 repetitions, 3 demonstrations, budgets 16,8,6.")] = False,
     executor: Annotated[str, typer.Option(help="local (a process per core) or ray.")] = "local",
@@ -444,8 +502,14 @@ def reproduce(
                                  "optimizers": _optimizer_list(optimizers)}
         if budgets is not None:
             extra["budgets"] = _budget_triple(budgets)
-        cfg = (CampaignConfig.quick(**extra) if quick
-               else CampaignConfig(subjects=subjects, reps=reps, **extra))
+        if subjects is not None:
+            extra["subjects"] = subjects
+        if reps is not None:
+            extra["reps"] = reps
+        cfg = CampaignConfig.quick(**extra) if quick else CampaignConfig(**extra)
+        if out is None:
+            out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
+        check_out_dir(out, "--out")
         with Progress(console=err_console, transient=as_json) as bar:
             task = bar.add_task("subjects", total=cfg.subjects)
             res = run_campaign(cfg, out, workers=workers, executor=executor,
@@ -458,6 +522,7 @@ def reproduce(
 
 
 @app.command("execute")
+@guarded
 def execute(
     run: Annotated[Path, typer.Argument(help="The run directory (made by demos synth).")],
     subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
@@ -467,12 +532,16 @@ def execute(
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
     import json as _json
+    import os
+    import shutil
+    import tempfile
 
     from assemblylearn.evaluation.execute import execute_skill
     from assemblylearn.evaluation.rundir import RunDir
     from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.skill import Skill
+    from assemblylearn.storage import DIR_MODE
 
     if skill not in ("nominal", "optimized"):
         _fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
@@ -480,8 +549,7 @@ def execute(
     try:
         info = rd.read_info()
         sc = load_scenario(info["scenario"])
-        if not subject.isdigit():
-            raise AssemblyLearnError(f"--subject must be a subject ID like 00, got {subject!r}")
+        check_subject(subject)
         nominal = load_nominal_skill(rd.skill(subject))
         if skill == "optimized":
             from assemblylearn.skill.optimized import load_optimized_parameters
@@ -490,21 +558,39 @@ def execute(
                               parameters=load_optimized_parameters(rd.skill(subject)))
         else:
             the_skill = Skill(nominal=nominal)
+        # the records go to a new folder that replaces the previous execution's only when
+        # complete, so that no record of an earlier --reps is left beside the new ones;
+        # the summary is RUN/execution/ID/SKILL/summary.json (the campaign's own summaries,
+        # RUN/execution/ID/SKILL.json, are not touched)
         out = rd.execution(subject) / skill
-        with err_console.status(f"executing {skill} skill of subject {subject}"):
-            res = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
-                                reps=reps, out_dir=out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{skill}.", dir=out.parent))
+        try:
+            with err_console.status(f"executing {skill} skill of subject {subject}"):
+                res = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
+                                    reps=reps, out_dir=staging)
+            res.update({"subject": subject, "skill": skill, "out": str(out)})
+            (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
+            os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
+            if out.exists():
+                old = out.with_name(f".{skill}.old")
+                shutil.rmtree(old, ignore_errors=True)
+                os.replace(out, old)
+                os.replace(staging, out)
+                shutil.rmtree(old, ignore_errors=True)
+            else:
+                os.replace(staging, out)
+        finally:
+            shutil.rmtree(staging, ignore_errors=True)
     except AssemblyLearnError as exc:
         _fail(exc)
-    res.update({"subject": subject, "skill": skill})
-    out.mkdir(parents=True, exist_ok=True)
-    (out.parent / f"{skill}.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
     if not as_json:
         res = {k: v for k, v in res.items() if k != "repetitions"}
     _emit(res, as_json, f"execute {skill}")
 
 
 @bench_app.command("bo")
+@guarded
 def bench_bo(as_json: JsonOpt = False) -> None:
     """Seconds per BO suggestion (100 observations, 10-D) and simulated trials per minute."""
     from assemblylearn.bench.bo import run_bo_benchmark, run_trials_benchmark

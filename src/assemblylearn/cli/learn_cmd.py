@@ -19,6 +19,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from assemblylearn.cli.common import FIGURE_SUFFIXES, check_output, fail, guarded
 from assemblylearn.errors import AssemblyLearnError
 
 _err = Console(stderr=True)
@@ -28,8 +29,7 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on 
 
 
 def _fail(exc: AssemblyLearnError) -> NoReturn:
-    _err.print(f"[red]error:[/red] {exc}", highlight=False, soft_wrap=True)
-    raise typer.Exit(code=2)
+    fail(exc)
 
 
 def _write_json(result: dict[str, Any]) -> None:
@@ -47,18 +47,25 @@ def learn(
     as_json: JsonOpt = False,
 ) -> None:
     """Learn a subject's nominal skill: per DoF the most consistent demonstration, smoothed."""
+    from rich.markup import escape
+
     from assemblylearn.learning.config import SELECTIONS, LearningConfig, load_learning_config
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.skill.nominal import save_nominal_skill
 
     try:
+        # the outputs are checked before anything is written: a bad --plot must not cost
+        # the skill file, and no output may be the demonstrations themselves
+        check_output(out, "--out", inputs=[demos] + ([config] if config else []))
+        if plot is not None:
+            check_output(plot, "--plot", inputs=[demos, out], suffixes=FIGURE_SUFFIXES)
         cfg = LearningConfig() if config is None else load_learning_config(config)
         if selection is not None:
             if selection not in SELECTIONS:
                 raise AssemblyLearnError(f"--selection must be one of {list(SELECTIONS)}, "
                                          f"got {selection!r}")
             cfg = dataclasses.replace(cfg, selection=selection)
-        with _err.status(f"learning from {demos}"):
+        with _err.status(f"learning from {escape(str(demos))}"):
             learning = learn_skill(demos, cfg)
         save_nominal_skill(learning.skill, out)
         result = learning.report()
@@ -66,7 +73,7 @@ def learn(
         if plot is not None:
             from assemblylearn.learning.plot import plot_learning
 
-            with _err.status(f"drawing {plot}"):
+            with _err.status(f"drawing {escape(str(plot))}"):
                 result["plot"] = str(plot_learning(learning, plot))
     except AssemblyLearnError as exc:
         _fail(exc)
@@ -78,7 +85,7 @@ def learn(
     if as_json:
         _write_json(result)
         return
-    table = Table(title=f"learn: subject {result['subject']} ({result['selection']}) → {out}")
+    table = Table(title=escape(f"learn: subject {result['subject']} ({result['selection']}) → {out}"))
     table.add_column("subtask")
     table.add_column("DoF")
     table.add_column("selected", justify="right")
@@ -113,5 +120,5 @@ def bench_learn(
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
     """Add ``learn`` to ``app`` and ``learn`` to ``bench_app``."""
-    app.command("learn")(learn)
-    bench_app.command("learn")(bench_learn)
+    app.command("learn")(guarded(learn))
+    bench_app.command("learn")(guarded(bench_learn))

@@ -18,7 +18,9 @@ orientation; SciPy), starting at t = 0.
 from __future__ import annotations
 
 import csv
+import io
 import math
+import struct
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -27,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from assemblylearn.demos.record import QUAT_NORM_TOL, Demonstration
+from assemblylearn.demos.record import QUAT_NORM_TOL, RATE_RANGE_HZ, REACH_M, Demonstration
 from assemblylearn.errors import DemonstrationError
 from assemblylearn.robot import rotations
 
@@ -35,6 +37,50 @@ FloatArray = NDArray[np.float64]
 QUAT_COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")
 OTEE_COLUMNS = ("t", *(f"O_T_EE_{i}" for i in range(16)))
 ROTATION_TOL = 1e-3
+
+
+def check_rate(rate_hz: float, option: str = "--rate-hz") -> float:
+    """A resampling rate in ``RATE_RANGE_HZ`` [Hz]."""
+    lo, hi = RATE_RANGE_HZ
+    if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and lo <= rate_hz <= hi):
+        raise DemonstrationError(f"{option} must be a rate between {lo:g} Hz and {hi:g} Hz, "
+                                 f"got {rate_hz!r}")
+    return float(rate_hz)
+
+
+def check_units(t: FloatArray, pos: FloatArray, where: str) -> None:
+    """Refuse time stamps and positions whose units cannot be seconds and metres."""
+    steps = np.diff(t)
+    rate = 1.0 / float(np.median(steps)) if steps.size else math.nan
+    lo, hi = RATE_RANGE_HZ
+    if not lo <= rate <= hi:
+        hint = ("time stamps look like milliseconds" if 1e-3 * lo <= rate < lo
+                else "time stamps look like microseconds or nanoseconds" if rate > hi
+                else "the recording is far too slow for a demonstration")
+        raise DemonstrationError(f"{where}: the time stamps imply {rate:.4g} Hz, outside "
+                                 f"{lo:g}-{hi:g} Hz: {hint}; time must be in seconds")
+    reach = float(np.max(np.abs(pos)))  # per coordinate: a norm of 1e300 overflows
+    if reach > REACH_M:
+        hint = ("positions look like millimetres" if reach < 1e3 * REACH_M
+                else "positions are far beyond any arm")
+        raise DemonstrationError(f"{where}: a position coordinate of {reach:.4g} m lies beyond "
+                                 f"the arm's reach ({REACH_M:g} m allowed): {hint}; positions "
+                                 "must be in metres")
+
+
+def _read_text(path: Path) -> str:
+    """A text file's contents: UTF-8 (with or without a byte-order mark) or UTF-16 with
+    its byte-order mark, as spreadsheet programs export CSV."""
+    if path.is_dir():
+        raise DemonstrationError(f"{path}: is a directory, expected a CSV file")
+    raw = path.read_bytes()
+    try:
+        if raw.startswith((b"\xff\xfe", b"\xfe\xff")):
+            return raw.decode("utf-16")
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DemonstrationError(f"{path}: not a text file in UTF-8 or UTF-16 (byte "
+                                 f"{exc.start}: {raw[exc.start:exc.start + 1]!r})") from None
 FRANKA_STATE = "franka_msgs/msg/FrankaState"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
 
@@ -85,8 +131,8 @@ def import_csv(path: str | Path, *, subject: str, subtask: str, rate_hz: float =
     path = Path(path)
     if not path.exists():
         raise DemonstrationError(f"{path}: no such file")
-    with path.open(newline="") as fh:
-        rows = list(csv.reader(fh))
+    check_rate(rate_hz)
+    rows = list(csv.reader(io.StringIO(_read_text(path), newline="")))
     rows = [r for r in rows if any(c.strip() for c in r)]
     if not rows:
         raise DemonstrationError(f"{path}: empty file, expected a header row and samples")
@@ -123,6 +169,7 @@ def import_csv(path: str | Path, *, subject: str, subtask: str, rate_hz: float =
 
     t = data[:, 0]
     _check_times(t, str(path), row_of)
+    check_units(t, data[:, 1:4] if columns == QUAT_COLUMNS else data[:, [13, 14, 15]], str(path))
     if columns == QUAT_COLUMNS:
         pos, quat = data[:, 1:4], data[:, 4:8]
         norms = np.linalg.norm(quat, axis=1)
@@ -172,6 +219,9 @@ def import_rosbag(path: str | Path, *, topic: str, subject: str, subtask: str,
     path = Path(path)
     if not path.exists():
         raise DemonstrationError(f"{path}: no such bag")
+    check_rate(rate_hz)
+    if path.is_dir() and not (path / "metadata.yaml").exists():
+        raise DemonstrationError(f"{path}: not a ROS 2 bag folder (it has no metadata.yaml)")
     stamps: list[int] = []  # nanoseconds: exact, subtracted before going to float
     poses: list[FloatArray] = []
     try:
@@ -203,8 +253,10 @@ def import_rosbag(path: str | Path, *, topic: str, subject: str, subtask: str,
                     pp, oo = msg.pose.position, msg.pose.orientation
                     poses.append(np.array([pp.x, pp.y, pp.z, oo.w, oo.x, oo.y, oo.z]))
                 stamps.append(t_ns)
-    except AnyReaderError as exc:
-        raise DemonstrationError(f"{path}: cannot read the bag ({exc})") from exc
+    except (AnyReaderError, UnicodeDecodeError, ValueError, KeyError, struct.error) as exc:
+        # rosbags reports a damaged or foreign file in several ways
+        raise DemonstrationError(f"{path}: not a readable ROS 1 or ROS 2 bag "
+                                 f"({type(exc).__name__}: {exc})") from exc
     if len(stamps) < 2:
         raise DemonstrationError(f"{path}: topic {topic!r} has {len(stamps)} message(s), "
                                  f"need at least 2")
@@ -221,6 +273,7 @@ def import_rosbag(path: str | Path, *, topic: str, subject: str, subtask: str,
                                  f"pose.orientation is not a unit quaternion "
                                  f"(norm {norms[bad[0]]:.6f})")
     _check_times(t, f"{path}: topic {topic!r}", lambda i: f"message {i}")
+    check_units(t, arr[:, :3], f"{path}: topic {topic!r}")
     tu, pu, qu = resample(t, arr[:, :3], arr[:, 3:] / norms[:, None], rate_hz)
     return Demonstration(subject=subject, subtask=subtask, t=tu, pos=pu, quat=qu,
                          rate_hz=rate_hz, layout=layout or {},

@@ -24,6 +24,13 @@ DOF_NAMES = ("x", "y", "z", "phi", "theta", "psi")
 QUAT_NORM_TOL = 1e-6
 
 
+# what a recording of a Panda's end effector can be: rates a controller or logger runs
+# at, and positions in the base frame (the arm reaches 0.855 m; 2 m allows for a base
+# frame placed away from the arm). Outside these the units are wrong.
+RATE_RANGE_HZ = (10.0, 10_000.0)
+REACH_M = 2.0
+
+
 @dataclass(frozen=True, kw_only=True, eq=False)
 class Demonstration:
     """A demonstration: the robot's measured TCP pose over the subtask's recording time.
@@ -52,6 +59,8 @@ class Demonstration:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: demonstration of subject {self.subject!r}, {self.subtask!r}"
+        if not (isinstance(self.subject, str) and self.subject.isascii() and self.subject.isdigit()):
+            raise DemonstrationError(f"{where}: the subject must be an ID of digits like 00")
         if self.subtask not in SUBTASKS:
             raise DemonstrationError(f"{where}: subtask must be one of {SUBTASKS}")
         t = np.asarray(self.t, dtype=np.float64)
@@ -82,8 +91,14 @@ class Demonstration:
         if bad.size:
             raise DemonstrationError(f"{where}: field 'quat' is not a unit quaternion at sample "
                                      f"{int(bad[0])} (norm {norms[bad[0]]:.6f})")
-        if not (self.rate_hz > 0 and np.isfinite(self.rate_hz)):
-            raise DemonstrationError(f"{where}: field 'rate_hz' must be > 0, got {self.rate_hz}")
+        if not (RATE_RANGE_HZ[0] <= self.rate_hz <= RATE_RANGE_HZ[1]):
+            raise DemonstrationError(f"{where}: field 'rate_hz' must lie in {RATE_RANGE_HZ[0]:g}-"
+                                     f"{RATE_RANGE_HZ[1]:g} Hz, got {self.rate_hz}")
+        reach = float(np.max(np.abs(pos)))  # per coordinate: a norm of 1e300 overflows
+        if reach > REACH_M:
+            raise DemonstrationError(f"{where}: field 'pos' has a coordinate of {reach:.4g} m, beyond "
+                                     f"the arm's reach ({REACH_M:g} m allowed); positions are in "
+                                     "metres")
         if abs(float(np.median(steps)) * self.rate_hz - 1.0) > 1e-3:
             raise DemonstrationError(f"{where}: field 'rate_hz' = {self.rate_hz} does not match "
                                      f"the time stamps' median step {np.median(steps):.6g} s")

@@ -16,8 +16,10 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import h5py
+import numpy as np
 
 from assemblylearn.demos.record import Demonstration
 from assemblylearn.errors import RecordError
@@ -53,11 +55,11 @@ def _open_checked(path: Path) -> h5py.File:
         f.close()
         raise RecordError(f"{path}: not a demonstrations file (attribute 'schema' is "
                           f"{schema!r}, expected {SCHEMA!r})")
-    version = int(f.attrs.get("schema_version", -1))
-    if version != SCHEMA_VERSION:
+    version = f.attrs.get("schema_version", -1)
+    if isinstance(version, bytes | str) or version != SCHEMA_VERSION:
         f.close()
-        raise RecordError(f"{path}: demonstrations schema_version {version}, this version "
-                          f"reads {SCHEMA_VERSION}")
+        raise RecordError(f"{path}: demonstrations schema_version {version!r}, this version "
+                          f"reads the integer {SCHEMA_VERSION}")
     return f
 
 
@@ -65,23 +67,53 @@ def read_demonstrations(path: str | Path, *, subtask: str | None = None) -> list
     """All demonstrations in ``path`` in file order (optionally of one subtask)."""
     path = Path(path)
     with _open_checked(path) as f:
+        if "subject" not in f.attrs:
+            raise RecordError(f"{path}: root attribute 'subject' missing (the subject ID, e.g. 00)")
         subject = str(f.attrs["subject"])
         out = []
         for name in sorted(k for k in f if k.startswith("demo_")):
             g = f[name]
+            where = f"{path}:/{name}"
             try:
                 demo = Demonstration(
-                    subject=subject, subtask=str(g.attrs["subtask"]), t=g["t"][()],
-                    pos=g["pos"][()], quat=g["quat"][()], rate_hz=float(g.attrs["rate_hz"]),
-                    layout=json.loads(str(g.attrs["layout_json"])),
+                    subject=subject, subtask=str(g.attrs["subtask"]),
+                    t=_numbers(g, "t", where), pos=_numbers(g, "pos", where),
+                    quat=_numbers(g, "quat", where), rate_hz=_number(g, "rate_hz", where),
+                    layout=_json_attr(g, "layout_json", where),
                     provenance=str(g.attrs["provenance"]),
-                    metadata=json.loads(str(g.attrs["metadata_json"])),
-                    source=f"{path}:/{name}")
+                    metadata=_json_attr(g, "metadata_json", where),
+                    source=where)
             except KeyError as exc:
-                raise RecordError(f"{path}:/{name}: missing field {exc}") from exc
+                raise RecordError(f"{where}: missing field {exc}") from exc
             if subtask is None or demo.subtask == subtask:
                 out.append(demo)
         return out
+
+
+def _numbers(g: h5py.Group, name: str, where: str) -> np.ndarray:
+    data = g[name][()]
+    arr = np.asarray(data)
+    if arr.dtype.kind not in "fiu":
+        raise RecordError(f"{where}: field '{name}' must hold numbers, got {arr.dtype} data")
+    return arr.astype(np.float64)
+
+
+def _number(g: h5py.Group, name: str, where: str) -> float:
+    value = g.attrs[name]
+    if isinstance(value, bytes | str) or np.ndim(value) != 0:
+        raise RecordError(f"{where}: attribute '{name}' must be a number, got {value!r}")
+    return float(value)
+
+
+def _json_attr(g: h5py.Group, name: str, where: str) -> dict[str, Any]:
+    text = g.attrs[name]
+    try:
+        value = json.loads(text.decode() if isinstance(text, bytes) else str(text))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RecordError(f"{where}: attribute '{name}' is not valid JSON ({exc})") from None
+    if not isinstance(value, dict):
+        raise RecordError(f"{where}: attribute '{name}' must be a JSON object, got {text!r}")
+    return value
 
 
 def write_demonstrations(path: str | Path, demos: Sequence[Demonstration]) -> None:
@@ -94,6 +126,12 @@ def append_demonstrations(path: str | Path, demos: Iterable[Demonstration]) -> i
     path = Path(path)
     new = list(demos)
     existing = read_demonstrations(path) if path.exists() else []
+    for d in new:
+        clash = [e for e in existing if e.subtask == d.subtask and e.rate_hz != d.rate_hz]
+        if clash:
+            raise RecordError(f"{path}: its {d.subtask!r} demonstrations are at "
+                              f"{clash[0].rate_hz:g} Hz, the new one at {d.rate_hz:g} Hz; "
+                              f"resample it to {clash[0].rate_hz:g} Hz (--rate-hz)")
     _atomic_write(path, existing, new)
     return len(existing) + len(new)
 

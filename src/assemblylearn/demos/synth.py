@@ -26,6 +26,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.rundir import run_of_demos_dir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.sim.simulator import Simulator
+from assemblylearn.workers import die_with_parent
 
 
 def subject_id(index: int) -> str:
@@ -67,12 +68,29 @@ def synthesize_subject(scenario: Scenario, index: int, *, seed: int, per_subtask
     return demos
 
 
-def _complete(path: Path, per_subtask: int) -> bool:
+SYNTH_PROVENANCE = "simulated-teacher"
+
+
+def _existing(path: Path, per_subtask: int) -> list[Demonstration]:
+    """The demonstrations of a subject file this synthesis made before (it is skipped).
+
+    A file is only ever written whole, so one that holds anything else (imported
+    demonstrations, another number per subtask, an unreadable file) was not made by this
+    run: it is refused, never replaced."""
     try:
         demos = read_demonstrations(path)
-    except RecordError:
-        return False
-    return all(sum(d.subtask == s for d in demos) == per_subtask for s in SUBTASKS)
+    except RecordError as exc:
+        raise RecordError(f"{exc}; demos synth does not replace a file it cannot read, move "
+                          "it away or choose another --out") from None
+    foreign = sorted({d.provenance for d in demos if d.provenance != SYNTH_PROVENANCE})
+    if foreign:
+        raise RecordError(f"{path}: holds demonstrations demos synth did not make ({', '.join(foreign)}); "
+                          "it keeps them: choose another --out")
+    counts = {s: sum(d.subtask == s for d in demos) for s in SUBTASKS}
+    if any(n != per_subtask for n in counts.values()):
+        raise RecordError(f"{path}: holds {counts} demonstrations, not {per_subtask} per subtask "
+                          "as asked (--per-subtask); it is kept: choose another --out")
+    return demos
 
 
 def _run_subject(scenario_ref: str, index: int, seed: int, per_subtask: int, out_dir: str,
@@ -102,16 +120,18 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
     cfg = cfg or TeacherConfig()
     load_scenario(scenario_ref)  # fail early on a bad scenario
     out = Path(out_dir)
+    existing = {i: _existing(subject_file(out, i), per_subtask) for i in range(subjects)
+                if subject_file(out, i).exists()}
     run_of_demos_dir(out).write_info({"scenario": scenario_ref, "seed": seed,
-                                      "subjects": subjects, "per_subtask": per_subtask})
+                                      "subjects": subjects, "per_subtask": per_subtask},
+                                     identity=("scenario", "seed", "per_subtask"))
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []
     todo = []
     for i in range(subjects):
-        path = subject_file(out, i)
-        if path.exists() and _complete(path, per_subtask):
-            r = _result(i, path, read_demonstrations(path), 0.0, skipped=True)
+        if i in existing:
+            r = _result(i, subject_file(out, i), existing[i], 0.0, skipped=True)
             results.append(r)
             if progress:
                 progress(r)
@@ -124,7 +144,7 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
             if progress:
                 progress(r)
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent) as pool:
             futs = [pool.submit(_run_subject, scenario_ref, i, seed, per_subtask, str(out), cfg)
                     for i in todo]
             for fut in as_completed(futs):

@@ -28,6 +28,7 @@ from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.sim.scenario import Scenario, load_scenario
+from assemblylearn.workers import die_with_parent
 
 PAPER_HMM_SUCCESS = 0.19
 PAPER_HMM_BO_SUCCESS = 0.93
@@ -163,7 +164,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
     results: dict[str, Any] = {"subject": sid}
     nominal_json = rd.execution(sid) / "nominal.json"
     hmm = _json_load(nominal_json)
-    if hmm is None:
+    if hmm is None or hmm.get("reps") != cfg.reps:
         hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
                             reps=cfg.reps)
         _json_dump(nominal_json, hmm)
@@ -177,7 +178,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
     lap("optimization")
     optimized_json = rd.execution(sid) / "optimized.json"
     bo = _json_load(optimized_json)
-    if bo is None:
+    if bo is None or bo.get("reps") != cfg.reps:
         bo = execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
                            seed=cfg.seed, subject=index, reps=cfg.reps)
         _json_dump(optimized_json, bo)
@@ -293,7 +294,7 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                 progress(r)
     else:
         _pin_threads()
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent) as pool:
             futs = [pool.submit(run_subject, str(rd.root), cfg, i) for i in range(cfg.subjects)]
             for fut in as_completed(futs):
                 r = fut.result()

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -56,7 +57,7 @@ from assemblylearn.optimization.space import (
     pushing_space,
     stiffness_from_params,
 )
-from assemblylearn.optimization.store import StoreHeader, TrialStore
+from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStore
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
@@ -203,7 +204,7 @@ def nominal_point(space: SearchSpace, values: dict[str, float]) -> tuple[dict[st
 def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
                cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
                subject: int, progress: Callable[[str, LoopProgress], None] | None,
-               initial: list[dict[str, float]]) -> OptimizationResult:
+               initial: list[dict[str, float]], superseded: dict[str, str]) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns."""
     if stage == CONFIRM:
@@ -217,12 +218,30 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                              options=cfg.engine_options(stage=stage), initial=initial)
     header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
                          label=f"subject {subject}, {stage}")
+    if resume and stage != "stage1":
+        _supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume) as store:
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)))
     picked = recommend(result.trials, space, cfg.recommend, seed=seed)
     return dataclasses.replace(result, best=picked)
+
+
+def _supersede(store_dir: Path, header: StoreHeader, superseded: dict[str, str]) -> None:
+    """A resumed stage whose store was made for another starting point (the stage before
+    it returned another trial, after its budget was raised) starts again; the old store is
+    kept beside it as ``STAGE.superseded-N``, never deleted."""
+    if not (store_dir / HEADER_FILE).exists():
+        return
+    if not TrialStore.load(store_dir).header.differences(header):
+        return
+    k = 1
+    while store_dir.with_name(f"{store_dir.name}.superseded-{k}").exists():
+        k += 1
+    target = store_dir.with_name(f"{store_dir.name}.superseded-{k}")
+    os.replace(store_dir, target)
+    superseded[store_dir.name] = str(target)
 
 
 def confirmation_space(push: SearchSpace, runs: int) -> SearchSpace:
@@ -253,11 +272,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     xf = opt.insert_final
     results: dict[str, OptimizationResult] = {}
     moved: dict[str, list[str]] = {}
+    superseded: dict[str, str] = {}
     s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1)
     first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
-                                   progress=progress, initial=[first1])
+                                   progress=progress, initial=[first1], superseded=superseded)
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
                                 z_f_m=xf[2], cfg=cfg.stage2)
@@ -265,14 +285,14 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                                  **opt.nominal_stiffness_params()})
     results["stage2"] = _run_stage("stage2", s2, opt.insert_objective, cfg, directory,
                                    cfg.stage2.budget, resume=resume, subject=subject,
-                                   progress=progress, initial=[first2])
+                                   progress=progress, initial=[first2], superseded=superseded)
     best2 = _best(results["stage2"], "stage2")
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
         # the robot saw its best insertion fail: it would not go on to push
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
                         skipped={"push": f"the best insertion failed: {insert_failure}"},
-                        moved=moved)
+                        moved=moved, superseded=superseded)
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
     # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
     # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
@@ -283,7 +303,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
-                                 initial=[first3])
+                                 initial=[first3], superseded=superseded)
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
@@ -291,22 +311,23 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         points = confirmation_points(candidates, n_runs)
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
                           len(points), resume=resume, subject=subject, progress=progress,
-                          initial=points)
+                          initial=points, superseded=superseded)
         pick = confirmed(candidates, conf.trials, label=REPEAT)
         results[CONFIRM] = dataclasses.replace(conf, best=None)
         results["push"] = dataclasses.replace(results["push"], best=pick)
     best3 = _best(results["push"], "push")
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
                                    "push": opt.push_parameters(best3, best2)}, skipped={},
-                    moved=moved)
+                    moved=moved, superseded=superseded)
 
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
              parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
-             moved: dict[str, list[str]]) -> dict[str, Any]:
+             moved: dict[str, list[str]], superseded: dict[str, str]) -> dict[str, Any]:
     return {
         "parameters": parameters,
         "skipped": skipped,
+        "superseded": superseded,
         "nominal_moved_into_box": {s: m for s, m in moved.items() if m},
         "stages": {s: {"values": r.values, "best_value": r.best.value if r.best else None,
                        "best_params": dict(r.best.params) if r.best else None,

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from assemblylearn.errors import RecordError
+from assemblylearn.storage import temp_beside
 
 
 @dataclass(frozen=True)
@@ -46,11 +46,20 @@ class RunDir:
                               f"'assemblylearn demos synth --out {self.root}/demos'")
         try:
             info: dict[str, Any] = json.loads(self.info_path.read_text())
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise RecordError(f"{self.info_path}: not valid JSON ({exc})") from exc
+        if not isinstance(info, dict):
+            raise RecordError(f"{self.info_path}: expected a JSON object, got {type(info).__name__}")
         for key in ("scenario", "seed"):
             if key not in info:
                 raise RecordError(f"{self.info_path}: field {key!r} missing")
+        seed = info["seed"]
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise RecordError(f"{self.info_path}: field 'seed' must be a non-negative integer, "
+                              f"got {seed!r}")
+        if not isinstance(info["scenario"], str):
+            raise RecordError(f"{self.info_path}: field 'scenario' must be a scenario name or "
+                              f"TOML path, got {info['scenario']!r}")
         return info
 
     def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed")
@@ -65,7 +74,7 @@ class RunDir:
                 raise RecordError(f"{self.info_path}: this run directory belongs to another "
                                   f"run ({clash}, as (stored, given))")
         self.root.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=self.root, prefix="run.json.", suffix=".tmp")
+        fd, tmp = temp_beside(self.info_path)
         with os.fdopen(fd, "w") as fh:
             json.dump(info, fh, indent=2, sort_keys=True)
         os.replace(tmp, self.info_path)

@@ -124,7 +124,7 @@ def _demo_pose(rng: np.random.Generator, t: FloatArray, start: FloatArray, goal:
 
 
 def synthetic_set(rng: np.random.Generator, *, flaw: Flaw = "none", n_demos: int = 5,
-                  duration_s: float = 10.0, rate_hz: float = 1000.0, subject: str = "synthetic",
+                  duration_s: float = 10.0, rate_hz: float = 1000.0, subject: str = "00",
                   subtask: str = "insert") -> tuple[list[Demonstration], int | None]:
     """``n_demos`` demonstrations of one intent, one of them flawed (unless ``none``).
 

@@ -96,7 +96,8 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
     engine: a fresh engine for ``space`` (its name and seed must match the store's header).
     store: an open ``TrialStore``; it may already hold trials of the same run.
     budget: total number of trials of the optimization, including those already stored;
-        a store holding more finished trials runs none.
+        a store holding more finished trials runs none, and the result holds its first
+        ``budget`` (what an optimization with that budget would have run).
     progress: called with a ``LoopProgress`` after every trial this call finishes.
     """
     _check_run(space, engine, store, budget)
@@ -129,5 +130,6 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
         if progress is not None and best is not None:
             progress(LoopProgress(entry=entry, best=best, n_done=index + 1, budget=budget,
                                   resumed=n_resumed > 0))
-    trials = store.trials
-    return OptimizationResult(trials=trials, best=best_entry(trials), n_resumed=n_resumed, n_rerun=n_rerun)
+    trials = store.trials[:budget]
+    return OptimizationResult(trials=trials, best=best_entry(trials), n_resumed=min(n_resumed, budget),
+                              n_rerun=n_rerun)

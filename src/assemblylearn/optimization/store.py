@@ -35,7 +35,6 @@ import fcntl
 import json
 import math
 import os
-import tempfile
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -46,6 +45,7 @@ from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.space import SearchSpace
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, best_entry
 from assemblylearn.skill.record import save_trial_record
+from assemblylearn.storage import temp_beside
 
 STORE_SCHEMA = "assemblylearn.TrialStore"
 STORE_SCHEMA_VERSION = 1
@@ -69,7 +69,7 @@ def _fsync_dir(path: Path) -> None:
 
 def _write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file, fsync and rename: all or nothing."""
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    fd, tmp = temp_beside(path)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -1,0 +1,107 @@
+"""What every command shares: one plain error line and exit 2 for bad input, and the
+checks of output paths that run before any work, so that a bad output never costs a file
+already saved.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterable
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
+
+import typer
+
+from assemblylearn.errors import AssemblyLearnError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+FIGURE_SUFFIXES = (".png", ".svg", ".pdf")
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def fail(message: object) -> NoReturn:
+    """One plain line on stderr (no wrapping, no markup: scripts grep it), exit 2."""
+    sys.stderr.write(f"error: {message}\n")
+    raise typer.Exit(code=2)
+
+
+def guarded(command: F) -> F:
+    """A command whose errors on purpose (``AssemblyLearnError``) and whose file-system
+    errors (a path that is a directory, unreadable, unwritable, on a full disk) end in one
+    line naming the path, with exit 2; anything else is a bug and keeps its traceback."""
+
+    @functools.wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except AssemblyLearnError as exc:
+            fail(exc)
+        except OSError as exc:
+            if exc.filename is None:
+                raise
+            fail(f"{exc.filename}: {exc.strerror or exc}")
+
+    return wrapper  # type: ignore[return-value]
+
+
+def same_file(a: Path, b: Path) -> bool:
+    """Whether two paths name one file (also through links or another spelling)."""
+    try:
+        return a.exists() and b.exists() and os.path.samefile(a, b)
+    except OSError:
+        return a.resolve() == b.resolve()
+
+
+def check_output(path: Path, option: str, *, inputs: Iterable[Path] = (),
+                 suffixes: tuple[str, ...] | None = None) -> Path:
+    """``path`` is a file this command may write: not a directory, not one of ``inputs``,
+    with one of ``suffixes`` (if given), in a folder that exists or can be made and is
+    writable. Checked before the command does anything."""
+    if path.is_dir():
+        raise AssemblyLearnError(f"{option} {path}: is a directory; expected a file name")
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise AssemblyLearnError(f"{option} {path}: expected a file name ending in "
+                                 f"{', '.join(suffixes)}")
+    for src in inputs:
+        if same_file(path, src) or path.resolve() == src.resolve():
+            raise AssemblyLearnError(f"{option} {path}: is the input file; choose another "
+                                     "output so that the input is kept")
+    check_writable_dir(path.parent, option, of=path)
+    return path
+
+
+def check_writable_dir(folder: Path, option: str, *, of: Path | None = None) -> None:
+    """``folder`` exists as a writable directory, or can be made below one that is."""
+    probe = folder
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    shown = of if of is not None else folder
+    if probe.exists() and not probe.is_dir():
+        raise AssemblyLearnError(f"{option} {shown}: {probe} is a file, not a folder")
+    try:  # a real file, not os.access: root passes that for read-only file systems too
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        raise AssemblyLearnError(f"{option} {shown}: cannot write in {probe} "
+                                 f"({exc.strerror or exc})") from None
+
+
+def check_out_dir(folder: Path, option: str) -> Path:
+    """A folder this command fills: a directory or a path that can become one."""
+    if folder.exists() and not folder.is_dir():
+        raise AssemblyLearnError(f"{option} {folder}: is a file; expected a folder")
+    check_writable_dir(folder, option)
+    return folder
+
+
+def check_subject(subject: str, option: str = "--subject") -> str:
+    """A subject ID: ASCII digits, e.g. 00 (``str.isdigit`` also takes ² and ٣)."""
+    if not (subject.isascii() and subject.isdigit()):
+        raise AssemblyLearnError(f"{option} must be a subject ID of digits like 00, got {subject!r}")
+    return subject

@@ -1,0 +1,37 @@
+"""Worker processes that end with the process that started them.
+
+A ``ProcessPoolExecutor``'s workers outlive a parent killed by SIGKILL (or the OOM
+killer): they go on computing and keep their trial stores locked, so that the next run
+refuses to start. ``die_with_parent`` is the pools' initializer: on Linux the kernel sends
+the worker SIGTERM when its parent dies (``prctl(PR_SET_PDEATHSIG)``); elsewhere a daemon
+thread notices that the parent has gone (the worker is re-parented) within a second.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+
+PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+
+
+def die_with_parent() -> None:
+    """Make this process end when its parent does (call it first thing in a worker)."""
+    parent = os.getppid()
+    if sys.platform.startswith("linux"):
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0:
+            if os.getppid() != parent:  # the parent died before the call
+                os._exit(1)
+            return
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()

@@ -1,0 +1,186 @@
+"""A tool that never loses or mixes a user's data: options that must be honoured, outputs
+replaced whole, resumed optimizations that extend, workers that die with their parent."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from assemblylearn.cli.app import app
+from assemblylearn.demos.record import SUBTASKS
+from assemblylearn.demos.storage import write_demonstrations
+from assemblylearn.errors import AssemblyLearnError
+from assemblylearn.learning.learner import learn_skill
+from assemblylearn.learning.synthetic import synthetic_set
+from assemblylearn.optimization import StoreHeader, TrialOutcome, TrialStore, make_engine
+from assemblylearn.optimization.loop import run_optimization
+from assemblylearn.skill.nominal import save_nominal_skill
+from tests.optimization.helpers import SPACE, smooth_value
+
+
+def run(*args: str | Path) -> tuple[int, str, str]:
+    res = CliRunner().invoke(app, [str(a) for a in args])
+    return res.exit_code, res.stdout, res.stderr
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run directory with run.json and a learned skill-00.h5."""
+    root = tmp_path_factory.mktemp("run")
+    (root / "run.json").write_text('{"scenario": "paper", "seed": 0}')
+    demos = [d for k, s in enumerate(SUBTASKS)
+             for d in synthetic_set(np.random.default_rng(40 + k), n_demos=3, duration_s=1.0,
+                                    subtask=s, subject="00")[0]]
+    write_demonstrations(root / "demos" / "subject-00.h5", demos)
+    save_nominal_skill(learn_skill(root / "demos" / "subject-00.h5").skill, root / "skill-00.h5")
+    return root
+
+
+class Captured(AssemblyLearnError):
+    pass
+
+
+def capture(monkeypatch: pytest.MonkeyPatch, module: str, name: str) -> dict[str, Any]:
+    """Replace ``module.name`` by a stub that keeps its keyword arguments and stops."""
+    seen: dict[str, Any] = {}
+
+    def stub(*args: Any, **kwargs: Any) -> Any:
+        seen.update(kwargs)
+        seen["args"] = args
+        raise Captured("captured")
+
+    monkeypatch.setattr(f"{module}.{name}", stub)
+    return seen
+
+
+def test_optimize_config_file_settings_are_honoured_and_merged_with_the_scenarios(
+        run_dir: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg_file = tmp_path / "opt.toml"
+    cfg_file.write_text(textwrap.dedent("""
+        [optimization]
+        optimizer = "random"
+        seed = 7
+        [optimization.stage1]
+        budget = 12
+    """))
+    seen = capture(monkeypatch, "assemblylearn.evaluation.optimize_skill", "optimize_subject")
+    code, _, err = run("optimize", run_dir, "--subject", "00", "--config", cfg_file)
+    assert code == 2 and "captured" in err
+    cfg = seen["cfg"]
+    assert (cfg.optimizer, cfg.seed, cfg.stage1.budget) == ("random", 7, 12)
+    # the scenario's push ranges stay: the file does not name them
+    assert cfg.push.k_z_n_per_m == (1000.0, 1500.0) and cfg.push.alpha_deg == (8.0, 15.0)
+    # options given on the command line replace both
+    run("optimize", run_dir, "--subject", "00", "--config", cfg_file, "--optimizer", "bo",
+        "--budget", "5,4,3")
+    assert (seen["cfg"].optimizer, seen["cfg"].seed, seen["cfg"].budgets) == ("bo", 7, (5, 4, 3))
+
+
+def test_reproduce_quick_honours_subjects_and_reps_and_has_its_own_folder(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = capture(monkeypatch, "assemblylearn.evaluation.campaign", "run_campaign")
+    monkeypatch.chdir(tmp_path)
+    run("reproduce", "--quick", "--subjects", "5", "--reps", "2")
+    cfg, out = seen["args"]
+    assert (cfg.subjects, cfg.reps, cfg.budgets) == (5, 2, (16, 8, 6))
+    assert out == Path("runs/paper-quick")
+    run("reproduce", "--quick")
+    assert (seen["args"][0].subjects, seen["args"][0].reps) == (3, 3)
+    run("reproduce", "--scenario", "relocated")
+    assert seen["args"][1] == Path("runs/relocated") and seen["args"][0].subjects == 15
+
+
+def _outcome(params: dict[str, float]) -> TrialOutcome:
+    return TrialOutcome(value=smooth_value(SPACE, params))
+
+
+def test_a_smaller_budget_returns_what_that_budget_would_have_run(tmp_path: Path) -> None:
+    header = StoreHeader(optimizer="random", seed=1, space=SPACE, config_hash="x")
+    with TrialStore.open(tmp_path / "s", header) as store:
+        full = run_optimization(SPACE, _outcome, make_engine("random", SPACE, seed=1), store, 8)
+    with TrialStore.open(tmp_path / "s", header, resume=True) as store:
+        part = run_optimization(SPACE, _outcome, make_engine("random", SPACE, seed=1), store, 3)
+    assert part.trials == full.trials[:3]
+    assert part.best is not None and part.best.index < 3
+    with TrialStore.open(tmp_path / "s", header, resume=True) as store:
+        more = run_optimization(SPACE, _outcome, make_engine("random", SPACE, seed=1), store, 10)
+    assert more.trials[:8] == full.trials and len(more.trials) == 10 and more.n_resumed == 8
+
+
+def test_a_stage_whose_start_changed_starts_again_and_keeps_its_old_trials(tmp_path: Path) -> None:
+    from assemblylearn.evaluation.optimize_skill import _supersede
+
+    old = StoreHeader(optimizer="random", seed=1, space=SPACE, config_hash="centre A")
+    with TrialStore.open(tmp_path / "stage2", old) as store:
+        run_optimization(SPACE, _outcome, make_engine("random", SPACE, seed=1), store, 3)
+    kept: dict[str, str] = {}
+    _supersede(tmp_path / "stage2", old, kept)  # the same run: left alone
+    assert kept == {} and (tmp_path / "stage2").exists()
+    new = StoreHeader(optimizer="random", seed=1, space=SPACE, config_hash="centre B")
+    _supersede(tmp_path / "stage2", new, kept)
+    assert kept == {"stage2": str(tmp_path / "stage2.superseded-1")}
+    assert len(TrialStore.load(tmp_path / "stage2.superseded-1").trials) == 3
+    assert not (tmp_path / "stage2").exists()
+
+
+@pytest.mark.slow
+def test_execute_replaces_the_records_of_an_earlier_execution_whole(run_dir: Path) -> None:
+    for reps in ("2", "1"):
+        code, _, err = run("execute", run_dir, "--subject", "00", "--reps", reps, "--json")
+        assert code == 0, err
+    out = run_dir / "execution" / "00" / "nominal"
+    names = {p.name[:6] for p in out.glob("rep-*.h5")}  # a failed subtask ends the repetition
+    assert names == {"rep-00"}
+    assert (out / "summary.json").exists()
+    assert not (run_dir / "execution" / "00" / "nominal.json").exists()  # the campaign's
+
+
+WORKER_SCRIPT = """
+import os, sys, time
+from concurrent.futures import ProcessPoolExecutor
+from assemblylearn.workers import die_with_parent
+
+def work():
+    print(os.getpid(), flush=True)
+    time.sleep(120)
+
+if __name__ == "__main__":
+    with ProcessPoolExecutor(1, initializer=die_with_parent) as pool:
+        pool.submit(work)
+        time.sleep(120)
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split(")")[-1].split()[0]
+    except FileNotFoundError:
+        return False
+    return state not in ("Z", "X")
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+def test_pool_workers_end_when_their_parent_is_killed(tmp_path: Path) -> None:
+    script = tmp_path / "pool.py"
+    script.write_text(WORKER_SCRIPT)
+    with subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                          cwd=Path(__file__).resolve().parents[2]) as parent:
+        assert parent.stdout is not None
+        worker = int(parent.stdout.readline())
+        assert _alive(worker)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while _alive(worker) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _alive(worker)
