@@ -212,7 +212,8 @@ def test_positions_stored_as_text(tmp_path: Path, demos_file: Path) -> None:
     (None, ("not a TOML file",)),
     ("name = 'x'\n", ("not a TOML file",)),  # written as UTF-16
 ])
-def test_scenario_files_that_are_not_valid(tmp_path: Path, content: str | None, says: tuple[str, ...]) -> None:
+def test_scenario_files_that_are_not_valid(tmp_path: Path, content: str | None,
+                                           says: tuple[str, ...]) -> None:
     path = tmp_path / "sc.toml"
     if content is None:
         path.write_bytes(np.random.default_rng(1).bytes(300))
