@@ -119,7 +119,7 @@ def test_demos_import_csv_then_show(tmp_path: Path) -> None:
     csv_path.write_text("\n".join(rows) + "\n")
     out = tmp_path / "subject-A.h5"
     for _ in range(2):
-        res = run_cli("demos", "import", "csv", str(csv_path), "--subject", "A", "--subtask",
+        res = run_cli("demos", "import", "csv", str(csv_path), "--subject", "05", "--subtask",
                       "insert", "--out", str(out), "--json")
         assert res.returncode == 0, res.stderr
     assert json.loads(res.stdout)["n_demonstrations"] == 2
@@ -134,7 +134,7 @@ def test_demos_import_csv_then_show(tmp_path: Path) -> None:
 def test_demos_errors_exit_2_with_the_file_named(tmp_path: Path) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("t,x,y\n0,1,2\n")
-    res = run_cli("demos", "import", "csv", str(bad), "--subject", "A", "--subtask", "insert",
+    res = run_cli("demos", "import", "csv", str(bad), "--subject", "05", "--subtask", "insert",
                   "--out", str(tmp_path / "o.h5"), "--json")
     assert res.returncode == 2 and "bad.csv: missing columns" in res.stderr
     assert not (tmp_path / "o.h5").exists()

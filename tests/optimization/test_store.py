@@ -57,7 +57,7 @@ def test_resume_extends_a_finished_optimization_without_repeating(tmp_path: Path
     assert [t.params for t in more.trials] == [t.params for t in ref.trials]
     # a budget already reached runs nothing
     again = run_into(tmp_path / "s", "random", 0, 4)
-    assert len(again.trials) == 6 and again.n_rerun == 0
+    assert again.trials == more.trials[:4] and again.n_rerun == 0  # its first 4: what budget 4 runs
 
 
 def test_a_failing_objective_leaves_its_trial_running_and_resume_reruns_it(tmp_path: Path) -> None:

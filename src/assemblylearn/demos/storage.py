@@ -56,6 +56,8 @@ def _open_checked(path: Path) -> h5py.File:
         raise RecordError(f"{path}: not a demonstrations file (attribute 'schema' is "
                           f"{schema!r}, expected {SCHEMA!r})")
     version = f.attrs.get("schema_version", -1)
+    if isinstance(version, np.generic):
+        version = version.item()  # shown as 7, not np.int64(7)
     if isinstance(version, bytes | str) or version != SCHEMA_VERSION:
         f.close()
         raise RecordError(f"{path}: demonstrations schema_version {version!r}, this version "
@@ -100,6 +102,8 @@ def _numbers(g: h5py.Group, name: str, where: str) -> np.ndarray:
 
 def _number(g: h5py.Group, name: str, where: str) -> float:
     value = g.attrs[name]
+    if isinstance(value, np.generic):
+        value = value.item()
     if isinstance(value, bytes | str) or np.ndim(value) != 0:
         raise RecordError(f"{where}: attribute '{name}' must be a number, got {value!r}")
     return float(value)
