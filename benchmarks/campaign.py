@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+from assemblylearn.evaluation.results import CampaignSummary, SubjectResult
 
 TARGET_WALL_S = 600.0
 
@@ -55,7 +56,7 @@ def main() -> int:
     for seed in seeds:
         cfg = (CampaignConfig.quick(seed=seed, **extra) if args.quick
                else CampaignConfig(seed=seed, **extra))
-        res = _run_one(cfg, args.out, args.workers)
+        res = _run_one(cfg, args.out, args.workers).to_json()
         rows.append(res)
         if not args.json:
             _print_one(res, args.workers, args.quick)
@@ -83,14 +84,14 @@ def _rate(r: dict[str, Any], method: str) -> str:
     return f"{100 * r[f'{method}_success_rate']:.1f} ({100 * lo:.0f}–{100 * hi:.0f})"
 
 
-def _run_one(cfg: CampaignConfig, out_root: Path | None, workers: int) -> dict[str, Any]:
+def _run_one(cfg: CampaignConfig, out_root: Path | None, workers: int) -> CampaignSummary:
     with tempfile.TemporaryDirectory(prefix="assemblylearn-campaign-") as tmp:
         out = (out_root / f"seed-{cfg.seed}") if out_root is not None else Path(tmp) / "run"
         done = [0]
 
-        def progress(r: dict[str, object]) -> None:
+        def progress(r: SubjectResult) -> None:
             done[0] += 1
-            print(f"  seed {cfg.seed}: subject {r['subject']} done ({done[0]}/{cfg.subjects})",
+            print(f"  seed {cfg.seed}: subject {r.subject} done ({done[0]}/{cfg.subjects})",
                   file=sys.stderr)
 
         return run_campaign(cfg, out, workers=workers, progress=progress)

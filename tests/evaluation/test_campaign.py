@@ -14,6 +14,7 @@ import pytest
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 from assemblylearn.evaluation.report import cost_audit, wilson_interval
+from assemblylearn.evaluation.results import SubjectResult
 
 
 def test_wilson_interval_golden_values() -> None:
@@ -32,10 +33,14 @@ def test_wilson_interval_golden_values() -> None:
 
 
 def test_cost_audit_counts_what_the_cost_could_not_see() -> None:
-    results = [{"stage_statuses": {"stage1": ["success", "failed", "failed", "success"]},
-                "stage_penalized": {"stage1": [False, False, True, True]}},
-               {"stage_statuses": {"stage1": ["failed"]}, "stage_penalized": {"stage1": [False]}},
-               {"stage_penalized": {}}]  # a subject from before the audit: no statuses
+    base = {"subject": "00", "reps": 1, "hmm_successes": 0, "hmm_bo_successes": 0, "trials": 1}
+    results = [SubjectResult.from_json(
+        {**base, "stage_statuses": {"stage1": ["success", "failed", "failed", "success"]},
+         "stage_penalized": {"stage1": [False, False, True, True]}}),
+        SubjectResult.from_json({**base, "stage_statuses": {"stage1": ["failed"]},
+                                 "stage_penalized": {"stage1": [False]}}),
+        # a subject from before the audit: no statuses
+        SubjectResult.from_json({**base, "stage_penalized": {}})]
     assert cost_audit(results) == {"stage1": {"success": 1, "false_success": 2,
                                               "false_failure": 1, "failure": 1}}
 
@@ -43,7 +48,7 @@ def test_cost_audit_counts_what_the_cost_could_not_see() -> None:
 @pytest.mark.slow
 def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     cfg = CampaignConfig.quick(subjects=2)
-    res = run_campaign(cfg, tmp_path / "run", workers=2)
+    res = run_campaign(cfg, tmp_path / "run", workers=2).to_json()
     for key in ("hmm_success_rate", "hmm_bo_success_rate"):
         rate, (lo, hi) = res[key], res[key.replace("rate", "ci")]
         assert 0.0 <= lo <= rate <= hi <= 1.0
@@ -52,7 +57,8 @@ def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     report = tmp_path / "run" / "report"
     assert json.loads((report / "summary.json").read_text())["subjects"] == 2
     assert (report / "success_rates.png").stat().st_size > 5_000
-    assert "Wilson" in (report / "README.md").read_text()
+    text = (report / "README.md").read_text()
+    assert "Wilson" in text and "re-placed ±3 mm / ±1.5° after teaching" in text and "±3 cm" in text
     audit = res["cost_audit"]
     assert set(audit) >= {"stage1", "stage2"}
     assert sum(audit["stage1"].values()) == sum(min(t, 16) for t in res["trials_per_subject"])
@@ -71,7 +77,7 @@ def test_killed_campaign_resumes_without_recomputing_finished_subjects(tmp_path:
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     first = json.loads((out / "subjects" / "00.json").read_text())
-    res = run_campaign(CampaignConfig.quick(), out, workers=1)
+    res = run_campaign(CampaignConfig.quick(), out, workers=1).to_json()
     assert "00" not in res["recomputed_subjects"]
     assert res["per_subject"][0]["hmm_bo_successes"] == first["hmm_bo_successes"]
     assert res["subjects"] == 3
@@ -82,10 +88,10 @@ def test_local_and_ray_executors_give_identical_results(tmp_path: Path) -> None:
     import ray
 
     cfg = CampaignConfig.quick(subjects=2, reps=2, budgets=(6, 4, 4))
-    local = run_campaign(cfg, tmp_path / "local", workers=2, executor="local")
+    local = run_campaign(cfg, tmp_path / "local", workers=2, executor="local").to_json()
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
-        remote = run_campaign(cfg, tmp_path / "ray", workers=2, executor="ray")
+        remote = run_campaign(cfg, tmp_path / "ray", workers=2, executor="ray").to_json()
     finally:
         ray.shutdown()
     volatile = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects"}
@@ -96,7 +102,7 @@ def test_local_and_ray_executors_give_identical_results(tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_optimizers_give_success_versus_trials_curves(tmp_path: Path) -> None:
     cfg = CampaignConfig.quick(subjects=1, reps=2, budgets=(6, 4, 4), optimizers=("bo", "random"))
-    res = run_campaign(cfg, tmp_path / "run", workers=1)
+    res = run_campaign(cfg, tmp_path / "run", workers=1).to_json()
     curves = res["success_vs_trials"]
     assert set(curves) == {"bo", "random"}
     for c in curves.values():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import pytest
 
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.execute import execute_skill, failure_kind
+from assemblylearn.evaluation.results import ExecutionResult
 from assemblylearn.evaluation.rundir import RunDir, run_of_demos_dir
 from assemblylearn.sim.scenario import load_scenario
 from assemblylearn.sim.simulator import Simulator
@@ -61,9 +63,10 @@ def test_execute_skill_counts_successes_and_saves_records(paper, tmp_path: Path)
     push_k = (2500.0, 2500.0, paper.trial.push_stiffness_z_n_per_m, 500.0, 500.0, 500.0)
     good = Skill(nominal=nominal, parameters={"push": SubtaskParameters(stiffness=push_k)})
     res = execute_skill(paper, good, seed=0, subject=0, reps=2, out_dir=tmp_path)
-    assert res["reps"] == 2 and res["successes"] + sum(res["failure_reasons"].values()) == 2
+    assert res.reps == 2 and res.successes + sum(res.failure_reasons.values()) == 2
     assert len(list(tmp_path.glob("rep-00-*.h5"))) >= 2
     bad = good.with_parameters("insert", SubtaskParameters(dx_m=0.008))
     res = execute_skill(paper, bad, seed=0, subject=0, reps=2)
-    assert res["successes"] == 0
-    assert res["failure_reasons"] == {"insert: blocked: gear rests on the shaft top": 2}
+    assert res.successes == 0
+    assert res.failure_reasons == {"insert: blocked: gear rests on the shaft top": 2}
+    assert ExecutionResult.from_json(json.loads(json.dumps(res.to_json()))) == res

@@ -55,9 +55,9 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     before = execute_skill(paper, Skill(nominal=nominal), seed=SEED, subject=SUBJECT, reps=REPS)
     after = execute_skill(paper, Skill(nominal=nominal, parameters=res["parameters"]),
                           seed=SEED, subject=SUBJECT, reps=REPS)
-    print(f"nominal {before['successes']}/{REPS} {before['failure_reasons']}, "
-          f"optimized {after['successes']}/{REPS} {after['failure_reasons']}")
-    assert after["successes"] > before["successes"]
+    print(f"nominal {before.successes}/{REPS} {before.failure_reasons}, "
+          f"optimized {after.successes}/{REPS} {after.failure_reasons}")
+    assert after.successes > before.successes
     # the skill after k trials of the chain: nominal, stage 1's insertion, ..., the result
     opt = SubjectOptimization(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg)
     stores = load_stores(tmp_path / "opt")

@@ -516,9 +516,10 @@ def reproduce(
                                ray_address=ray_address, progress=lambda r: bar.advance(task))
     except (AssemblyLearnError, ValueError) as exc:
         _fail(exc if isinstance(exc, AssemblyLearnError) else AssemblyLearnError(str(exc)))
+    data = res.to_json()
     if not as_json:
-        res = {k: v for k, v in res.items() if k not in ("per_subject",)}
-    _emit(res, as_json, "reproduce")
+        data = {k: v for k, v in data.items() if k not in ("per_subject",)}
+    _emit(data, as_json, "reproduce")
 
 
 @app.command("execute")
@@ -567,9 +568,9 @@ def execute(
         staging = Path(tempfile.mkdtemp(prefix=f".{skill}.", dir=out.parent))
         try:
             with err_console.status(f"executing {skill} skill of subject {subject}"):
-                res = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
-                                    reps=reps, out_dir=staging)
-            res.update({"subject": subject, "skill": skill, "out": str(out)})
+                ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
+                                   reps=reps, out_dir=staging)
+            res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out)}
             (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
             os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
             if out.exists():

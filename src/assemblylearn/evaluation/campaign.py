@@ -10,6 +10,7 @@ executor (a process per core, BLAS and torch threads pinned to 1).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -26,12 +27,20 @@ from assemblylearn.demos.teacher import TeacherConfig
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+from assemblylearn.evaluation.results import (
+    CampaignSummary,
+    ExecutionResult,
+    SubjectResult,
+    SuccessCurve,
+)
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.workers import die_with_parent
 
 PAPER_HMM_SUCCESS = 0.19
 PAPER_HMM_BO_SUCCESS = 0.93
+PAPER_UNCERTAINTY = ("gearbox displaced up to ±3 cm / ±3° after teaching (§V-D), a real Panda, "
+                     "15 subjects × 10 repetitions")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,20 +107,22 @@ def _json_dump(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def run_subject(root: str, cfg: CampaignConfig, index: int) -> dict[str, Any]:
+def run_subject(root: str, cfg: CampaignConfig, index: int) -> SubjectResult:
     """Everything for subject ``index``; each finished step is reused on a rerun."""
     _pin_threads()
     rd = RunDir(Path(root))
     sid = subject_id(index)
-    done = _json_load(rd.root / "subjects" / f"{sid}.json")
-    if done is None:
+    path = rd.root / "subjects" / f"{sid}.json"
+    done = _json_load(path)
+    if done is None or done.get("reps") != cfg.reps:
         results = _teach_learn_optimize(rd, cfg, index)
-        _json_dump(rd.root / "subjects" / f"{sid}.json", results)
+        _json_dump(path, results.to_json())
     else:
-        results = {**done, "recomputed": False}
+        results = dataclasses.replace(SubjectResult.from_json(done, source=str(path)),
+                                      recomputed=False)
     if cfg.optimizers:
-        results["curves"] = {name: _curve(rd, cfg, index, name, results)
-                             for name in cfg.optimizers}
+        results = dataclasses.replace(results, curves={
+            name: _curve(rd, cfg, index, name, results) for name in cfg.optimizers})
     return results
 
 
@@ -126,7 +137,7 @@ def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> A
     return base.with_budgets(*cfg.budgets)
 
 
-def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[str, Any]:
+def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
     from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
@@ -161,13 +172,9 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
         if index == 0:
             plot_learning(learning, rd.report() / f"fig3-subject-{sid}.png")
     lap("learning")
-    results: dict[str, Any] = {"subject": sid}
-    nominal_json = rd.execution(sid) / "nominal.json"
-    hmm = _json_load(nominal_json)
-    if hmm is None or hmm.get("reps") != cfg.reps:
-        hmm = execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed, subject=index,
-                            reps=cfg.reps)
-        _json_dump(nominal_json, hmm)
+    hmm = _execution(rd.execution(sid) / "nominal.json", cfg.reps,
+                     lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
+                                           subject=index, reps=cfg.reps))
     lap("hmm_execution")
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
@@ -176,30 +183,33 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[s
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
     lap("optimization")
-    optimized_json = rd.execution(sid) / "optimized.json"
-    bo = _json_load(optimized_json)
-    if bo is None or bo.get("reps") != cfg.reps:
-        bo = execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
-                           seed=cfg.seed, subject=index, reps=cfg.reps)
-        _json_dump(optimized_json, bo)
+    bo = _execution(rd.execution(sid) / "optimized.json", cfg.reps,
+                    lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
+                                          seed=cfg.seed, subject=index, reps=cfg.reps))
     lap("hmm_bo_execution")
-    results.update({
-        "hmm_successes": hmm["successes"], "hmm_bo_successes": bo["successes"],
-        "reps": cfg.reps, "trials": opt["trials"],
-        "hmm_failure_reasons": hmm["failure_reasons"],
-        "hmm_bo_failure_reasons": bo["failure_reasons"],
-        "stage_values": {s: v["values"] for s, v in opt["stages"].items()},
-        "stage_penalized": {s: v["penalized"] for s, v in opt["stages"].items()},
-        "stage_statuses": {s: v["statuses"] for s, v in opt["stages"].items()},
-        "skipped": opt["skipped"],
-        "sim_time_s": hmm["sim_time_s"] + bo["sim_time_s"],
-        "wall_time_s": time.perf_counter() - wall0, "step_wall_s": steps, "recomputed": True,
-    })
-    return results
+    return SubjectResult(
+        subject=sid, reps=cfg.reps, hmm_successes=hmm.successes, hmm_bo_successes=bo.successes,
+        trials=opt["trials"], hmm_failure_reasons=hmm.failure_reasons,
+        hmm_bo_failure_reasons=bo.failure_reasons,
+        stage_values={s: v["values"] for s, v in opt["stages"].items()},
+        stage_penalized={s: v["penalized"] for s, v in opt["stages"].items()},
+        stage_statuses={s: v["statuses"] for s, v in opt["stages"].items()},
+        skipped=opt["skipped"], sim_time_s=hmm.sim_time_s + bo.sim_time_s,
+        wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True)
+
+
+def _execution(path: Path, reps: int, run: Callable[[], ExecutionResult]) -> ExecutionResult:
+    """The execution cached at ``path`` if it has ``reps`` repetitions, else ``run()``'s."""
+    cached = _json_load(path)
+    if cached is not None and cached.get("reps") == reps:
+        return ExecutionResult.from_json(cached, source=str(path))
+    result = run()
+    _json_dump(path, result.to_json())
+    return result
 
 
 def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
-           results: dict[str, Any]) -> dict[str, Any]:
+           results: SubjectResult) -> SuccessCurve:
     """Subject ``index``'s success-versus-trials curve for ``optimizer`` (kept in
     ``curves/OPTIMIZER/ID.json``); a baseline first runs its own optimization."""
     from assemblylearn.evaluation.curve import checkpoints, success_curve
@@ -210,28 +220,28 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     points = checkpoints(cfg.budgets, cfg.curve_points_per_stage)
     cached = _json_load(path)
     if cached is not None and cached.get("trials") == points and cached.get("reps") == cfg.reps:
-        return cached
+        return SuccessCurve.from_json(cached, source=str(path))
     wall0 = time.perf_counter()
     sc = load_scenario(cfg.scenario)
     nominal = load_nominal_skill(rd.skill(sid))
     ocfg = _optimization_config(sc, cfg, optimizer)
-    known = {0: int(results["hmm_successes"])}
+    known = {0: results.hmm_successes}
     if optimizer == cfg.optimizer:
         directory = rd.optimization(sid)
-        known[int(results["trials"])] = int(results["hmm_bo_successes"])
+        known[results.trials] = results.hmm_bo_successes
     else:
         directory = rd.root / f"optimization-{optimizer}" / sid
         optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                          directory=directory, resume=True)
     curve = success_curve(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                           directory=directory, reps=cfg.reps, points=points, known=known)
-    curve.update({"subject": sid, "wall_time_s": time.perf_counter() - wall0})
-    _json_dump(path, curve)
+    curve = dataclasses.replace(curve, subject=sid, wall_time_s=time.perf_counter() - wall0)
+    _json_dump(path, curve.to_json())
     return curve
 
 
 def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | None,
-                progress: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+                progress: Callable[[SubjectResult], None] | None) -> list[SubjectResult]:
     """The same subject tasks as Ray remote functions (on a cluster at ``address``, or on a
     local Ray; an already initialised Ray is used as it is). Every worker must be able to
     import this package and reach the run directory (a shared file system on a cluster)."""
@@ -262,7 +272,7 @@ def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | Non
 
 def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                  executor: str = "local", ray_address: str | None = None,
-                 progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+                 progress: Callable[[SubjectResult], None] | None = None) -> CampaignSummary:
     """Run (or resume) the campaign into ``out``; returns the summary (also in the report).
 
     executor: ``local`` (a process per worker) or ``ray``; both run the same subject tasks,
@@ -280,7 +290,7 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
                             "recommend"))
     wall0 = time.perf_counter()
-    results: list[dict[str, Any]] = []
+    results: list[SubjectResult] = []
     if executor not in ("local", "ray"):
         raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
     if executor == "ray":
@@ -301,5 +311,5 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                 results.append(r)
                 if progress:
                     progress(r)
-    results.sort(key=lambda r: r["subject"])
+    results.sort(key=lambda r: r.subject)
     return write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)

@@ -14,11 +14,11 @@ and the last point the optimized one.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import CONFIRM, REPEAT, STAGES, SubjectOptimization
+from assemblylearn.evaluation.results import SuccessCurve
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
@@ -97,7 +97,7 @@ def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
 
 def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                   cfg: OptimizationConfig, directory: str | Path, reps: int,
-                  points: list[int], known: dict[int, int] | None = None) -> dict[str, Any]:
+                  points: list[int], known: dict[int, int] | None = None) -> SuccessCurve:
     """Successes out of ``reps`` of the skill after each of ``points`` trials.
 
     known: successes already measured at some points (the HMM and HMM+BO executions, which
@@ -116,9 +116,9 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
             params = anytime_parameters(opt, stores, k_eff, cfg.recommend)
             ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params), seed=seed,
                                subject=subject, reps=reps)
-            n_ok = int(ex["successes"])
+            n_ok = ex.successes
             known[k_eff] = n_ok
         trials.append(k)
         successes.append(n_ok)
-    return {"optimizer": cfg.optimizer, "trials": trials, "successes": successes,
-            "reps": reps, "trials_run": total}
+    return SuccessCurve(optimizer=cfg.optimizer, trials=trials, successes=successes, reps=reps,
+                        trials_run=total)

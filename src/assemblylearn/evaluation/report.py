@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections import Counter
@@ -9,6 +10,12 @@ from typing import Any
 
 import numpy as np
 
+from assemblylearn.evaluation.results import (
+    CampaignSummary,
+    CurveSummary,
+    SubjectLine,
+    SubjectResult,
+)
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.figures import pyplot, save_figure
 
@@ -27,41 +34,42 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
     return (max(0.0, min(centre - half, p)), min(1.0, max(centre + half, p)))
 
 
-def summarize(cfg: Any, results: list[dict[str, Any]], *, wall_time_s: float) -> dict[str, Any]:
-    from assemblylearn.evaluation.campaign import PAPER_HMM_BO_SUCCESS, PAPER_HMM_SUCCESS
+def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> CampaignSummary:
+    from assemblylearn.evaluation.campaign import (
+        PAPER_HMM_BO_SUCCESS,
+        PAPER_HMM_SUCCESS,
+        PAPER_UNCERTAINTY,
+    )
+    from assemblylearn.sim.scenario import load_scenario
 
-    n = sum(r["reps"] for r in results)
-    hmm = sum(r["hmm_successes"] for r in results)
-    bo = sum(r["hmm_bo_successes"] for r in results)
+    n = sum(r.reps for r in results)
+    hmm = sum(r.hmm_successes for r in results)
+    bo = sum(r.hmm_bo_successes for r in results)
     fail_hmm: Counter[str] = Counter()
     fail_bo: Counter[str] = Counter()
     for r in results:
-        fail_hmm.update(r["hmm_failure_reasons"])
-        fail_bo.update(r["hmm_bo_failure_reasons"])
-    return {
-        "scenario": cfg.scenario, "subjects": len(results), "reps": cfg.reps,
-        "repetitions": n, "seed": cfg.seed, "optimizer": cfg.optimizer,
-        "budgets": list(cfg.budgets),
-        "hmm_success_rate": hmm / n if n else 0.0,
-        "hmm_success_ci": list(wilson_interval(hmm, n)),
-        "hmm_bo_success_rate": bo / n if n else 0.0,
-        "hmm_bo_success_ci": list(wilson_interval(bo, n)),
-        "paper_hmm_success_rate": PAPER_HMM_SUCCESS,
-        "paper_hmm_bo_success_rate": PAPER_HMM_BO_SUCCESS,
-        "trials_per_subject": [r["trials"] for r in results],
-        "hmm_failure_reasons": dict(fail_hmm), "hmm_bo_failure_reasons": dict(fail_bo),
-        "per_subject": [{k: r[k] for k in ("subject", "hmm_successes", "hmm_bo_successes",
-                                            "trials", "skipped")} for r in results],
-        "sim_time_s": sum(r["sim_time_s"] for r in results),
-        "wall_time_s": wall_time_s,
-        "step_wall_s": _step_totals(results),
-        "recomputed_subjects": [r["subject"] for r in results if r.get("recomputed")],
-        "success_vs_trials": success_vs_trials(results),
-        "cost_audit": cost_audit(results),
-    }
+        fail_hmm.update(r.hmm_failure_reasons)
+        fail_bo.update(r.hmm_bo_failure_reasons)
+    return CampaignSummary(
+        scenario=cfg.scenario, subjects=len(results), reps=cfg.reps, repetitions=n,
+        seed=cfg.seed, optimizer=cfg.optimizer, budgets=list(cfg.budgets),
+        uncertainty=load_scenario(cfg.scenario).uncertainty(),
+        hmm_success_rate=hmm / n if n else 0.0, hmm_success_ci=list(wilson_interval(hmm, n)),
+        hmm_bo_success_rate=bo / n if n else 0.0, hmm_bo_success_ci=list(wilson_interval(bo, n)),
+        paper_hmm_success_rate=PAPER_HMM_SUCCESS, paper_hmm_bo_success_rate=PAPER_HMM_BO_SUCCESS,
+        paper_uncertainty=PAPER_UNCERTAINTY,
+        trials_per_subject=[r.trials for r in results],
+        hmm_failure_reasons=dict(fail_hmm), hmm_bo_failure_reasons=dict(fail_bo),
+        per_subject=[SubjectLine(subject=r.subject, hmm_successes=r.hmm_successes,
+                                 hmm_bo_successes=r.hmm_bo_successes, trials=r.trials,
+                                 skipped=r.skipped) for r in results],
+        sim_time_s=sum(r.sim_time_s for r in results), wall_time_s=wall_time_s,
+        step_wall_s=_step_totals(results),
+        recomputed_subjects=[r.subject for r in results if r.recomputed],
+        success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results))
 
 
-def cost_audit(results: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
+def cost_audit(results: list[SubjectResult]) -> dict[str, dict[str, int]]:
     """Per stage, how the cost's verdict (penalised or not) compares with the simulator's
     (the trial's status), over all subjects' trials. The optimization never reads the
     status; this is the report's check on what a sensorless cost can see: a
@@ -69,10 +77,10 @@ def cost_audit(results: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     beside the shaft."""
     out: dict[str, dict[str, int]] = {}
     for r in results:
-        for stage, statuses in r.get("stage_statuses", {}).items():
+        for stage, statuses in r.stage_statuses.items():
             c = out.setdefault(stage, {"success": 0, "false_success": 0, "false_failure": 0,
                                        "failure": 0})
-            for status, pen in zip(statuses, r["stage_penalized"][stage], strict=True):
+            for status, pen in zip(statuses, r.stage_penalized[stage], strict=True):
                 ok = status == "success"
                 key = ("false_failure" if ok else "failure") if pen else \
                     ("success" if ok else "false_success")
@@ -80,35 +88,35 @@ def cost_audit(results: list[dict[str, Any]]) -> dict[str, dict[str, int]]:
     return out
 
 
-def _step_totals(results: list[dict[str, Any]]) -> dict[str, float]:
+def _step_totals(results: list[SubjectResult]) -> dict[str, float]:
     """Wall time per step summed over subjects (processes in parallel: more than the wall)."""
     total: Counter[str] = Counter()
     for r in results:
-        total.update(r.get("step_wall_s", {}))
+        total.update(r.step_wall_s)
     return dict(total)
 
 
-def success_vs_trials(results: list[dict[str, Any]]) -> dict[str, Any]:
+def success_vs_trials(results: list[SubjectResult]) -> dict[str, CurveSummary]:
     """Per optimizer, the success rate (and Wilson interval) over all subjects after each
     number of trials spent (``evaluation.curve``); empty without ``--optimizers``."""
-    out: dict[str, Any] = {}
+    out: dict[str, CurveSummary] = {}
     names: list[str] = []
     for r in results:
-        names += [n for n in r.get("curves", {}) if n not in names]
+        names += [n for n in r.curves if n not in names]
     for name in names:
-        curves = [r["curves"][name] for r in results if name in r.get("curves", {})]
-        trials = curves[0]["trials"]
-        if any(c["trials"] != trials for c in curves):
+        curves = [r.curves[name] for r in results if name in r.curves]
+        trials = curves[0].trials
+        if any(c.trials != trials for c in curves):
             raise ValueError(f"curves of {name!r} were measured at different trial counts")
-        n = sum(c["reps"] for c in curves)
-        ok = [sum(c["successes"][i] for c in curves) for i in range(len(trials))]
-        out[name] = {"trials": trials, "successes": ok, "repetitions": n,
-                     "success_rate": [k / n for k in ok],
-                     "ci": [list(wilson_interval(k, n)) for k in ok]}
+        n = sum(c.reps for c in curves)
+        ok = [sum(c.successes[i] for c in curves) for i in range(len(trials))]
+        out[name] = CurveSummary(trials=trials, successes=ok, repetitions=n,
+                                 success_rate=[k / n for k in ok],
+                                 ci=[list(wilson_interval(k, n)) for k in ok])
     return out
 
 
-def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]]) -> list[str]:
+def _figures(rd: RunDir, summary: CampaignSummary, results: list[SubjectResult]) -> list[str]:
     plt = pyplot()
 
     out = rd.report()
@@ -116,26 +124,26 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     names = []
     fig, ax = plt.subplots(figsize=(5.5, 3.6))
     labels = ["HMM", "HMM+BO"]
-    rates = [summary["hmm_success_rate"], summary["hmm_bo_success_rate"]]
-    cis = [summary["hmm_success_ci"], summary["hmm_bo_success_ci"]]
+    rates = [summary.hmm_success_rate, summary.hmm_bo_success_rate]
+    cis = [summary.hmm_success_ci, summary.hmm_bo_success_ci]
     err = np.array([[r - c[0] for r, c in zip(rates, cis, strict=True)],
                     [c[1] - r for r, c in zip(rates, cis, strict=True)]])
     x = np.arange(2)
     ax.bar(x - 0.18, rates, 0.36, yerr=err, capsize=4, label="this simulation (Wilson 95 %)")
-    ax.bar(x + 0.18, [summary["paper_hmm_success_rate"], summary["paper_hmm_bo_success_rate"]],
+    ax.bar(x + 0.18, [summary.paper_hmm_success_rate, summary.paper_hmm_bo_success_rate],
            0.36, label="paper (real robot)", color="0.7")
     ax.set_xticks(x, labels)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
     ax.legend(fontsize=7)
-    ax.set_title(f"{summary['scenario']}: {summary['subjects']} subjects × {summary['reps']} reps")
+    ax.set_title(f"{summary.scenario}: {summary.subjects} subjects × {summary.reps} reps")
     save_figure(fig, out / "success_rates.png", dpi=110)
     names.append("success_rates.png")
     stages = ("stage1", "stage2", "push")
     fig, axes = plt.subplots(1, 3, figsize=(15, 3.6))
     for ax, st in zip(axes, stages, strict=True):
-        runs = [np.asarray(r["stage_values"][st], dtype=float) for r in results
-                if r["stage_values"].get(st)]
+        runs = [np.asarray(r.stage_values[st], dtype=float) for r in results
+                if r.stage_values.get(st)]
         for i, v in enumerate(runs):  # every trial of every subject, faint
             ax.plot(np.arange(1, v.size + 1), v, ".", ms=2.5, alpha=0.35, color="0.35",
                     label="trials (all subjects)" if i == 0 else None)
@@ -156,17 +164,17 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     axes[0].legend(fontsize=7, loc="lower right")
     save_figure(fig, out / "costs_per_trial.png", dpi=100)
     names.append("costs_per_trial.png")
-    if summary["success_vs_trials"]:
+    if summary.success_vs_trials:
         fig, ax = plt.subplots(figsize=(6.4, 4.0))
-        for name, c in summary["success_vs_trials"].items():
-            lo = [ci[0] for ci in c["ci"]]
-            hi = [ci[1] for ci in c["ci"]]
-            ax.plot(c["trials"], c["success_rate"], "o-", ms=3.5, label=name)
-            ax.fill_between(c["trials"], lo, hi, alpha=0.15)
-        bounds = np.cumsum(summary["budgets"])[:-1]
+        for name, c in summary.success_vs_trials.items():
+            lo = [ci[0] for ci in c.ci]
+            hi = [ci[1] for ci in c.ci]
+            ax.plot(c.trials, c.success_rate, "o-", ms=3.5, label=name)
+            ax.fill_between(c.trials, lo, hi, alpha=0.15)
+        bounds = np.cumsum(summary.budgets)[:-1]
         for b in bounds:
             ax.axvline(b, color="0.6", lw=0.8, ls=":")
-        ax.axhline(summary["paper_hmm_bo_success_rate"], color="0.4", lw=0.8, ls="--",
+        ax.axhline(summary.paper_hmm_bo_success_rate, color="0.4", lw=0.8, ls="--",
                    label="paper HMM+BO")
         ax.set_xlabel("trials spent (stage 1 | stage 2 | push)")
         ax.set_ylabel("success rate of the skill held then")
@@ -180,53 +188,59 @@ def _figures(rd: RunDir, summary: dict[str, Any], results: list[dict[str, Any]])
     return names
 
 
-def write_report(rd: RunDir, cfg: Any, results: list[dict[str, Any]], *,
-                 wall_time_s: float) -> dict[str, Any]:
+def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
+                 wall_time_s: float) -> CampaignSummary:
     """``report/summary.json``, ``report/README.md`` and its figures."""
     summary = summarize(cfg, results, wall_time_s=wall_time_s)
     figures = _figures(rd, summary, results)
     out = rd.report()
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
+    summary = dataclasses.replace(summary, report=str(out / "README.md"))
+    (out / "summary.json").write_text(json.dumps(summary.to_json(), indent=2, sort_keys=True))
 
     def pct(x: float) -> str:
         return f"{100 * x:.0f} %"
 
     lines = [
-        f"# Campaign report — scenario `{summary['scenario']}`", "",
-        f"{summary['subjects']} subjects × {summary['reps']} repetitions per method "
-        f"({summary['repetitions']} each), seed {summary['seed']}, optimizer "
-        f"{summary['optimizer']}, budgets {summary['budgets']}.", "",
+        f"# Campaign report — scenario `{summary.scenario}`", "",
+        f"{summary.subjects} subjects × {summary.reps} repetitions per method "
+        f"({summary.repetitions} each), seed {summary.seed}, optimizer "
+        f"{summary.optimizer}, budgets {summary.budgets}.", "",
+        f"Uncertainty the rates were measured under: {summary.uncertainty}. The paper's: "
+        f"{summary.paper_uncertainty}.", "",
         "| method | this simulation | 95 % CI (Wilson) | paper (real robot) |",
         "|---|---|---|---|",
-        f"| HMM | {pct(summary['hmm_success_rate'])} | {pct(summary['hmm_success_ci'][0])}–"
-        f"{pct(summary['hmm_success_ci'][1])} | {pct(summary['paper_hmm_success_rate'])} |",
-        f"| HMM+BO | {pct(summary['hmm_bo_success_rate'])} | "
-        f"{pct(summary['hmm_bo_success_ci'][0])}–{pct(summary['hmm_bo_success_ci'][1])} | "
-        f"{pct(summary['paper_hmm_bo_success_rate'])} |", "",
-        f"Trials per subject: {summary['trials_per_subject']}. Simulated time "
-        f"{summary['sim_time_s']:.0f} s, wall time {summary['wall_time_s']:.0f} s.", "",
-        "Failure reasons, HMM: " + (json.dumps(summary["hmm_failure_reasons"]) or "none"), "",
-        "Failure reasons, HMM+BO: " + (json.dumps(summary["hmm_bo_failure_reasons"]) or "none"),
+        f"| HMM | {pct(summary.hmm_success_rate)} | {pct(summary.hmm_success_ci[0])}–"
+        f"{pct(summary.hmm_success_ci[1])} | {pct(summary.paper_hmm_success_rate)} |",
+        f"| HMM+BO | {pct(summary.hmm_bo_success_rate)} | "
+        f"{pct(summary.hmm_bo_success_ci[0])}–{pct(summary.hmm_bo_success_ci[1])} | "
+        f"{pct(summary.paper_hmm_bo_success_rate)} |", "",
+        f"Trials per subject: {summary.trials_per_subject}. Simulated time "
+        f"{summary.sim_time_s:.0f} s, wall time {summary.wall_time_s:.0f} s.", "",
+        "Failure reasons, HMM: " + (json.dumps(summary.hmm_failure_reasons) or "none"), "",
+        "Failure reasons, HMM+BO: " + (json.dumps(summary.hmm_bo_failure_reasons) or "none"),
+        "", f"Worst subject: {summary.worst_subject.subject}, HMM+BO "
+        f"{summary.worst_subject.hmm_bo_successes}/{summary.reps} (HMM "
+        f"{summary.worst_subject.hmm_successes}/{summary.reps}); optimized skill worse than the "
+        f"nominal one: {', '.join(summary.worse_than_nominal) or 'no subject'}.",
         "",
     ]
-    if summary["cost_audit"]:
+    if summary.cost_audit:
         lines += ["Trials as the cost saw them against the simulator's verdict (the cost never "
                   "reads it):", "",
                   "| stage | success | false success | false failure | failure |",
                   "|---|---|---|---|---|"]
         lines += [f"| {st} | {c['success']} | {c['false_success']} | {c['false_failure']} | "
-                  f"{c['failure']} |" for st, c in summary["cost_audit"].items()]
+                  f"{c['failure']} |" for st, c in summary.cost_audit.items()]
         lines.append("")
-    if summary["success_vs_trials"]:
-        curves = summary["success_vs_trials"]
-        trials = next(iter(curves.values()))["trials"]
+    if summary.success_vs_trials:
+        curves = summary.success_vs_trials
+        trials = next(iter(curves.values())).trials
         lines += ["Success rate of the skill held after k trials (all subjects):", "",
                   "| optimizer | " + " | ".join(f"k={k}" for k in trials) + " |",
                   "|---|" + "---|" * len(trials)]
-        lines += [f"| {name} | " + " | ".join(pct(v) for v in c["success_rate"]) + " |"
+        lines += [f"| {name} | " + " | ".join(pct(v) for v in c.success_rate) + " |"
                   for name, c in curves.items()]
         lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
     (out / "README.md").write_text("\n".join(lines) + "\n")
-    summary["report"] = str(out / "README.md")
     return summary

@@ -78,6 +78,18 @@ class Scenario:
         return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
                          monitors=self.monitors, tcp_offset_m=self.tcp_offset_m)
 
+    def uncertainty(self) -> str:
+        """What the robot does not know about where the parts are at execution, in words
+        (the report states it beside every rate)."""
+        pr, lay = self.protocol, self.layout
+        jitter = (f"per repetition N(0, {1e3 * pr.jitter_xy_m:g} mm) / N(0, {pr.jitter_psi_deg:g}°)")
+        if self.teach_layout == "nominal":
+            return (f"taught at the nominal layout, executed at a layout drawn "
+                    f"±{1e3 * lay.spread_xy_m:g} mm / ±{lay.spread_psi_deg:g}° away; {jitter}")
+        return (f"taught at a layout drawn ±{1e3 * lay.spread_xy_m:g} mm / "
+                f"±{lay.spread_psi_deg:g}°, parts re-placed ±{1e3 * pr.placement_error_xy_m:g} mm / "
+                f"±{pr.placement_error_psi_deg:g}° after teaching; {jitter}")
+
     def sample_layout(self, seed: int) -> Layout:
         return self.layout.sample(seed, pitch_rad=self.scene.gear.pitch_angle_rad)
 

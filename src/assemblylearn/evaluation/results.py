@@ -1,0 +1,193 @@
+"""What the evaluation hands between its modules and keeps on disk, typed: an execution
+of a skill, one subject's campaign result, a success-versus-trials curve and the
+campaign's summary. Each has one JSON form (``to_json`` / ``from_json``); the field names
+are the JSON keys, so a run directory written before these types existed still reads.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+from assemblylearn.errors import RecordError
+
+T = TypeVar("T")
+
+
+def _build(cls: type[T], data: Any, source: str, **nested: Any) -> T:
+    """``cls`` from a JSON object; unknown keys are ignored (older or newer writers),
+    missing required ones are a RecordError naming ``source``."""
+    if not isinstance(data, dict):
+        raise RecordError(f"{source}: expected a JSON object for {cls.__name__}, got "
+                          f"{type(data).__name__}")
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    kwargs = {k: v for k, v in data.items() if k in names}
+    kwargs.update({k: v for k, v in nested.items() if k in data})
+    try:
+        return cls(**kwargs)
+    except TypeError as exc:
+        raise RecordError(f"{source}: not a {cls.__name__} ({exc})") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class Repetition:
+    """One execution of a skill at its own layout; ``reason`` is "" on success."""
+
+    rep: int
+    success: bool
+    reason: str
+    layout: dict[str, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExecutionResult:
+    """A skill executed ``reps`` times (``evaluation.execute.execute_skill``)."""
+
+    successes: int
+    reps: int
+    failure_reasons: dict[str, int]
+    repetitions: list[Repetition]
+    sim_time_s: float
+    wall_time_s: float
+
+    @property
+    def success_rate(self) -> float:
+        return self.successes / self.reps if self.reps else 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "success_rate": self.success_rate}
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: str = "<execution>") -> ExecutionResult:
+        reps = [_build(Repetition, r, source) for r in (data or {}).get("repetitions", [])] \
+            if isinstance(data, dict) else []
+        return _build(cls, data, source, repetitions=reps)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SuccessCurve:
+    """Successes out of ``reps`` of the skill held after each of ``trials`` trials."""
+
+    optimizer: str
+    trials: list[int]
+    successes: list[int]
+    reps: int
+    trials_run: int
+    subject: str = ""
+    wall_time_s: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: str = "<curve>") -> SuccessCurve:
+        return _build(cls, data, source)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SubjectResult:
+    """One subject of a campaign: its nominal (HMM) and optimized (HMM+BO) executions,
+    its optimization's trials per stage, and where the time went."""
+
+    subject: str
+    reps: int
+    hmm_successes: int
+    hmm_bo_successes: int
+    trials: int
+    hmm_failure_reasons: dict[str, int] = field(default_factory=dict)
+    hmm_bo_failure_reasons: dict[str, int] = field(default_factory=dict)
+    stage_values: dict[str, list[float]] = field(default_factory=dict)
+    stage_penalized: dict[str, list[bool]] = field(default_factory=dict)
+    stage_statuses: dict[str, list[str]] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    step_wall_s: dict[str, float] = field(default_factory=dict)
+    recomputed: bool = True
+    curves: dict[str, SuccessCurve] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: str = "<subject>") -> SubjectResult:
+        curves = {k: SuccessCurve.from_json(v, source=source)
+                  for k, v in data.get("curves", {}).items()} if isinstance(data, dict) else {}
+        return _build(cls, data, source, curves=curves)
+
+
+@dataclass(frozen=True, kw_only=True)
+class CurveSummary:
+    """All subjects' curves of one optimizer: successes after each number of trials."""
+
+    trials: list[int]
+    successes: list[int]
+    repetitions: int
+    success_rate: list[float]
+    ci: list[list[float]]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SubjectLine:
+    """A subject's line in the summary."""
+
+    subject: str
+    hmm_successes: int
+    hmm_bo_successes: int
+    trials: int
+    skipped: dict[str, str]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CampaignSummary:
+    """The campaign's result (``report/summary.json``)."""
+
+    scenario: str
+    subjects: int
+    reps: int
+    repetitions: int
+    seed: int
+    optimizer: str
+    budgets: list[int]
+    uncertainty: str
+    hmm_success_rate: float
+    hmm_success_ci: list[float]
+    hmm_bo_success_rate: float
+    hmm_bo_success_ci: list[float]
+    paper_hmm_success_rate: float
+    paper_hmm_bo_success_rate: float
+    paper_uncertainty: str
+    trials_per_subject: list[int]
+    hmm_failure_reasons: dict[str, int]
+    hmm_bo_failure_reasons: dict[str, int]
+    per_subject: list[SubjectLine]
+    sim_time_s: float
+    wall_time_s: float
+    step_wall_s: dict[str, float]
+    recomputed_subjects: list[str]
+    success_vs_trials: dict[str, CurveSummary]
+    cost_audit: dict[str, dict[str, int]]
+    report: str = ""
+
+    @property
+    def worst_subject(self) -> SubjectLine:
+        """The subject whose optimized skill succeeded least often (the first on a tie)."""
+        return min(self.per_subject, key=lambda p: (p.hmm_bo_successes, p.subject))
+
+    @property
+    def worse_than_nominal(self) -> list[str]:
+        """Subjects whose optimized skill succeeded less often than their nominal one."""
+        return [p.subject for p in self.per_subject if p.hmm_bo_successes < p.hmm_successes]
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, data: Any, *, source: str = "<summary>") -> CampaignSummary:
+        if not isinstance(data, dict):
+            raise RecordError(f"{source}: expected a JSON object for CampaignSummary")
+        lines = [_build(SubjectLine, p, source) for p in data.get("per_subject", [])]
+        curves = {k: _build(CurveSummary, v, source)
+                  for k, v in data.get("success_vs_trials", {}).items()}
+        return _build(cls, data, source, per_subject=lines, success_vs_trials=curves)
