@@ -34,13 +34,13 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
                               push=dataclasses.replace(base.push, budget=10))
     res = optimize_subject(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg,
                            directory=tmp_path / "opt")
-    assert res["trials"] == 45 and not res["skipped"]
+    assert res.trials == 45 and not res.skipped
     # the push's 10: 7 searched, then its 3 best successes run once more each
-    assert len(res["stages"]["push"]["values"]) == 7 and len(res["stages"]["confirm"]["values"]) == 3
+    assert len(res.stages["push"].values) == 7 and len(res.stages["confirm"].values) == 3
     for name in ("stage1", "stage2", "push"):  # the returned trial is one that ran
-        st = res["stages"][name]
-        assert st["values"][st["best_index"]] == st["best_value"]
-        assert not st["penalized"][st["best_index"]] or all(st["penalized"])
+        st = res.stages[name]
+        assert st.best_index is not None and st.values[st.best_index] == st.best_value
+        assert not st.penalized[st.best_index] or all(st.penalized)
     # the first trial of each stage is the skill the robot had: stage 1 at the learned pose
     xf = nominal["insert"].final_pose
     first = TrialStore.load(tmp_path / "opt" / "stage1").trials[0].params
@@ -49,11 +49,11 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     assert s2["z_m"] == xf[2] and s2["k_z_n_per_m"] == paper.control.stiffness()[2]
     p0 = TrialStore.load(tmp_path / "opt" / "push").trials[0].params  # the paper's ranges hold it
     assert p0 == {"z_m": nominal["push"].final_pose[2], "k_z_n_per_m": 2500.0, "alpha_rad": 0.0}
-    assert res["nominal_moved_into_box"] == {}
+    assert res.nominal_moved_into_box == {}
     assert (tmp_path / "opt" / "stage1" / "trials.jsonl").exists()
     assert stage_figure(res, tmp_path / "costs.png").stat().st_size > 10_000
     before = execute_skill(paper, Skill(nominal=nominal), seed=SEED, subject=SUBJECT, reps=REPS)
-    after = execute_skill(paper, Skill(nominal=nominal, parameters=res["parameters"]),
+    after = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters),
                           seed=SEED, subject=SUBJECT, reps=REPS)
     print(f"nominal {before.successes}/{REPS} {before.failure_reasons}, "
           f"optimized {after.successes}/{REPS} {after.failure_reasons}")
@@ -66,6 +66,6 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     assert set(early) == {"insert"} and early["insert"].dz_final_m == 0.0
     mid = anytime_parameters(opt, stores, 30, cfg.recommend)  # 5 trials into stage 2
     assert set(mid) == {"insert"} and mid["insert"] != early["insert"]
-    assert anytime_parameters(opt, stores, 45, cfg.recommend) == res["parameters"]
-    assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res["parameters"]
+    assert anytime_parameters(opt, stores, 45, cfg.recommend) == res.parameters
+    assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res.parameters
     assert checkpoints((25, 10, 10)) == [0, 8, 17, 25, 28, 32, 35, 38, 42, 45]

@@ -413,22 +413,23 @@ def optimize(
             res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
                                    cfg=cfg, directory=rd.optimization(subject), resume=resume,
                                    progress=progress)
-        save_optimized_parameters(rd.skill(subject), res["parameters"],
+        save_optimized_parameters(rd.skill(subject), res.parameters,
                                   {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
-                                   "best": {k: v["best_value"] for k, v in res["stages"].items()},
-                                   "skipped": res["skipped"]})
+                                   "best": {k: v.best_value for k, v in res.stages.items()},
+                                   "skipped": res.skipped})
         fig = stage_figure(res, rd.optimization(subject) / "costs.png",
                            title=f"subject {subject}, {optimizer}")
     except AssemblyLearnError as exc:
         _fail(exc)
-    for stage, kept in res["superseded"].items():
+    for stage, kept in res.superseded.items():
         err_console.print(f"note: {stage} started again from the new result of the stage "
                           f"before it; its earlier trials are kept in {kept}", markup=False)
-    out = {"subject": subject, "optimizer": optimizer, "seed": seed, "trials": res["trials"],
-           "best": {k: v["best_value"] for k, v in res["stages"].items()},
-           "best_params": {k: v["best_params"] for k, v in res["stages"].items()},
-           "skipped": res["skipped"], "figure": str(fig), "superseded": res["superseded"],
-           "resumed_trials": sum(v["n_resumed"] for v in res["stages"].values())}
+    out = {"subject": subject, "optimizer": optimizer, "seed": seed, "trials": res.trials,
+           "best": {k: v.best_value for k, v in res.stages.items()},
+           "best_params": {k: v.best_params for k, v in res.stages.items()},
+           "skipped": res.skipped, "figure": str(fig), "superseded": res.superseded,
+           "nominal_moved_into_box": res.nominal_moved_into_box,
+           "resumed_trials": sum(v.n_resumed for v in res.stages.values())}
     _emit(out, as_json, "optimize")
 
 

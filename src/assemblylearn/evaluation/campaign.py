@@ -179,22 +179,22 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
-    save_optimized_parameters(rd.skill(sid), opt["parameters"],
+    save_optimized_parameters(rd.skill(sid), opt.parameters,
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
     lap("optimization")
     bo = _execution(rd.execution(sid) / "optimized.json", cfg.reps,
-                    lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt["parameters"]),
+                    lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt.parameters),
                                           seed=cfg.seed, subject=index, reps=cfg.reps))
     lap("hmm_bo_execution")
     return SubjectResult(
         subject=sid, reps=cfg.reps, hmm_successes=hmm.successes, hmm_bo_successes=bo.successes,
-        trials=opt["trials"], hmm_failure_reasons=hmm.failure_reasons,
+        trials=opt.trials, hmm_failure_reasons=hmm.failure_reasons,
         hmm_bo_failure_reasons=bo.failure_reasons,
-        stage_values={s: v["values"] for s, v in opt["stages"].items()},
-        stage_penalized={s: v["penalized"] for s, v in opt["stages"].items()},
-        stage_statuses={s: v["statuses"] for s, v in opt["stages"].items()},
-        skipped=opt["skipped"], sim_time_s=hmm.sim_time_s + bo.sim_time_s,
+        stage_values={s: v.values for s, v in opt.stages.items()},
+        stage_penalized={s: v.penalized for s, v in opt.stages.items()},
+        stage_statuses={s: v.statuses for s, v in opt.stages.items()},
+        skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s,
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True)
 
 

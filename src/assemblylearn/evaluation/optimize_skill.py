@@ -34,8 +34,8 @@ import dataclasses
 import hashlib
 import os
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -263,10 +263,11 @@ def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                      cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
                      progress: Callable[[str, LoopProgress], None] | None = None
-                     ) -> dict[str, Any]:
-    """Run the three optimizations; returns per stage the trials' costs and the trial it
-    returns (``cfg.recommend``: the GP's best posterior mean, or the best J), and the
-    optimized parameters per subtask (``insert``, ``push``)."""
+                     ) -> OptimizationSummary:
+    """Run the three optimizations and the push's confirmation; returns per stage the
+    trials' costs and the trial it returns (the robot's successes ranked by
+    ``cfg.recommend``; the push: its most often confirmed candidate), and the optimized
+    parameters per subtask (``insert``, ``push``)."""
     directory = Path(directory)
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
     xf = opt.insert_final
@@ -321,24 +322,57 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                     moved=moved, superseded=superseded)
 
 
+@dataclass(frozen=True, kw_only=True)
+class StageSummary:
+    """One stage's trials and the trial it returns (None: the confirmation returns none)."""
+
+    values: list[float]
+    penalized: list[bool]
+    statuses: list[str]
+    best_value: float | None
+    best_params: dict[str, float] | None
+    best_index: int | None
+    n_resumed: int
+    n_rerun: int
+
+
+@dataclass(frozen=True, kw_only=True)
+class OptimizationSummary:
+    """What ``optimize_subject`` returns.
+
+    parameters: the optimized parameters per subtask (``insert``, ``push``).
+    skipped: per skipped stage, why (the push when the best insertion failed).
+    superseded: per stage started again on resume, where its earlier store was kept.
+    nominal_moved_into_box: per stage, the nominal parameters that lay outside its ranges.
+    stages: per stage (``stage1``, ``stage2``, ``push``, ``confirm``) its trials.
+    trials: all trials of the subject's optimization.
+    layout: the layout it ran at.
+    """
+
+    parameters: dict[str, SubtaskParameters]
+    skipped: dict[str, str]
+    superseded: dict[str, str]
+    nominal_moved_into_box: dict[str, list[str]]
+    stages: dict[str, StageSummary]
+    trials: int
+    layout: dict[str, float]
+
+
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
              parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
-             moved: dict[str, list[str]], superseded: dict[str, str]) -> dict[str, Any]:
-    return {
-        "parameters": parameters,
-        "skipped": skipped,
-        "superseded": superseded,
-        "nominal_moved_into_box": {s: m for s, m in moved.items() if m},
-        "stages": {s: {"values": r.values, "best_value": r.best.value if r.best else None,
-                       "best_params": dict(r.best.params) if r.best else None,
-                       "best_index": r.best.index if r.best else None,
-                       "penalized": [t.penalized for t in r.trials],
-                       "statuses": [t.status for t in r.trials],
-                       "n_resumed": r.n_resumed, "n_rerun": r.n_rerun}
-                   for s, r in results.items()},
-        "trials": sum(len(r.trials) for r in results.values()),
-        "layout": dataclasses.asdict(opt.sim.layout),
-    }
+             moved: dict[str, list[str]], superseded: dict[str, str]) -> OptimizationSummary:
+    return OptimizationSummary(
+        parameters=parameters, skipped=skipped, superseded=superseded,
+        nominal_moved_into_box={s: m for s, m in moved.items() if m},
+        stages={s: StageSummary(values=r.values, penalized=[t.penalized for t in r.trials],
+                                statuses=[t.status for t in r.trials],
+                                best_value=r.best.value if r.best else None,
+                                best_params=dict(r.best.params) if r.best else None,
+                                best_index=r.best.index if r.best else None,
+                                n_resumed=r.n_resumed, n_rerun=r.n_rerun)
+                for s, r in results.items()},
+        trials=sum(len(r.trials) for r in results.values()),
+        layout=dataclasses.asdict(opt.sim.layout))
 
 
 def _best(result: OptimizationResult, stage: str) -> dict[str, float]:
@@ -352,16 +386,16 @@ def penalty_band(values: list[float]) -> tuple[float, float] | None:
     return (min(values), max(values)) if values else None
 
 
-def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") -> Path:
+def stage_figure(summary: OptimizationSummary, path: str | Path, *, title: str = "") -> Path:
     """The paper's Figs. 5 and 6: J per trial for each stage, penalised trials' band shaded,
     the trial the stage returns circled."""
     plt = pyplot()
 
-    stages = summary["stages"]
+    stages = summary.stages
     fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 3.4), squeeze=False)
     for ax, (name, st) in zip(axes[0], stages.items(), strict=True):
-        v = np.asarray(st["values"], dtype=float)
-        pen = np.asarray(st["penalized"], dtype=bool)
+        v = np.asarray(st.values, dtype=float)
+        pen = np.asarray(st.penalized, dtype=bool)
         k = np.arange(1, v.size + 1)
         band = penalty_band(v[pen].tolist())
         if band is not None:
@@ -369,7 +403,7 @@ def stage_figure(summary: dict[str, Any], path: str | Path, *, title: str = "") 
         ax.plot(k, v, "-", color="0.6", lw=0.8)
         ax.plot(k[~pen], v[~pen], "o", ms=3.5, color="tab:blue", label="trial")
         ax.plot(k[pen], v[pen], "x", ms=4, color="tab:red")
-        b = st.get("best_index")
+        b = st.best_index
         if v.size and b is not None:
             ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="returned")
         ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
