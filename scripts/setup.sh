@@ -29,4 +29,4 @@ if ! .venv/bin/python -c 'import torch' 2>/dev/null; then
     .venv/bin/python -m pip install -q 'torch==2.13.0'
   fi
 fi
-.venv/bin/python -m pip install -q -e '.[test,ray]'
+.venv/bin/python -m pip install -q -e '.[test,ray,franka]'

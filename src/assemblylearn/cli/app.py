@@ -39,10 +39,13 @@ demos_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                         help="Demonstrations: synthesize, import, show.")
 import_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                          help="Import recordings as demonstrations.")
+robot_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
+                        help="A real Franka arm (or a protocol simulator) through pylibfranka.")
 app.add_typer(sim_app, name="sim")
 app.add_typer(bench_app, name="bench")
 app.add_typer(demos_app, name="demos")
 demos_app.add_typer(import_app, name="import")
+app.add_typer(robot_app, name="robot")
 
 err_console = Console(stderr=True)
 out_console = Console()
@@ -589,6 +592,22 @@ def execute(
     if not as_json:
         res = {k: v for k, v in res.items() if k != "repetitions"}
     _emit(res, as_json, f"execute {skill}")
+
+
+@robot_app.command("check")
+@guarded
+def robot_check_cmd(
+    robot_ip: Annotated[str, typer.Option(help="The arm's (or protocol simulator's) address.")],
+    hold_s: Annotated[float, typer.Option(min=0.1, max=60.0, help="Impedance hold [s].")] = 2.0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Connect, read the state, print the TCP pose, hold it in gravity-compensated
+    Cartesian impedance for a while; the control rate, tracking error and any reflex."""
+    from assemblylearn.robot.franka import robot_check
+
+    with err_console.status(f"checking the robot at {robot_ip!r}"):
+        res = robot_check(robot_ip, hold_s=hold_s)
+    _emit(res, as_json, "robot check")
 
 
 @bench_app.command("bo")

@@ -1,0 +1,305 @@
+"""A real Franka arm (FR3, or a Panda on a libfranka it accepts) through Franka's own
+Python bindings, ``pylibfranka``, behind the same seam as the simulator:
+``run_subtask(plan) -> TrialRecord``.
+
+Per control tick (1 kHz, libfranka's torque interface) the backend reads the robot state,
+takes libfranka's model of the arm (zero Jacobian of the end effector, mass matrix,
+Coriolis vector), and runs the project's own impedance law (``control.impedance``: the
+paper's ``shaped`` law or libfranka's example law) on them. libfranka adds the gravity
+compensation itself, so the law's bias term is the Coriolis vector alone; J̇ q̇, which
+libfranka does not give, is the finite difference of J times q̇. The TCP is the end effector
+the robot is configured with (``O_T_EE``: set it in Desk, or with ``set_EE``).
+
+What the record holds is only what a robot measures: time, joint positions and speeds, the
+commanded torques, the TCP pose and its setpoint, f̂ = K (x_d − x). The simulator's ground
+truth fields (engagement, axis and phase errors) are NaN, ``q_scene`` is empty, and
+``status`` says whether the robot ran the subtask to its end without a reflex (the project's
+40 N force reflex, or libfranka's own, which libfranka reports as a ``ControlException``
+and which the backend maps to a safety stop and recovers from). Whether the gear went on is
+not something the arm can see; an experiment on a real cell asks its operator.
+
+Real-time: ``realtime="ignore"`` runs without a real-time kernel (libfranka's
+``RealtimeConfig.kIgnore``; fine for a protocol simulator, on a robot expect
+``communication_constraints_violation`` reflexes under load); ``"enforce"`` needs a
+PREEMPT_RT kernel, as Franka's documentation asks for.
+"""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.control.impedance import (
+    ImpedanceConfig,
+    cartesian_inertia,
+    damping_matrix,
+    force_estimate,
+    franka_law,
+    gain_matrix,
+    shaped_law,
+)
+from assemblylearn.errors import AssemblyLearnError
+from assemblylearn.robot import rotations
+from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk_profile
+
+FloatArray = NDArray[np.float64]
+N_JOINTS = 7
+
+
+class RobotConnectionError(AssemblyLearnError):
+    """The robot (or a protocol simulator) cannot be reached or refused the connection."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class FrankaConfig:
+    """How the backend talks to the arm.
+
+    realtime: ``ignore`` (no real-time kernel) or ``enforce``.
+    safety_force_n: the project's force reflex on ‖f̂_xyz‖ [N] (the simulator's 40 N).
+    collision_torque_nm, collision_force_n: libfranka's collision thresholds (its own
+        reflex), per joint [N·m] and per Cartesian axis [N, N·m].
+    posture_stiffness_nm_per_rad, posture_damping_nms_per_rad: the null-space spring.
+    q_posture: its rest posture [rad], shape (7,); None: the posture at connection.
+    """
+
+    realtime: str = "ignore"
+    safety_force_n: float = 40.0
+    collision_torque_nm: float = 40.0
+    collision_force_n: float = 60.0
+    posture_stiffness_nm_per_rad: float = 10.0
+    posture_damping_nms_per_rad: float = 2.0
+    q_posture: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.realtime not in ("ignore", "enforce"):
+            raise ValueError(f"realtime must be 'ignore' or 'enforce', got {self.realtime!r}")
+
+
+def _pose(state: Any) -> tuple[FloatArray, FloatArray]:
+    """TCP position [m] and quaternion wxyz from ``O_T_EE`` (column-major 4×4)."""
+    m = np.asarray(state.O_T_EE, dtype=float).reshape(4, 4).T
+    return m[:3, 3].copy(), rotations.matrix_to_quat_wxyz(m[:3, :3])
+
+
+class FrankaBackend:
+    """The arm at ``ip`` under the project's impedance control (see the module docstring)."""
+
+    def __init__(self, ip: str, *, control: ImpedanceConfig | None = None,
+                 cfg: FrankaConfig | None = None, load_kg: float | None = None) -> None:
+        try:
+            import pylibfranka as pf
+        except ImportError as exc:  # pragma: no cover - the [franka] extra
+            raise RobotConnectionError("the franka backend needs pylibfranka: "
+                                       "pip install 'assemblylearn[franka]'") from exc
+        self._pf = pf
+        self.ip = ip
+        self.control = control or ImpedanceConfig()
+        self.cfg = cfg or FrankaConfig()
+        realtime = (pf.RealtimeConfig.kIgnore if self.cfg.realtime == "ignore"
+                    else pf.RealtimeConfig.kEnforce)
+        try:
+            self.robot = pf.Robot(ip, realtime)
+            self.model = self.robot.load_model()
+            c = self.cfg
+            self.robot.set_collision_behavior([c.collision_torque_nm] * 7, [c.collision_torque_nm] * 7,
+                                              [c.collision_force_n] * 6, [c.collision_force_n] * 6)
+            if load_kg is not None:
+                # the gear, a point mass at the flange's axis (what the robot compensates)
+                self.robot.set_load(float(load_kg), [0.0, 0.0, 0.05],
+                                    [1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4])
+            state = self.robot.read_once()
+        except (pf.FrankaException, pf.NetworkException, pf.RealtimeException,
+                pf.CommandException) as exc:  # libfranka's exceptions share no base here
+            raise RobotConnectionError(f"robot at {ip}: {exc}") from exc
+        self.q_posture = (np.asarray(self.cfg.q_posture, dtype=float) if self.cfg.q_posture
+                          else np.asarray(state.q, dtype=float))
+        self._last_state = state
+
+    # ------------------------------------------------------------------ state
+    def read_state(self) -> Any:
+        self._last_state = self.robot.read_once()
+        return self._last_state
+
+    def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
+        """Measured TCP (position [m], quaternion wxyz)."""
+        return _pose(self.read_state())
+
+    def joint_positions(self) -> FloatArray:
+        return np.asarray(self.read_state().q, dtype=float)
+
+    def recover(self) -> None:
+        """Clear a reflex so that the next motion can start (libfranka's error recovery)."""
+        self.robot.automatic_error_recovery()
+
+    # ------------------------------------------------------------------ motions
+    def hold(self, seconds: float, stiffness: FloatArray | None = None) -> TrialRecord:
+        """Hold the current TCP pose in impedance for ``seconds``."""
+        pos, quat = self.tcp_pose()
+        n = max(2, int(round(seconds * 1000)) + 1)
+        sp = SetpointTrajectory.from_samples(np.tile(pos, (n, 1)), np.tile(quat, (n, 1)), 0.001)
+        plan = SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                           stiffness=self.control.stiffness() if stiffness is None else stiffness)
+        return self.run_subtask(plan)
+
+    def move_to_joints(self, q_goal: FloatArray, duration_s: float = 4.0) -> None:
+        """A minimum-jerk joint motion to ``q_goal`` under joint impedance (to a subtask's
+        recorded start); raises RobotConnectionError if a reflex stops it."""
+        pf = self._pf
+        q0 = self.joint_positions()
+        q_goal = np.asarray(q_goal, dtype=float)
+        n = max(2, int(round(duration_s * 1000)))
+        s, ds, _ = min_jerk_profile(n)
+        kq = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
+        dq_gain = 2.0 * np.sqrt(kq) * np.array([1.0, 1.0, 1.0, 1.0, 0.6, 0.5, 0.3])
+        ctrl = self.robot.start_torque_control()
+        t = 0.0
+        try:
+            for _ in range(n + 500):  # the motion, then half a second to settle
+                state, dt = ctrl.readOnce()
+                t += dt.to_sec()
+                k = min(int(round(t * 1000)), n - 1)
+                qd = q0 + s[k] * (q_goal - q0)
+                dqd = ds[k] * (q_goal - q0) / duration_s
+                q, dq = np.asarray(state.q), np.asarray(state.dq)
+                tau = kq * (qd - q) + dq_gain * (dqd - dq) + np.asarray(self.model.coriolis(state))
+                cmd = pf.Torques(tau.tolist())
+                done = t >= duration_s + 0.5
+                cmd.motion_finished = done
+                ctrl.writeOnce(cmd)
+                if done:
+                    break
+        except pf.ControlException as exc:
+            self.recover()
+            raise RobotConnectionError(f"robot at {self.ip}: joint motion stopped: {exc}") from exc
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        """Run ``plan`` from the current state; a reflex is a failed record, never raised."""
+        pf = self._pf
+        sp = plan.setpoint
+        n = sp.n_samples
+        law = plan.law or self.control.law
+        stiff = np.asarray(plan.stiffness, dtype=float)
+        state = self.read_state()
+        jac0 = self._jacobian(state)
+        jbinv0 = self._jbinv(state, jac0)
+        mass = (cartesian_inertia(jac0, jbinv0) if self.control.desired_inertia == "arm"
+                else self.control.mass())
+        damp = (damping_matrix(mass, stiff, self.control.damping_ratio) if plan.damping is None
+                else np.diag(plan.damping))
+        gains = gain_matrix(stiff, damp, mass) if law == "shaped" else gain_matrix(stiff, damp)
+        kn, dn = self.cfg.posture_stiffness_nm_per_rad, self.cfg.posture_damping_nms_per_rad
+        # logs, preallocated: the loop only fills them
+        log_t = np.zeros(n)
+        log_x = np.zeros((n, 7))
+        log_q = np.zeros((n, N_JOINTS))
+        log_dq = np.zeros((n, N_JOINTS))
+        log_tau = np.zeros((n, N_JOINTS))
+        err12 = np.zeros(12)
+        jac_prev = jac0
+        reason, fail_t = "", None
+        t = 0.0
+        k_done = 0
+        ticks = 0
+        wall0 = time.perf_counter()
+        gc_was = gc.isenabled()
+        gc.disable()  # a collection pause would be a missed tick
+        ctrl = self.robot.start_torque_control()
+        try:
+            while True:
+                state, dt = ctrl.readOnce()
+                step = dt.to_sec()
+                t += step
+                ticks += 1
+                k = min(int(round(t / sp.dt_s)), n - 1)
+                q = np.asarray(state.q, dtype=float)
+                dq = np.asarray(state.dq, dtype=float)
+                pos, quat = _pose(state)
+                jac = self._jacobian(state)
+                jbinv = self._jbinv(state, jac)
+                djdq = ((jac - jac_prev) / step) @ dq if step > 0 else np.zeros(6)
+                jac_prev = jac
+                err12[:3] = pos - sp.pos[k]
+                err12[3:6] = rotations.rotvec_error(quat[None], sp.quat[k][None])[0]
+                err12[6:] = jac @ dq - sp.vel[k]
+                tau_post = kn * (self.q_posture - q) - dn * dq
+                bias = np.asarray(self.model.coriolis(state), dtype=float)
+                if law == "shaped":
+                    tau = shaped_law(jac, jbinv, bias, djdq, err12, sp.acc[k], gains, tau_post)
+                else:
+                    tau = franka_law(jac, jbinv, bias, err12, gains, tau_post)
+                i = min(k_done, n - 1)
+                log_t[i], log_x[i, :3], log_x[i, 3:] = t, pos, quat
+                log_q[i], log_dq[i], log_tau[i] = q, dq, tau
+                k_done = i + 1
+                f_hat = force_estimate(stiff, err12[:6])
+                if not reason and float(np.linalg.norm(f_hat[:3])) > self.cfg.safety_force_n:
+                    reason, fail_t = (f"safety stop: |f̂| {np.linalg.norm(f_hat[:3]):.1f} N over "
+                                      f"{self.cfg.safety_force_n:g} N"), t
+                done = bool(reason) or k_done >= n
+                cmd = pf.Torques(np.asarray(tau, dtype=float).tolist())
+                cmd.motion_finished = done
+                ctrl.writeOnce(cmd)
+                if done:
+                    break
+            success_rate = float(state.control_command_success_rate)
+        except pf.ControlException as exc:
+            reason, fail_t = f"safety stop: libfranka reflex: {exc}", t
+            success_rate = math.nan
+            self.recover()
+        finally:
+            if gc_was:
+                gc.enable()
+        wall = time.perf_counter() - wall0
+        m = max(k_done, 1)
+        # setpoint samples at the recorded times
+        idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
+        x_pos, x_quat = log_x[:m, :3], log_x[:m, 3:]
+        err = np.zeros((m, 6))
+        err[:, :3] = x_pos - sp.pos[idx]
+        err[:, 3:] = rotations.rotvec_error(x_quat, sp.quat[idx])
+        nan = np.full(m, np.nan)
+        return TrialRecord(
+            subtask=plan.subtask, t=log_t[:m].copy(), x_pos=x_pos.copy(), x_quat=x_quat.copy(),
+            xd_pos=sp.pos[idx].copy(), xd_quat=sp.quat[idx].copy(),
+            f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
+            q_scene=np.zeros((m, 0)), engagement_m=nan, axis_error_m=nan.copy(),
+            phase_error_rad=nan.copy(), status="failed" if reason else "success", reason=reason,
+            failure_time_s=fail_t,
+            summary={"backend": "franka", "robot_ip": self.ip, "law": law,
+                     "control_rate_hz": ticks / wall if wall > 0 else 0.0,
+                     "control_command_success_rate": success_rate,
+                     "tracking_error_mm": 1e3 * float(np.max(np.linalg.norm(err[:, :3], axis=1)))})
+
+    # ------------------------------------------------------------------ model
+    def _jacobian(self, state: Any) -> FloatArray:
+        """Zero Jacobian of the end effector, shape (6, 7) (libfranka: column-major)."""
+        return np.asarray(self.model.zero_jacobian(state), dtype=float).reshape(N_JOINTS, 6).T
+
+    def _jbinv(self, state: Any, jac: FloatArray) -> FloatArray:
+        """J B⁻¹, shape (6, 7): B is symmetric, so (B⁻¹ Jᵀ)ᵀ."""
+        b = np.asarray(self.model.mass(state), dtype=float).reshape(N_JOINTS, N_JOINTS)
+        result: FloatArray = np.linalg.solve(b, jac.T).T
+        return result
+
+
+def robot_check(ip: str, *, hold_s: float = 2.0, control: ImpedanceConfig | None = None
+                ) -> dict[str, Any]:
+    """Connect, read the state, hold the TCP pose ``hold_s`` in impedance; what it saw."""
+    backend = FrankaBackend(ip, control=control)
+    pos, quat = backend.tcp_pose()
+    rec = backend.hold(hold_s)
+    return {"connected": True, "robot": ip,
+            "tcp_pose": {"position_m": [float(v) for v in pos],
+                         "quaternion_wxyz": [float(v) for v in quat]},
+            "control_rate_hz": rec.summary["control_rate_hz"],
+            "control_command_success_rate": rec.summary["control_command_success_rate"],
+            "tracking_error_mm": rec.summary["tracking_error_mm"],
+            "reflex": rec.reason or None, "hold_s": hold_s}
