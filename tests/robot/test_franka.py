@@ -27,11 +27,16 @@ from assemblylearn.skill.trajectory import min_jerk
 FRANKY_SIM = Path(sys.executable).with_name("franky-sim")
 
 
+def _loopback() -> str:
+    """A fresh 127.a.b.c address: no clash with another server on this machine."""
+    return f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
+
+
 @pytest.fixture(scope="module")
 def robot_ip() -> Iterator[str]:
     """A franky-sim server on 127.a.b.c (a fresh loopback address: no clash with another
     server), ready when it says so; killed by its PID afterwards."""
-    ip = f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
+    ip = _loopback()
     proc = subprocess.Popen([str(FRANKY_SIM), "-s", "mujoco", "--hostname", ip],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -108,3 +113,77 @@ def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) 
 def test_an_address_without_a_robot_is_a_clear_error() -> None:
     with pytest.raises(RobotConnectionError, match=r"robot at 127\.0\.0\.2"):
         FrankaBackend("127.0.0.2")
+
+
+GUIDED_SERVER = """
+import sys, time
+from pathlib import Path
+import mujoco
+from franky_sim import SimulationServer
+from franky_sim.mujoco_simulator import MujocoSimulator
+
+ip, marker = sys.argv[1], Path(sys.argv[2])
+with MujocoSimulator() as sim:
+    sim.add_robot()
+    with SimulationServer(sim, hostname_candidates=[ip]) as server:
+        hand = mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_BODY, "robot0_hand")
+        print("Connect to the server", flush=True)
+        pushed_at = None
+        while True:
+            server.run_once()
+            if pushed_at is None and marker.exists():
+                pushed_at = time.monotonic()
+                sim.data.xfrc_applied[hand, :3] = [0.0, 8.0, 0.0]  # a hand pushes sideways
+            elif pushed_at is not None and time.monotonic() - pushed_at > 1.0:
+                sim.data.xfrc_applied[hand, :3] = 0.0  # and lets go
+"""
+
+
+def test_teaching_records_where_a_hand_guides_the_arm(tmp_path: Path) -> None:
+    """A protocol simulator whose world pushes the arm's hand as a person would (8 N
+    sideways for a second, once the recording has begun); the recording must follow."""
+    from assemblylearn.demos.storage import append_demonstrations, read_demonstrations
+    from assemblylearn.robot.teach import record_demonstration
+
+    script, marker = tmp_path / "guided.py", tmp_path / "push-now"
+    script.write_text(GUIDED_SERVER)
+    ip = _loopback()
+    with subprocess.Popen([sys.executable, str(script), ip, str(marker)], stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True) as proc:
+        try:
+            assert proc.stdout is not None
+            assert "Connect to the server" in proc.stdout.readline()
+            robot = FrankaBackend(ip)
+            start = robot.tcp_pose()[0]
+
+            def progress(t: float) -> None:
+                if t > 0.3:
+                    marker.touch()
+
+            demo = record_demonstration(robot, subject="03", subtask="approach", seconds=2.5,
+                                        progress=progress)
+        finally:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+            if proc.stdout is not None:
+                proc.stdout.close()
+    assert demo.rate_hz == 1000.0 and abs(demo.duration_s - 2.5) < 0.01
+    moved = demo.pos[-1] - start
+    assert moved[1] > 0.01, moved  # it followed the push in +y
+    assert abs(moved[2]) < 0.02, moved  # and did not fall: the arm compensates its gravity
+    out = tmp_path / "subject-03.h5"
+    assert append_demonstrations(out, [demo]) == 1
+    assert read_demonstrations(out)[0].provenance == f"franka:{ip}"
+
+
+def test_demos_record_appends_a_demonstration(robot_ip: str, tmp_path: Path) -> None:
+    out = tmp_path / "subject-03.h5"
+    args = [sys.executable, "-m", "assemblylearn.cli.app", "demos", "record", "--robot-ip",
+            robot_ip, "--subject", "03", "--subtask", "insert", "--seconds", "0.5",
+            "--countdown", "0", "--out", str(out), "--json"]
+    for n in (1, 2):
+        res = subprocess.run(args, capture_output=True, text=True, timeout=120)
+        assert res.returncode == 0, res.stderr
+        got = json.loads(res.stdout)
+        assert got["n_demonstrations"] == n and got["rate_hz"] == 1000.0
+        assert abs(got["n_samples"] - 500) <= 2  # 0.5 s at 1 kHz

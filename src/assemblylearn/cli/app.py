@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 from typing import Annotated, Any, cast
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -290,6 +291,46 @@ def demos_import_rosbag(
 
     _import(lambda: import_rosbag(src, topic=topic, subject=subject, subtask=subtask,
                                   rate_hz=rate_hz), src, subject, out, as_json)
+
+
+@demos_app.command("record")
+@guarded
+def demos_record(
+    robot_ip: Annotated[str, typer.Option(help="The arm's (or protocol simulator's) address.")],
+    subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt,
+    seconds: Annotated[float, typer.Option(min=0.1, max=600.0, help="Recording time [s].")],
+    countdown: Annotated[int, typer.Option(min=0, max=30,
+                                           help="Seconds to get ready before it records.")] = 3,
+    as_json: JsonOpt = False,
+) -> None:
+    """Kinesthetic teaching on the arm: it floats (gravity compensated, no stiffness), you
+    guide it through the subtask, its TCP pose is recorded at 1 kHz into the subject file."""
+    import time
+
+    from rich.progress import Progress
+
+    from assemblylearn.demos.record import SUBTASKS
+    from assemblylearn.demos.storage import append_demonstrations
+    from assemblylearn.robot.franka import FrankaBackend
+    from assemblylearn.robot.teach import record_demonstration
+
+    check_subject(subject)
+    if subtask not in SUBTASKS:
+        _fail(f"--subtask must be one of {', '.join(SUBTASKS)}, got {subtask!r}")
+    check_output(out, "--out", suffixes=(".h5", ".hdf5"))
+    robot = FrankaBackend(robot_ip)
+    for k in range(countdown, 0, -1):
+        err_console.print(f"recording {subtask} in {k} s: take the arm", markup=False)
+        time.sleep(1.0)
+    with Progress(console=err_console, transient=as_json) as bar:
+        task = bar.add_task(f"recording {subtask}", total=seconds)
+        demo = record_demonstration(robot, subject=subject, subtask=subtask, seconds=seconds,
+                                    progress=lambda t: bar.update(task, completed=t))
+    total = append_demonstrations(out, [demo])
+    _emit({"out": str(out), "subject": subject, "subtask": subtask, "n_samples": demo.n_samples,
+           "rate_hz": demo.rate_hz, "duration_s": demo.duration_s, "provenance": demo.provenance,
+           "path_length_m": float(np.sum(np.linalg.norm(np.diff(demo.pos, axis=0), axis=1))),
+           "n_demonstrations": total}, as_json, "demos record")
 
 
 @demos_app.command("show")
