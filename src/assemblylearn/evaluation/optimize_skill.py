@@ -217,7 +217,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         engine = make_engine(cfg.optimizer, space, seed=seed,
                              options=cfg.engine_options(stage=stage), initial=initial)
     header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
-                         label=f"subject {subject}, {stage}")
+                         label=f"subject {subject}, {stage}, {cfg.optimizer} with seed {cfg.seed}")
     if resume and stage != "stage1":
         _supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume) as store:

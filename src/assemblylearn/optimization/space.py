@@ -37,6 +37,10 @@ class Parameter:
     def __post_init__(self) -> None:
         if not self.name:
             raise OptimizationError("a search parameter needs a name")
+        for end in ("low", "high"):  # shown as 0.03, not np.float64(0.03)
+            value = getattr(self, end)
+            if isinstance(value, np.generic):
+                object.__setattr__(self, end, value.item())
         if not (math.isfinite(self.low) and math.isfinite(self.high)):
             raise OptimizationError(f"parameter {self.name!r}: bounds must be finite, "
                                     f"got [{self.low!r}, {self.high!r}]")
@@ -131,6 +135,7 @@ class SearchSpace:
 def _around(name: str, centre: float, offsets: tuple[float, float], unit: str,
             scale: float = 1.0) -> Parameter:
     """Parameter ``centre + scale · [offsets]``; ``scale`` converts the config's unit (deg → rad)."""
+    centre = float(centre)
     if not math.isfinite(centre):
         raise OptimizationError(f"parameter {name!r}: centre must be finite, got {centre!r}")
     return Parameter(name=name, low=centre + scale * offsets[0], high=centre + scale * offsets[1],

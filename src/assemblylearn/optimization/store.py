@@ -130,7 +130,7 @@ class StoreHeader:
         if self.optimizer != other.optimizer:
             out.append(f"optimizer {self.optimizer!r} ≠ {other.optimizer!r}")
         if self.seed != other.seed:
-            out.append(f"seed {self.seed} ≠ {other.seed}")
+            out.append(f"engine seed {self.seed} ≠ {other.seed}")
         if self.space.to_json() != other.space.to_json():
             out.append(f"search space {self.space.to_json()} ≠ {other.space.to_json()}")
         if self.config_hash != other.config_hash:
@@ -292,12 +292,14 @@ class TrialStore:
             stored = _read_header(header_path)
             state = read_journal(journal_path)
             if not resume:
+                what = stored.label or f"{stored.optimizer}, engine seed {stored.seed}"
                 raise OptimizationError(
-                    f"{directory}: already holds an optimization ({stored.optimizer}, seed {stored.seed}, "
+                    f"{directory}: already holds an optimization ({what}, "
                     f"{len(state.trials)} finished trials); resume it or choose another directory")
             diff = stored.differences(header)
             if diff:
-                raise OptimizationError(f"{directory}: the trial store belongs to another run: "
+                theirs = f" ({stored.label})" if stored.label else ""
+                raise OptimizationError(f"{directory}: the trial store belongs to another run{theirs}: "
                                         + "; ".join(f"stored {d}" for d in diff))
             return cls(directory, stored, state, lock)
         except BaseException:
