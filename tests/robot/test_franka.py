@@ -187,3 +187,32 @@ def test_demos_record_appends_a_demonstration(robot_ip: str, tmp_path: Path) -> 
         got = json.loads(res.stdout)
         assert got["n_demonstrations"] == n and got["rate_hz"] == 1000.0
         assert abs(got["n_samples"] - 500) <= 2  # 0.5 s at 1 kHz
+
+
+@pytest.mark.slow
+def test_a_skill_executes_on_the_arm_with_its_operator(robot_ip: str) -> None:
+    """The execution's real-robot path: the operator re-places the parts, the arm moves to
+    the skill's start, runs approach → insertion → push, and the operator judges."""
+    from assemblylearn.evaluation.cell import FrankaCell
+    from assemblylearn.evaluation.execute import execute_skill
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.skill import Skill
+
+    paper = load_scenario("paper")
+    skill = Skill(nominal=scripted_nominal_skill(
+        Simulator(paper.sim_config(), paper.layout.nominal()), paper.trial))
+    asked: list[str] = []
+    answers = iter(["", "maybe", "y", "", "n"])
+
+    def operator(question: str) -> str:
+        asked.append(question)
+        return next(answers)
+
+    cell = FrankaCell(FrankaBackend(robot_ip, control=paper.control), ask=operator, move_s=3.0)
+    res = execute_skill(paper, skill, seed=0, subject=0, reps=2, cell=cell)
+    assert [r.success for r in res.repetitions] == [True, False]
+    assert res.repetitions[1].reason == "the operator saw it not assembled"
+    assert "re-place the parts" in asked[0] and "[y/n]" in asked[1] and asked[2] == asked[1]
+    assert res.repetitions[0].layout == {}  # a real cell does not know where the parts are

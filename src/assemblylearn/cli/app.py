@@ -574,6 +574,11 @@ def execute(
     subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
     skill: Annotated[str, typer.Option(help="nominal or optimized.")] = "nominal",
     reps: Annotated[int, typer.Option(min=1, help="Repetitions.")] = 10,
+    backend: Annotated[str, typer.Option(
+        help="sim (the simulated cell) or franka (a real arm at --robot-ip, with its "
+             "operator re-placing the parts and judging each repetition).")] = "sim",
+    robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
+    = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
@@ -591,6 +596,10 @@ def execute(
 
     if skill not in ("nominal", "optimized"):
         _fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
+    if backend not in ("sim", "franka"):
+        _fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
+    if backend == "franka" and not robot_ip:
+        _fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
     try:
         info = rd.read_info()
@@ -612,10 +621,20 @@ def execute(
         out.parent.mkdir(parents=True, exist_ok=True)
         staging = Path(tempfile.mkdtemp(prefix=f".{skill}.", dir=out.parent))
         try:
-            with err_console.status(f"executing {skill} skill of subject {subject}"):
+            cell = None
+            if backend == "franka":
+                from assemblylearn.evaluation.cell import FrankaCell
+                from assemblylearn.robot.franka import FrankaBackend
+
+                cell = FrankaCell(FrankaBackend(str(robot_ip), control=sc.control), ask=_ask_operator)
                 ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
-                                   reps=reps, out_dir=staging)
-            res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out)}
+                                   reps=reps, out_dir=staging, cell=cell)
+            else:
+                with err_console.status(f"executing {skill} skill of subject {subject}"):
+                    ex = execute_skill(sc, the_skill, seed=int(info["seed"]),
+                                       subject=int(subject), reps=reps, out_dir=staging)
+            res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out),
+                   "backend": backend}
             (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
             os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
             if out.exists():
@@ -649,6 +668,17 @@ def robot_check_cmd(
     with err_console.status(f"checking the robot at {robot_ip!r}"):
         res = robot_check(robot_ip, hold_s=hold_s)
     _emit(res, as_json, "robot check")
+
+
+def _ask_operator(question: str) -> str:
+    """A question to the person at the cell on stderr (stdout stays the JSON), the answer
+    from stdin."""
+    sys.stderr.write(f"{question} ")
+    sys.stderr.flush()
+    answer = sys.stdin.readline()
+    if not answer:
+        raise AssemblyLearnError("the operator's answer is needed, but standard input is closed")
+    return answer
 
 
 @bench_app.command("bo")

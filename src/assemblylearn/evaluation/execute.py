@@ -7,9 +7,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from assemblylearn.evaluation.cell import Cell, SimCell
 from assemblylearn.evaluation.results import ExecutionResult, Repetition
 from assemblylearn.sim.scenario import Scenario
-from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.record import save_trial_record
 from assemblylearn.skill.skill import Skill, run_skill
 
@@ -23,28 +23,27 @@ def failure_kind(reason: str) -> str:
 
 
 def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, reps: int,
-                  out_dir: str | Path | None = None, first_rep: int = 0) -> ExecutionResult:
-    """Run ``skill`` ``reps`` times, each at a fresh execution layout; the parts are re-placed
-    (and the installed gear's tooth phase differs) every repetition, as DESIGN's protocol says.
+                  out_dir: str | Path | None = None, first_rep: int = 0,
+                  cell: Cell | None = None) -> ExecutionResult:
+    """Run ``skill`` ``reps`` times, each with the parts re-placed (and the installed gear's
+    tooth phase new), as DESIGN's protocol says.
 
-    Success is the simulator's verdict after the push: seated, meshed, no safety stop.
+    cell: where it runs (``evaluation.cell``): by default the simulated cell of the scenario's
+        subject (a fresh execution layout per repetition, the simulator's verdict: seated,
+        meshed, no safety stop); a ``FrankaCell`` runs on a real arm and asks its operator.
     Each repetition's subtask records go to ``out_dir/rep-NN-SUBTASK.h5`` when given.
     """
+    cell = cell or SimCell(scenario, seed=seed, subject=subject)
     wall0 = time.perf_counter()
     outcomes: list[Repetition] = []
     sim_time = 0.0
+    first = skill.subtasks()[0]
+    start = skill.setpoint(first)
     for rep in range(first_rep, first_rep + reps):
-        layout = scenario.execution_layout(seed, subject, rep)
-        sim = Simulator(scenario.sim_config(), layout)
-        records = run_skill(skill, sim, default_stiffness=scenario.control.stiffness())
-        last = records[-1]
-        ok = (len(records) == len(skill.subtasks()) and last.succeeded
-              and bool(last.summary.get("seated")) and bool(last.summary.get("meshed")))
-        outcomes.append(Repetition(rep=rep, success=ok,
-                                   reason="" if ok else f"{last.subtask}: {last.reason}",
-                                   layout={"x_m": layout.x_m, "y_m": layout.y_m,
-                                           "psi_rad": layout.psi_rad,
-                                           "tooth_phase_rad": layout.tooth_phase_rad}))
+        backend, layout = cell.start_repetition(rep, start.pos[0], start.quat[0])
+        records = run_skill(skill, backend, default_stiffness=scenario.control.stiffness())
+        ok, reason = cell.judge(records, len(skill.subtasks()))
+        outcomes.append(Repetition(rep=rep, success=ok, reason=reason, layout=layout))
         sim_time += sum(r.sim_time_s for r in records)
         if out_dir is not None:
             for r in records:

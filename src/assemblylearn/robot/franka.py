@@ -48,7 +48,7 @@ from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.robot import rotations
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import TrialRecord
-from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk_profile
+from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
 
 FloatArray = NDArray[np.float64]
 N_JOINTS = 7
@@ -148,6 +148,19 @@ class FrankaBackend:
         plan = SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
                            stiffness=self.control.stiffness() if stiffness is None else stiffness)
         return self.run_subtask(plan)
+
+    def move_to_pose(self, pos: FloatArray, quat: FloatArray, *, duration_s: float = 5.0) -> None:
+        """A slow minimum-jerk Cartesian move of the TCP to (pos, quat) (to where a skill
+        starts); raises RobotConnectionError if a reflex stops it."""
+        p0, q0 = self.tcp_pose()
+        sp = min_jerk(pos0=p0, quat0=q0, pos1=np.asarray(pos, dtype=float),
+                      quat1=np.asarray(quat, dtype=float), duration_s=duration_s, dt_s=0.001,
+                      hold_s=0.3)
+        rec = self.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                                           stiffness=self.control.stiffness()))
+        if rec.status != "success":
+            raise RobotConnectionError(f"robot at {self.ip}: the move to the start stopped: "
+                                       f"{rec.reason}")
 
     def move_to_joints(self, q_goal: FloatArray, duration_s: float = 4.0) -> None:
         """A minimum-jerk joint motion to ``q_goal`` under joint impedance (to a subtask's

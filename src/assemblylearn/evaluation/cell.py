@@ -1,0 +1,106 @@
+"""The cell: what an execution needs from the world besides a robot.
+
+A backend runs subtasks (``run_subtask(plan) -> TrialRecord``); a ``Cell`` does the rest of an
+experiment: it places the parts for each repetition and brings the robot to where the skill
+starts, and it judges whether the assembly succeeded.
+
+* ``SimCell``: the simulated cell. Each repetition is a fresh simulator at the protocol's
+  execution layout (the parts re-placed, unknown to the robot), and the simulator's monitors
+  judge (seated, meshed, no safety stop).
+* ``FrankaCell``: a real arm and a person. The operator re-places the parts when asked, the arm
+  moves slowly to the skill's start, and success is the robot's own check (no reflex, every
+  subtask ran) and then the operator's answer: nobody else can see whether the gear went on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.skill.backend import Backend
+from assemblylearn.skill.record import TrialRecord
+
+FloatArray = NDArray[np.float64]
+
+
+class Cell(Protocol):
+    """See the module docstring."""
+
+    name: str
+
+    def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
+                         ) -> tuple[Backend, dict[str, float]]:
+        """The parts placed for repetition ``rep`` and the robot near the skill's start pose;
+        the backend to run on, and what is known of the layout (empty on a real cell)."""
+        ...
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        """Whether the repetition assembled the gear, and why not ("" on success)."""
+        ...
+
+
+class SimCell:
+    """The simulated cell of one subject of a scenario (see the module docstring)."""
+
+    name = "sim"
+
+    def __init__(self, scenario: object, *, seed: int, subject: int) -> None:
+        from assemblylearn.sim.scenario import Scenario
+
+        if not isinstance(scenario, Scenario):
+            raise TypeError(f"SimCell needs a Scenario, got {type(scenario).__name__}")
+        self.scenario, self.seed, self.subject = scenario, seed, subject
+
+    def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
+                         ) -> tuple[Backend, dict[str, float]]:
+        from assemblylearn.sim.simulator import Simulator
+
+        layout = self.scenario.execution_layout(self.seed, self.subject, rep)
+        sim = Simulator(self.scenario.sim_config(), layout)
+        return sim, {"x_m": layout.x_m, "y_m": layout.y_m, "psi_rad": layout.psi_rad,
+                     "tooth_phase_rad": layout.tooth_phase_rad}
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        last = records[-1]
+        ok = (len(records) == n_subtasks and last.succeeded
+              and bool(last.summary.get("seated")) and bool(last.summary.get("meshed")))
+        return ok, "" if ok else f"{last.subtask}: {last.reason}"
+
+
+class FrankaCell:
+    """A real arm and its operator (see the module docstring).
+
+    ask: shows a question to the operator and returns the answer (the CLI: a terminal prompt;
+        tests: scripted answers).
+    move_s: how long the slow move to the skill's start takes [s].
+    """
+
+    name = "franka"
+
+    def __init__(self, backend: object, ask: Callable[[str], str], *, move_s: float = 5.0) -> None:
+        from assemblylearn.robot.franka import FrankaBackend
+
+        if not isinstance(backend, FrankaBackend):
+            raise TypeError(f"FrankaCell needs a FrankaBackend, got {type(backend).__name__}")
+        self.backend, self.ask, self.move_s = backend, ask, move_s
+
+    def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
+                         ) -> tuple[Backend, dict[str, float]]:
+        self.ask(f"repetition {rep}: re-place the parts as for autonomous work, keep clear of "
+                 "the arm, then press Enter")
+        self.backend.move_to_pose(start_pos, start_quat, duration_s=self.move_s)
+        return self.backend, {}
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        last = records[-1]
+        if len(records) < n_subtasks or not last.succeeded:
+            return False, f"{last.subtask}: {last.reason}"
+        while True:
+            answer = self.ask("is the gear on the shaft, seated and meshed? [y/n]").strip().lower()
+            if answer in ("y", "yes"):
+                return True, ""
+            if answer in ("n", "no"):
+                return False, "the operator saw it not assembled"
