@@ -305,3 +305,10 @@ def test_json_errors_stay_off_stdout(tmp_path: Path) -> None:
     code, out, _ = run("sim", "trial", "--layout-seed", "-3", "--json")
     assert code == 2 and out == ""
     json.dumps({})  # the module imports json for the JSON cases above
+
+
+def test_execute_backend_options(tmp_path: Path) -> None:
+    refused("execute", tmp_path, "--subject", "00", "--backend", "franka",
+            says=("--backend franka needs --robot-ip",))
+    refused("execute", tmp_path, "--subject", "00", "--backend", "ros",
+            says=("--backend must be 'sim' or 'franka'",))
