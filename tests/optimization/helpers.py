@@ -49,8 +49,7 @@ def tiny_record(value: float) -> TrialRecord:
                        x_quat=np.tile([1.0, 0, 0, 0], (n, 1)), xd_pos=np.zeros((n, 3)),
                        xd_quat=np.tile([1.0, 0, 0, 0], (n, 1)), f_hat=np.zeros((n, 6)),
                        tau=np.zeros((n, 7)), q=np.zeros((n, 7)), dq=np.zeros((n, 7)),
-                       q_scene=np.zeros((n, 2)), engagement_m=np.zeros(n), axis_error_m=np.zeros(n),
-                       phase_error_rad=np.zeros(n), status="success", reason="")
+                       status="success", reason="")
 
 
 def smooth_objective(params: dict[str, float]) -> TrialOutcome:

@@ -7,6 +7,7 @@ a cost read them.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -23,7 +24,7 @@ from assemblylearn.optimization import (
 )
 from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
 from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.record import SimTruth, TrialRecord
 
 TOL = 1e-12
 T = np.array([0.0, 1.0, 2.0, 3.0])
@@ -49,10 +50,11 @@ def record(*, dz: np.ndarray = DZ_OK, f_xyz: np.ndarray = F_HAT, status: str = "
     f_hat[:, 3:] = 99.0  # torques: no cost term reads them
     return TrialRecord(
         subtask="insert", t=T.copy(), x_pos=x, x_quat=x_quat, xd_pos=xd, xd_quat=xd_quat, f_hat=f_hat,
-        tau=np.zeros((n, 7)), q=np.zeros((n, 7)), dq=np.zeros((n, 7)), q_scene=np.zeros((n, 2)),
+        tau=np.zeros((n, 7)), q=np.zeros((n, 7)), dq=np.zeros((n, 7)),
         # ground truth that must not matter
-        engagement_m=np.full(n, 0.5), axis_error_m=np.full(n, 0.5), phase_error_rad=np.full(n, 3.0),
-        summary={"seated": True, "meshed": True, "axis_error_m": 0.5},
+        truth=SimTruth(q_scene=np.zeros((n, 2)), engagement_m=np.full(n, 0.5),
+                       axis_error_m=np.full(n, 0.5), phase_error_rad=np.full(n, 3.0),
+                       final={"seated": True, "meshed": True, "axis_error_m": 0.5}),
         status=status, reason=reason, failure_time_s=failure_time_s)
 
 
@@ -261,3 +263,13 @@ def test_a_push_that_ends_short_of_the_taught_height_is_a_failure_the_robot_sees
     assert res.failure == "safety stop" and res.failure_time_s == 1.0
     with pytest.raises(ValueError, match="home_tolerance_m"):
         PushCostConfig(home_tolerance_m=-0.001)
+
+
+def test_costs_read_only_what_the_robot_measured() -> None:
+    # the same trial with the simulator's truth poisoned, and without any (a real robot's)
+    rec = record()
+    blind = dataclasses.replace(rec, truth=None, summary={"backend": "franka"})
+    assert insertion_cost(blind) == insertion_cost(rec)
+    push = push_record(np.full(4, -15.0))
+    assert pushing_cost(dataclasses.replace(push, truth=None), home_z_m=0.0815) == \
+        pushing_cost(push, home_z_m=0.0815)

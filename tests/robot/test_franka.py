@@ -89,7 +89,7 @@ def test_a_free_space_approach_tracks_its_setpoint_and_returns(robot_ip: str) ->
         assert np.linalg.norm(rec.x_pos[-1] - sp.pos[-1]) < 0.005
         # the record holds only what the robot measured: no simulator truth, and the
         # costs score it from that alone
-        assert np.all(np.isnan(rec.engagement_m)) and rec.q_scene.shape[1] == 0
+        assert rec.truth is None
         assert np.isfinite(insertion_cost(rec).value)
         robot.move_to_joints(robot.q_posture, 2.0)
         assert np.linalg.norm(robot.tcp_pose()[0] - p0) < 0.003

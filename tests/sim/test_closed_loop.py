@@ -155,7 +155,7 @@ def test_gear_40mm_off_comes_down_on_the_shaft_top(paper) -> None:
     assert summary["status"] == "failed" and summary["failed_subtask"] == "insert"
     assert abs(summary["engagement_m"]) < 0.0005  # its bottom face at the top's height
     assert "rests on the shaft top" in summary["reason"]
-    assert records[-1].summary["touches_shaft_top"]
+    assert records[-1].truth.final["touches_shaft_top"]
 
 
 @pytest.mark.slow

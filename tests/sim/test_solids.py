@@ -105,7 +105,7 @@ def test_a_gear_off_the_axis_stops_on_the_shaft_top(paper, off_m: float,
     rec, _ = _descent(sim, off_m * direction[0], off_m * direction[1])
     bottom = rec.x_pos[-1, 2]
     assert abs(bottom - sim.geometry.shaft_top_z_m) <= REST_TOL_M, bottom
-    assert rec.summary["touches_shaft_top"]
+    assert rec.truth.final["touches_shaft_top"]
     # what the robot sees: its setpoint went on down, its estimated force rose
     assert rec.f_hat[-1, 2] < -0.8 * K_Z_DESCENT * DESCENT_BELOW_TOP_M
     assert abs(rec.f_hat[0, 2]) < 2.0
@@ -117,7 +117,7 @@ def test_a_gear_beyond_the_shaft_stops_on_the_housing(paper, direction) -> None:
     sim = Simulator(paper.sim_config(), paper.layout.nominal())  # ψ = 0: G's axes are the world's
     rec, _ = _descent(sim, 0.055 * direction[0], 0.055 * direction[1])
     assert abs(rec.x_pos[-1, 2] - sim.cfg.scene.housing.height_m) <= REST_TOL_M
-    assert rec.summary["touches_housing"] and not rec.summary["touches_shaft_top"]
+    assert rec.truth.final["touches_housing"] and not rec.truth.final["touches_shaft_top"]
     assert rec.status == "success"
     insert = SubtaskPlan(subtask="insert", goal="engage", engagement_m=0.01,
                          stiffness=rec_stiffness(sim), setpoint=_hold_here(sim))
@@ -175,15 +175,15 @@ def test_a_gear_set_down_on_the_installed_gear_comes_to_rest(paper) -> None:
                           dt_s=sim.dt_s, hold_s=2.0)))
     z = rec.x_pos[rec.t > 2.5, 2] - sim.geometry.teeth_top_z_m
     assert np.ptp(z) <= 0.2e-3 and abs(np.median(z)) <= REST_TOL_M
-    assert rec.summary["touches_installed_gear"]
+    assert rec.truth.final["touches_installed_gear"]
 
 
 @pytest.mark.slow
 def test_a_centred_descent_seats(paper) -> None:
     sim = Simulator(paper.sim_config(), Layout(x_m=0.5, y_m=0.0, tooth_phase_rad=0.0))
     rec, _ = _descent(sim, 0.0, 0.0)
-    assert rec.summary["seated"], rec.summary
-    assert rec.summary["touches_shoulder"]
+    assert rec.truth.final["seated"], rec.summary
+    assert rec.truth.final["touches_shoulder"]
 
 
 def _insertion(sim: Simulator, paper, dx_m: float, dy_m: float) -> TrialRecord:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 from pathlib import Path
 
 import h5py
@@ -9,7 +11,7 @@ import numpy as np
 import pytest
 
 from assemblylearn.errors import RecordError
-from assemblylearn.skill.record import TrialRecord, load_trial_record, save_trial_record
+from assemblylearn.skill.record import SimTruth, TrialRecord, load_trial_record, save_trial_record
 
 
 def _record(n: int = 50, failed: bool = False) -> TrialRecord:
@@ -20,12 +22,13 @@ def _record(n: int = 50, failed: bool = False) -> TrialRecord:
         subtask="insert", t=np.arange(n) * 1e-3, x_pos=rng.normal(size=(n, 3)), x_quat=quat,
         xd_pos=rng.normal(size=(n, 3)), xd_quat=quat[::-1].copy(), f_hat=rng.normal(size=(n, 6)),
         tau=rng.normal(size=(n, 7)), q=rng.normal(size=(n, 7)), dq=rng.normal(size=(n, 7)),
-        q_scene=rng.normal(size=(n, 2)), engagement_m=rng.normal(size=n),
-        axis_error_m=rng.random(n), phase_error_rad=rng.normal(size=n),
+        truth=SimTruth(q_scene=rng.normal(size=(n, 2)), engagement_m=rng.normal(size=n),
+                       axis_error_m=rng.random(n), phase_error_rad=rng.normal(size=n),
+                       final={"seated": False, "axis_error_m": 0.0123, "meshed": False}),
         status="failed" if failed else "success",
         reason="safety stop: estimated force 41.0 N above 40 N at t=0.049 s" if failed else "",
         failure_time_s=0.049 if failed else None,
-        summary={"seated": False, "axis_error_m": 0.0123, "meshed": False}, wall_time_s=0.5)
+        summary={"backend": "sim"}, wall_time_s=0.5)
 
 
 @pytest.mark.parametrize("failed", [False, True])
@@ -34,12 +37,19 @@ def test_round_trip_is_exact(tmp_path: Path, failed: bool) -> None:
     path = tmp_path / "trials" / "0001.h5"
     save_trial_record(rec, path)
     back = load_trial_record(path)
-    for name in ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq",
-                 "q_scene", "engagement_m", "axis_error_m", "phase_error_rad"):
+    for name in ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq"):
         assert np.array_equal(getattr(back, name), getattr(rec, name)), name
+    assert back.truth is not None and rec.truth is not None
+    for name in ("q_scene", "engagement_m", "axis_error_m", "phase_error_rad"):
+        assert np.array_equal(getattr(back.truth, name), getattr(rec.truth, name)), name
+    assert back.truth.final == rec.truth.final
     assert (back.status, back.reason, back.failure_time_s) == (rec.status, rec.reason,
                                                                rec.failure_time_s)
     assert back.summary == rec.summary
+    # a real robot's record has no truth, and reads back without one
+    robot = dataclasses.replace(rec, truth=None)
+    save_trial_record(robot, tmp_path / "robot.h5")
+    assert load_trial_record(tmp_path / "robot.h5").truth is None
     assert list(tmp_path.glob("trials/*.tmp")) == []
 
 
@@ -75,3 +85,19 @@ def test_not_hdf5_and_missing_files_are_clear_errors(tmp_path: Path) -> None:
         pass
     with pytest.raises(RecordError, match="not a trial record"):
         load_trial_record(empty)
+
+
+def test_a_record_written_before_the_truth_was_separate_still_reads(tmp_path: Path) -> None:
+    rec = _record()
+    path = tmp_path / "v1.h5"
+    save_trial_record(rec, path)
+    with h5py.File(path, "a") as f:  # schema 1: the truth top-level, its final values the summary
+        f.attrs["schema_version"] = 1
+        assert rec.truth is not None
+        f.attrs["summary_json"] = json.dumps(rec.truth.final)
+        for name in ("q_scene", "engagement_m", "axis_error_m", "phase_error_rad"):
+            f.create_dataset(name, data=f["truth"][name][()])
+        del f["truth"]
+    back = load_trial_record(path)
+    assert back.truth is not None and back.truth.final == rec.truth.final
+    assert np.array_equal(back.truth.engagement_m, rec.truth.engagement_m)

@@ -55,7 +55,7 @@ def test_skill_runs_on_the_simulator_and_offsets_matter(paper) -> None:
     k = paper.control.stiffness()
     recs = run_skill(skill, sim, default_stiffness=k)
     assert [r.status for r in recs] == ["success"] * 3, recs[-1].reason
-    assert recs[-1].summary["seated"] and recs[-1].summary["meshed"]
+    assert recs[-1].truth.final["seated"] and recs[-1].truth.final["meshed"]
     sim.reset()
     off = skill.with_parameters("insert", SubtaskParameters(dx_m=0.006))
     recs = run_skill(off, sim, default_stiffness=k)

@@ -272,7 +272,7 @@ def demonstrate(sim: Simulator, subject: str, subtask: str, style: SubjectStyle,
                 "tooth_phase_rad": lay.tooth_phase_rad},
         metadata={"redos": len(redo_reasons), "redo_reasons": redo_reasons, "seed": int(seed),
                   "ground_truth": {**truth, "style": asdict(style), "attempt": len(redo_reasons),
-                                   "final_state": rec.summary}})
+                                   "final_state": rec.truth.final if rec.truth else {}}})
     return demo, rec
 
 

@@ -65,8 +65,9 @@ class SimCell:
 
     def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
         last = records[-1]
+        final = last.truth.final if last.truth is not None else {}
         ok = (len(records) == n_subtasks and last.succeeded
-              and bool(last.summary.get("seated")) and bool(last.summary.get("meshed")))
+              and bool(final.get("seated")) and bool(final.get("meshed")))
         return ok, "" if ok else f"{last.subtask}: {last.reason}"
 
 

@@ -11,11 +11,11 @@ libfranka does not give, is the finite difference of J times q̇. The TCP is the
 the robot is configured with (``O_T_EE``: set it in Desk, or with ``set_EE``).
 
 What the record holds is only what a robot measures: time, joint positions and speeds, the
-commanded torques, the TCP pose and its setpoint, f̂ = K (x_d − x). The simulator's ground
-truth fields (engagement, axis and phase errors) are NaN, ``q_scene`` is empty, and
-``status`` says whether the robot ran the subtask to its end without a reflex (the project's
-40 N force reflex, or libfranka's own, which libfranka reports as a ``ControlException``
-and which the backend maps to a safety stop and recovers from). Whether the gear went on is
+commanded torques, the TCP pose and its setpoint, f̂ = K (x_d − x); it has no simulator
+truth (``truth`` is None), and ``status`` says whether the robot ran the subtask to its end
+without a reflex (the project's 40 N force reflex, or libfranka's own, which libfranka
+reports as a ``ControlException`` and which the backend maps to a safety stop and recovers
+from). Whether the gear went on is
 not something the arm can see; an experiment on a real cell asks its operator.
 
 Real-time: ``realtime="ignore"`` runs without a real-time kernel (libfranka's
@@ -278,13 +278,11 @@ class FrankaBackend:
         err = np.zeros((m, 6))
         err[:, :3] = x_pos - sp.pos[idx]
         err[:, 3:] = rotations.rotvec_error(x_quat, sp.quat[idx])
-        nan = np.full(m, np.nan)
         return TrialRecord(
             subtask=plan.subtask, t=log_t[:m].copy(), x_pos=x_pos.copy(), x_quat=x_quat.copy(),
             xd_pos=sp.pos[idx].copy(), xd_quat=sp.quat[idx].copy(),
             f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
-            q_scene=np.zeros((m, 0)), engagement_m=nan, axis_error_m=nan.copy(),
-            phase_error_rad=nan.copy(), status="failed" if reason else "success", reason=reason,
+            status="failed" if reason else "success", reason=reason,
             failure_time_s=fail_t,
             summary={"backend": "franka", "robot_ip": self.ip, "law": law,
                      "control_rate_hz": ticks / wall if wall > 0 else 0.0,

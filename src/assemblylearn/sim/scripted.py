@@ -119,7 +119,8 @@ def run_scripted_trial(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m:
         if not rec.succeeded:
             break
     last = records[-1]
-    s = last.summary
+    assert last.truth is not None  # the simulator fills it
+    s = last.truth.final
     summary: dict[str, Any] = {
         "status": "success" if all(r.succeeded for r in records) and len(records) == 3
         else "failed",

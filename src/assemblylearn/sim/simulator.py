@@ -42,7 +42,7 @@ from assemblylearn.sim.scene import (
     scene_xml,
 )
 from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.record import SimTruth, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, hold
 
 FloatArray = NDArray[np.float64]
@@ -509,12 +509,12 @@ class Simulator:
             f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],
                                                    plan.setpoint.quat[sl])),
             tau=log_tau[sl].copy(), q=log_qpos[sl, :N_JOINTS].copy(), dq=log_dq[sl].copy(),
-            q_scene=log_qpos[sl, N_JOINTS:].copy(),
-            engagement_m=monitors.engagement(geo, xpos),
-            axis_error_m=monitors.axis_error(geo, xpos),
-            phase_error_rad=phase,
-            status=status, reason=reason, failure_time_s=t_fail, summary=final,
-            wall_time_s=wall_s,
+            status=status, reason=reason, failure_time_s=t_fail,
+            summary={"backend": "sim"}, wall_time_s=wall_s,
+            truth=SimTruth(q_scene=log_qpos[sl, N_JOINTS:].copy(),
+                           engagement_m=monitors.engagement(geo, xpos),
+                           axis_error_m=monitors.axis_error(geo, xpos),
+                           phase_error_rad=phase, final=final),
         )
 
     def _goal_met(self, plan: SubtaskPlan | HandPlan, final: dict[str, float | bool]) -> tuple[bool, str]:

@@ -58,8 +58,11 @@ def _collision_view() -> mujoco.MjvOption:
 def _render_sample(renderer: mujoco.Renderer, d: mujoco.MjData, record: TrialRecord, i: int,
                    cam: mujoco.MjvCamera, opt: mujoco.MjvOption) -> np.ndarray:
     """One image of ``record``'s sample ``i``: its joint state put into ``d`` and drawn."""
+    if record.truth is None:
+        raise RenderError(f"a {record.subtask} record without the simulator's truth (a real "
+                          "robot's) holds no scene to draw")
     d.qpos[:N_JOINTS] = record.q[i]
-    d.qpos[N_JOINTS:] = record.q_scene[i]
+    d.qpos[N_JOINTS:] = record.truth.q_scene[i]
     mujoco.mj_forward(renderer.model, d)
     renderer.update_scene(d, camera=cam, scene_option=opt)
     return np.asarray(renderer.render())

@@ -16,9 +16,28 @@ from assemblylearn.storage import atomic_h5
 
 FloatArray = NDArray[np.float64]
 
-TRIAL_RECORD_SCHEMA = 1
-_ARRAYS = ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq",
-           "q_scene", "engagement_m", "axis_error_m", "phase_error_rad")
+TRIAL_RECORD_SCHEMA = 2  # 1: the simulator's truth as top-level fields (still read)
+_ARRAYS = ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq")
+_TRUTH_ARRAYS = ("q_scene", "engagement_m", "axis_error_m", "phase_error_rad")
+
+
+@dataclass(kw_only=True)
+class SimTruth:
+    """What only a simulator knows of a trial: for its monitors, the reports and videos.
+    A cost never reads it; a real robot's records have none.
+
+    q_scene: the other joints of the simulated world (shaft bearing, installed gear),
+        shape (n, k) [rad], for replay and video.
+    engagement_m, axis_error_m, phase_error_rad: the state monitors, shape (n,).
+    final: the monitors' values at the end (seated, meshed, what the gear touches, ...),
+        JSON-serialisable.
+    """
+
+    q_scene: FloatArray
+    engagement_m: FloatArray
+    axis_error_m: FloatArray
+    phase_error_rad: FloatArray
+    final: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(kw_only=True)
@@ -31,13 +50,13 @@ class TrialRecord:
     f_hat: sensorless wrench estimate K (x_d − x), shape (n, 6) [N, N·m].
     tau: commanded joint torques before saturation, shape (n, 7) [N·m].
     q, dq: joint positions and speeds, shape (n, 7) [rad, rad/s].
-    q_scene: the other joints of the backend's world (simulator: shaft bearing and
-        installed gear angles), shape (n, k) [rad]; ground truth, for replay and video.
-    engagement_m, axis_error_m, phase_error_rad: state monitors, shape (n,); these are
-        ground truth from the simulator, which a cost function must not read.
     status: ``success`` or ``failed``; reason: why it failed ("" on success).
     failure_time_s: when the failure was detected, or None.
-    summary: final monitor values (seated, meshed, ...), JSON-serialisable.
+    summary: what the backend reports of its own run (a real arm: control rate, libfranka's
+        command success rate, tracking error), JSON-serialisable.
+    truth: the simulator's ground truth (``SimTruth``), None from a real robot.
+
+    Everything but ``truth`` is what a robot measures of itself.
     """
 
     subtask: str
@@ -50,15 +69,12 @@ class TrialRecord:
     tau: FloatArray
     q: FloatArray
     dq: FloatArray
-    q_scene: FloatArray
-    engagement_m: FloatArray
-    axis_error_m: FloatArray
-    phase_error_rad: FloatArray
     status: str
     reason: str
     failure_time_s: float | None = None
     summary: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
+    truth: SimTruth | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -85,6 +101,12 @@ def save_trial_record(record: TrialRecord, path: str | Path) -> None:
         for name in _ARRAYS:
             f.create_dataset(name, data=np.asarray(getattr(record, name)),
                              compression="gzip", compression_opts=4, shuffle=True)
+        if record.truth is not None:
+            g = f.create_group("truth")
+            g.attrs["final_json"] = json.dumps(record.truth.final)
+            for name in _TRUTH_ARRAYS:
+                g.create_dataset(name, data=np.asarray(getattr(record.truth, name)),
+                                 compression="gzip", compression_opts=4, shuffle=True)
 
 
 def load_trial_record(path: str | Path) -> TrialRecord:
@@ -100,18 +122,30 @@ def load_trial_record(path: str | Path) -> TrialRecord:
         if f.attrs.get("schema") != "assemblylearn.TrialRecord":
             raise RecordError(f"{path}: not a trial record (attribute 'schema' is "
                               f"{f.attrs.get('schema')!r})")
-        version = int(f.attrs.get("schema_version", -1))
-        if version != TRIAL_RECORD_SCHEMA:
-            raise RecordError(f"{path}: trial record schema_version {version}, "
-                              f"this version reads {TRIAL_RECORD_SCHEMA}")
+        version = f.attrs.get("schema_version", -1)
+        if isinstance(version, np.generic):
+            version = version.item()
+        if version not in (1, TRIAL_RECORD_SCHEMA):
+            raise RecordError(f"{path}: trial record schema_version {version!r}, "
+                              f"this version reads 1 and {TRIAL_RECORD_SCHEMA}")
         missing = [n for n in _ARRAYS if n not in f]
         if missing:
             raise RecordError(f"{path}: trial record lacks datasets {missing}")
         arrays = {n: np.asarray(f[n][()]) for n in _ARRAYS}
+        summary = json.loads(str(f.attrs["summary_json"]))
+        truth = None
+        if version == 1:  # the truth was top-level, its final values the summary
+            if all(n in f for n in _TRUTH_ARRAYS):
+                truth = SimTruth(**{n: np.asarray(f[n][()]) for n in _TRUTH_ARRAYS},
+                                 final=summary)
+                summary = {"backend": "sim"}
+        elif "truth" in f:
+            g = f["truth"]
+            truth = SimTruth(**{n: np.asarray(g[n][()]) for n in _TRUTH_ARRAYS},
+                             final=json.loads(str(g.attrs["final_json"])))
         ft = float(f.attrs["failure_time_s"])
         return TrialRecord(
             subtask=str(f.attrs["subtask"]), status=str(f.attrs["status"]),
             reason=str(f.attrs["reason"]), failure_time_s=None if np.isnan(ft) else ft,
-            summary=json.loads(str(f.attrs["summary_json"])),
-            wall_time_s=float(f.attrs["wall_time_s"]), **arrays,
+            summary=summary, wall_time_s=float(f.attrs["wall_time_s"]), truth=truth, **arrays,
         )
