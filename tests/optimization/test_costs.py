@@ -273,3 +273,25 @@ def test_costs_read_only_what_the_robot_measured() -> None:
     push = push_record(np.full(4, -15.0))
     assert pushing_cost(dataclasses.replace(push, truth=None), home_z_m=0.0815) == \
         pushing_cost(push, home_z_m=0.0815)
+
+
+def test_failure_kinds_tell_the_robots_failures_from_the_simulators() -> None:
+    from assemblylearn.sim.simulator import _failure_kind
+    from assemblylearn.skill.record import FailureKind
+
+    assert _failure_kind("safety stop: estimated force 41.0 N above 40 N at t=0.1 s") \
+        is FailureKind.SAFETY_STOP
+    assert _failure_kind("instability: joint 3 speed 2.80 rad/s beyond the Panda's 2.17 rad/s") \
+        is FailureKind.INSTABILITY
+    for sim_only in ("instability: physics diverged (MuJoCo warning BADQACC) by t=0.2 s",
+                     "instability: the physics state jumped (the installed gear) at t=1.0 s",
+                     "instability: non-finite joint state or torque at t=0.3 s"):
+        assert _failure_kind(sim_only) is FailureKind.SIMULATION
+    diverged = dataclasses.replace(record(reason="instability: physics diverged", status="failed",
+                                          failure_time_s=2.0), failure_kind=FailureKind.SIMULATION)
+    res = insertion_cost(diverged)
+    assert res.failure == "simulation" and res.failure_time_s == 2.0 and res.penalized
+    # the simulator's verdict on the true state is not something the robot sees
+    blocked = dataclasses.replace(record(reason="blocked: gear rests on the shaft top",
+                                         status="failed"), failure_kind=FailureKind.GOAL)
+    assert insertion_cost(blocked).failure == ""

@@ -11,7 +11,13 @@ import numpy as np
 import pytest
 
 from assemblylearn.errors import RecordError
-from assemblylearn.skill.record import SimTruth, TrialRecord, load_trial_record, save_trial_record
+from assemblylearn.skill.record import (
+    FailureKind,
+    SimTruth,
+    TrialRecord,
+    load_trial_record,
+    save_trial_record,
+)
 
 
 def _record(n: int = 50, failed: bool = False) -> TrialRecord:
@@ -28,6 +34,7 @@ def _record(n: int = 50, failed: bool = False) -> TrialRecord:
         status="failed" if failed else "success",
         reason="safety stop: estimated force 41.0 N above 40 N at t=0.049 s" if failed else "",
         failure_time_s=0.049 if failed else None,
+        failure_kind=FailureKind.SAFETY_STOP if failed else None,
         summary={"backend": "sim"}, wall_time_s=0.5)
 
 
@@ -45,7 +52,7 @@ def test_round_trip_is_exact(tmp_path: Path, failed: bool) -> None:
     assert back.truth.final == rec.truth.final
     assert (back.status, back.reason, back.failure_time_s) == (rec.status, rec.reason,
                                                                rec.failure_time_s)
-    assert back.summary == rec.summary
+    assert back.summary == rec.summary and back.failure_kind == rec.failure_kind
     # a real robot's record has no truth, and reads back without one
     robot = dataclasses.replace(rec, truth=None)
     save_trial_record(robot, tmp_path / "robot.h5")

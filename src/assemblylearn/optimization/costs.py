@@ -8,8 +8,10 @@ signals. It never reads the simulator's ground truth: ``engagement_m``, ``axis_e
 
 Failures (paper §V-C): the robot knows that a trial failed when
 
-* its controller stopped it: the record's reason starts with ``safety stop``,
-  ``instability`` or ``timeout`` (``ROBOT_FAILURES``), at ``failure_time_s``;
+* its controller stopped it: the record's ``failure_kind`` is one the robot sees
+  (``safety stop``, ``instability``, ``timeout``: ``ROBOT_FAILURES``), at ``failure_time_s``;
+  a simulator's own trouble (``FailureKind.SIMULATION``) counts as a failure too, labelled
+  ``simulation`` (see ``robot_failure``);
 * or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8),
   at the first sample where it did.
 
@@ -56,7 +58,7 @@ from numpy.typing import NDArray
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.config import InsertionCostConfig, PushCostConfig
 from assemblylearn.robot.rotations import rotvec_error
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.record import FailureKind, TrialRecord
 
 FloatArray = NDArray[np.float64]
 
@@ -73,7 +75,8 @@ class CostResult:
     value: J (to maximise; ≤ 0).
     terms: the raw terms, ``e_xy_m`` (insertion only), ``e_z_m``, ``e_psi_rad``, ``e_f_n``
         and the penalty ``L`` (unitless), each before its gain and reference scale.
-    failure: "" when the robot saw no failure, else one of ``ROBOT_FAILURES`` or
+    failure: "" when the robot saw no failure, else one of ``ROBOT_FAILURES``,
+        ``SIMULATION_FAILURE`` or
         ``EZ_FAILURE``.
     failure_time_s: when the robot saw the failure [s], or None.
     """
@@ -88,8 +91,24 @@ class CostResult:
         return bool(self.failure)
 
 
+SIMULATION_FAILURE = "simulation"
+
+
 def robot_failure(record: TrialRecord) -> str:
-    """The failure the robot itself signalled (one of ``ROBOT_FAILURES``), or ""."""
+    """The failure the cost counts: one the robot itself signalled (one of
+    ``ROBOT_FAILURES``), or ``SIMULATION_FAILURE`` for the simulator's own trouble; "" for
+    none, and for the simulator's verdicts on the true state, which the robot cannot see.
+
+    A simulator event is scored as a failure, so that the optimizer moves away from what
+    made the simulation fail as it would from a reflex, and it is labelled apart from the
+    robot's failures (``CostResult.failure``). Records without a ``failure_kind`` (older
+    ones) are read by their reason's prefix.
+    """
+    kind = record.failure_kind
+    if kind is not None:
+        if kind.robot_sees:
+            return kind.value
+        return SIMULATION_FAILURE if kind is FailureKind.SIMULATION else ""
     m = _ROBOT_FAILURE_RE.match(record.reason or "")
     return m.group(1) if m else ""
 

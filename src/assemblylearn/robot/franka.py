@@ -47,7 +47,7 @@ from assemblylearn.control.impedance import (
 from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.robot import rotations
 from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.record import FailureKind, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
 
 FloatArray = NDArray[np.float64]
@@ -283,6 +283,7 @@ class FrankaBackend:
             xd_pos=sp.pos[idx].copy(), xd_quat=sp.quat[idx].copy(),
             f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
             status="failed" if reason else "success", reason=reason,
+            failure_kind=FailureKind.SAFETY_STOP if reason else None,
             failure_time_s=fail_t,
             summary={"backend": "franka", "robot_ip": self.ip, "law": law,
                      "control_rate_hz": ticks / wall if wall > 0 else 0.0,

@@ -42,7 +42,7 @@ from assemblylearn.sim.scene import (
     scene_xml,
 )
 from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import SimTruth, TrialRecord
+from assemblylearn.skill.record import FailureKind, SimTruth, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, hold
 
 FloatArray = NDArray[np.float64]
@@ -494,12 +494,15 @@ class Simulator:
         final = monitors.assess_final(geo, mon, tcp_pos=xpos[-1], phase_rad=float(phase[-1]),
                                       touching=self.touching())
         status, reason, t_fail = "success", "", None
+        kind: FailureKind | None = None
         if failure is not None:
             status, reason, t_fail = "failed", failure[1], failure[0] * self.dt_s
+            kind = _failure_kind(reason)
         else:
             goal_met, why = self._goal_met(plan, final)
             if not goal_met:
                 status, reason, t_fail = "failed", why, (n_done - 1) * self.dt_s
+                kind = FailureKind.GOAL
         final["shaft_angle_rad"] = float(log_qpos[n_done - 1, self._bearing_qadr])
         return TrialRecord(
             subtask=plan.subtask,
@@ -509,7 +512,7 @@ class Simulator:
             f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],
                                                    plan.setpoint.quat[sl])),
             tau=log_tau[sl].copy(), q=log_qpos[sl, :N_JOINTS].copy(), dq=log_dq[sl].copy(),
-            status=status, reason=reason, failure_time_s=t_fail,
+            status=status, reason=reason, failure_time_s=t_fail, failure_kind=kind,
             summary={"backend": "sim"}, wall_time_s=wall_s,
             truth=SimTruth(q_scene=log_qpos[sl, N_JOINTS:].copy(),
                            engagement_m=monitors.engagement(geo, xpos),
@@ -532,3 +535,19 @@ class Simulator:
             return False, (f"not meshed: seated but tooth phase error "
                            f"{math.degrees(float(final['phase_error_rad'])):.1f}°")
         return False, monitors.why_not_assembled(geo, final)
+
+
+# the simulator's own trouble, which a real arm would not have had (its state cannot be
+# NaN, MuJoCo's solver cannot diverge on it, the gearbox's joints do not jump)
+_SIMULATION_MARKERS = ("MuJoCo warning", "non-finite", "(the shaft)", "(the installed gear)")
+
+
+def _failure_kind(reason: str) -> FailureKind:
+    """The kind of a failure the 1 kHz loop reported (its reason's prefix, and whether it
+    was the simulation's own trouble rather than something the robot saw)."""
+    if any(m in reason for m in _SIMULATION_MARKERS):
+        return FailureKind.SIMULATION
+    for kind in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT):
+        if reason.startswith(kind.value):
+            return kind
+    return FailureKind.SIMULATION

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import enum
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +16,29 @@ from assemblylearn.errors import RecordError
 from assemblylearn.storage import atomic_h5
 
 FloatArray = NDArray[np.float64]
+
+
+class FailureKind(enum.StrEnum):
+    """Who saw a trial fail, and how.
+
+    The robot's own: ``SAFETY_STOP`` (a reflex: the estimated force, a saturated joint
+    torque, libfranka's collision and limit reflexes), ``INSTABILITY`` (its joints jumped or
+    ran beyond their speed limits), ``TIMEOUT``. Not the robot's: ``SIMULATION`` (the
+    simulator's own trouble: MuJoCo's warnings, a non-finite state, a scene joint that
+    jumped; a real arm would not have failed there) and ``GOAL`` (the simulator's verdict on
+    the true state: blocked, off the shaft, not meshed).
+    """
+
+    SAFETY_STOP = "safety stop"
+    INSTABILITY = "instability"
+    TIMEOUT = "timeout"
+    SIMULATION = "simulation"
+    GOAL = "goal"
+
+    @property
+    def robot_sees(self) -> bool:
+        return self in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT)
+
 
 TRIAL_RECORD_SCHEMA = 2  # 1: the simulator's truth as top-level fields (still read)
 _ARRAYS = ("t", "x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq")
@@ -52,6 +76,8 @@ class TrialRecord:
     q, dq: joint positions and speeds, shape (n, 7) [rad, rad/s].
     status: ``success`` or ``failed``; reason: why it failed ("" on success).
     failure_time_s: when the failure was detected, or None.
+    failure_kind: the failure's kind (``FailureKind``), None on success (and in records
+        written before kinds were recorded: ``kind_of`` then reads the reason).
     summary: what the backend reports of its own run (a real arm: control rate, libfranka's
         command success rate, tracking error), JSON-serialisable.
     truth: the simulator's ground truth (``SimTruth``), None from a real robot.
@@ -75,6 +101,7 @@ class TrialRecord:
     summary: dict[str, Any] = field(default_factory=dict)
     wall_time_s: float = 0.0
     truth: SimTruth | None = None
+    failure_kind: FailureKind | None = None
 
     @property
     def succeeded(self) -> bool:
@@ -97,6 +124,7 @@ def save_trial_record(record: TrialRecord, path: str | Path) -> None:
         f.attrs["failure_time_s"] = (np.nan if record.failure_time_s is None
                                      else record.failure_time_s)
         f.attrs["summary_json"] = json.dumps(record.summary)
+        f.attrs["failure_kind"] = "" if record.failure_kind is None else record.failure_kind.value
         f.attrs["wall_time_s"] = record.wall_time_s
         for name in _ARRAYS:
             f.create_dataset(name, data=np.asarray(getattr(record, name)),
@@ -144,7 +172,9 @@ def load_trial_record(path: str | Path) -> TrialRecord:
             truth = SimTruth(**{n: np.asarray(g[n][()]) for n in _TRUTH_ARRAYS},
                              final=json.loads(str(g.attrs["final_json"])))
         ft = float(f.attrs["failure_time_s"])
+        kind = str(f.attrs.get("failure_kind", ""))
         return TrialRecord(
+            failure_kind=FailureKind(kind) if kind else None,
             subtask=str(f.attrs["subtask"]), status=str(f.attrs["status"]),
             reason=str(f.attrs["reason"]), failure_time_s=None if np.isnan(ft) else ft,
             summary=summary, wall_time_s=float(f.attrs["wall_time_s"]), truth=truth, **arrays,
