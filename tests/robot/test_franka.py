@@ -216,3 +216,32 @@ def test_a_skill_executes_on_the_arm_with_its_operator(robot_ip: str) -> None:
     assert res.repetitions[1].reason == "the operator saw it not assembled"
     assert "re-place the parts" in asked[0] and "[y/n]" in asked[1] and asked[2] == asked[1]
     assert res.repetitions[0].layout == {}  # a real cell does not know where the parts are
+
+
+@pytest.mark.slow
+def test_an_optimization_runs_its_trials_on_the_arm(robot_ip: str, tmp_path: Path) -> None:
+    """The chained optimization on the real-robot path: each trial on the arm, the arm
+    moved back to the subtask's start in between (a tiny budget; free space, no gearbox)."""
+    import dataclasses
+
+    from assemblylearn.evaluation.cell import FrankaTrialCell
+    from assemblylearn.evaluation.optimize_skill import optimize_subject
+    from assemblylearn.optimization.config import OptimizationConfig
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.sim.simulator import Simulator
+
+    paper = load_scenario("paper")
+    nominal = scripted_nominal_skill(Simulator(paper.sim_config(), paper.layout.nominal()),
+                                     paper.trial)
+    robot = FrankaBackend(robot_ip, control=paper.control)
+    robot.move_to_joints(robot.q_posture, 2.0)
+    base = OptimizationConfig(optimizer="random", seed=0)
+    cfg = dataclasses.replace(base.with_budgets(2, 2, 3),
+                              push=dataclasses.replace(base.push, budget=3, confirm_candidates=1,
+                                                       confirm_runs=1))
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "opt",
+                           cell=FrankaTrialCell(robot, move_s=2.0))
+    assert res.layout == {}  # the real cell does not know where its parts are
+    assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
+    assert res.trials >= 4 and "insert" in res.parameters

@@ -397,9 +397,14 @@ def optimize(
         help="TOML file with an [optimization] table (ranges, gains, engines, budgets); its "
              "keys replace the scenario's, and options given here replace both.")] = None,
     resume: Annotated[bool, typer.Option(help="Continue a killed optimization.")] = False,
+    backend: Annotated[str, typer.Option(
+        help="sim (the simulated cell) or franka (a real arm at --robot-ip: it moves back to "
+             "each subtask's start between trials).")] = "sim",
+    robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
+    = None,
     as_json: JsonOpt = False,
 ) -> None:
-    """Optimize insertion (two stages) and pushing by trials on the simulated cell."""
+    """Optimize insertion (two stages) and pushing by trials on the simulated cell or an arm."""
     import dataclasses
 
     from rich.progress import BarColumn, Progress, TextColumn
@@ -412,6 +417,10 @@ def optimize(
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
 
+    if backend not in ("sim", "franka"):
+        _fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
+    if backend == "franka" and not robot_ip:
+        _fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
     try:
         triple = None if budget is None else _int_triple(budget)
@@ -454,9 +463,18 @@ def optimize(
                 bar.update(task, completed=offsets[stage] + p.n_done,
                            description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
+            trial_cell = None
+            if backend == "franka":
+                from assemblylearn.evaluation.cell import FrankaTrialCell
+                from assemblylearn.robot.franka import FrankaBackend
+
+                robot = FrankaBackend(str(robot_ip), control=sc.control)
+                _ask_operator("place the parts for autonomous work, keep clear of the arm, "
+                              "then press Enter")
+                trial_cell = FrankaTrialCell(robot)
             res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
                                    cfg=cfg, directory=rd.optimization(subject), resume=resume,
-                                   progress=progress)
+                                   progress=progress, cell=trial_cell)
         save_optimized_parameters(rd.skill(subject), res.parameters,
                                   {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
                                    "best": {k: v.best_value for k, v in res.stages.items()},

@@ -42,6 +42,88 @@ class Cell(Protocol):
         ...
 
 
+class TrialCell(Protocol):
+    """What an optimization needs from the world: one backend whose subtask trials each
+    start where the subtask starts.
+
+    checkpoint / restore: remember the state a subtask starts from, and bring the cell back
+        to it (simulator: its state; robot: a joint motion back, the gear held).
+    before_push: set up the installed gear for a pushing trial with ``params``.
+    layout: what is known of where the parts are (empty on a real cell).
+    """
+
+    backend: Backend
+    layout: dict[str, float]
+
+    def checkpoint(self) -> object: ...
+
+    def restore(self, token: object) -> None: ...
+
+    def before_push(self, params: dict[str, float]) -> None: ...
+
+
+class SimTrialCell:
+    """The simulated cell at a subject's optimization layout. Each pushing trial meets the
+    installed gear at a tooth phase drawn from its parameters, as a real cell leaves it
+    wherever the last push turned it (so that a resumed trial sees the same phase)."""
+
+    def __init__(self, scenario: object, layout: object) -> None:
+        from assemblylearn.sim.layout import Layout
+        from assemblylearn.sim.scenario import Scenario
+        from assemblylearn.sim.simulator import Simulator
+
+        if not isinstance(scenario, Scenario) or not isinstance(layout, Layout):
+            raise TypeError("SimTrialCell needs a Scenario and a Layout")
+        self.sim = Simulator(scenario.sim_config(), layout)
+        self.backend: Backend = self.sim
+        self.pitch_rad = scenario.scene.gear.pitch_angle_rad
+        self.layout = {"x_m": layout.x_m, "y_m": layout.y_m, "psi_rad": layout.psi_rad,
+                       "tooth_phase_rad": layout.tooth_phase_rad}
+
+    def checkpoint(self) -> object:
+        return self.sim.snapshot()
+
+    def restore(self, token: object) -> None:
+        self.sim.restore(token)  # type: ignore[arg-type]
+
+    def before_push(self, params: dict[str, float]) -> None:
+        self.sim.set_tooth_phase(phase_of(params, self.pitch_rad))
+
+
+class FrankaTrialCell:
+    """A real arm: a trial's start is its joint configuration, which the arm moves back to
+    between trials (lifting the held gear off the shaft); the installed gear stays where
+    the last push left it."""
+
+    def __init__(self, backend: object, *, move_s: float = 4.0) -> None:
+        from assemblylearn.robot.franka import FrankaBackend
+
+        if not isinstance(backend, FrankaBackend):
+            raise TypeError(f"FrankaTrialCell needs a FrankaBackend, got {type(backend).__name__}")
+        self.robot = backend
+        self.backend: Backend = backend
+        self.move_s = move_s
+        self.layout: dict[str, float] = {}
+
+    def checkpoint(self) -> object:
+        return self.robot.joint_positions()
+
+    def restore(self, token: object) -> None:
+        self.robot.move_to_joints(np.asarray(token, dtype=float), self.move_s)
+
+    def before_push(self, params: dict[str, float]) -> None:
+        """Nothing to do: the real installed gear is where it is."""
+
+
+def phase_of(params: dict[str, float], pitch_rad: float) -> float:
+    """A tooth phase in [-pitch/2, pitch/2) that depends only on the trial's parameters."""
+    import hashlib
+
+    text = ",".join(f"{k}={params[k]!r}" for k in sorted(params))
+    u = int(hashlib.sha256(text.encode()).hexdigest()[:12], 16) / 16**12
+    return (u - 0.5) * pitch_rad
+
+
 class SimCell:
     """The simulated cell of one subject of a scenario (see the module docstring)."""
 

@@ -6,10 +6,13 @@ pose, K_z, wiggle α, at stage 2's x, y, ψ) → the optimized skill, saved besi
 nominal one. The approach is executed,
 not optimized, as in the paper.
 
-Every trial starts where its subtask starts: the robot returns there after each trial
-(the simulator restores the state it had), except the installed gear, which a real
-cell leaves wherever the previous push turned it: each pushing trial meets it at a tooth
-phase drawn from the trial's parameters (so a resumed trial sees the same phase).
+The trials run on a ``TrialCell`` (``evaluation.cell``; by default the simulated cell at the
+subject's optimization layout) and never name a simulator. Every trial starts where its
+subtask starts: the cell returns there after each trial (the simulator restores the state it
+had; a real arm moves back to the joint configuration), except the installed gear, which a
+real cell leaves wherever the previous push turned it: in the simulator each pushing trial
+meets it at a tooth phase drawn from the trial's parameters (so a resumed trial sees the
+same phase).
 
 Every stage's first trial is the skill the robot already has: the nominal parameters
 (stage 1: the learned final pose; stage 2: stage 1's result with the learned depth and
@@ -31,7 +34,6 @@ are not run again.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.cell import SimTrialCell, TrialCell
 from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.optimization.config import OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
@@ -61,7 +64,6 @@ from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStor
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
-from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
@@ -77,28 +79,24 @@ def optimization_layout(scenario: Scenario, seed: int, subject: int) -> Layout:
     return scenario.execution_layout(seed, subject, OPTIMIZATION_REPETITION)
 
 
-def _phase_of(params: dict[str, float], pitch_rad: float) -> float:
-    """A tooth phase in [-pitch/2, pitch/2) that depends only on the trial's parameters."""
-    text = ",".join(f"{k}={params[k]!r}" for k in sorted(params))
-    u = int(hashlib.sha256(text.encode()).hexdigest()[:12], 16) / 16**12
-    return (u - 0.5) * pitch_rad
-
-
 class SubjectOptimization:
-    """The simulated cell of one subject at its optimization layout, and the objectives."""
+    """One subject's cell (by default the simulated one at its optimization layout) and
+    the objectives, which run on the cell's backend and never name a simulator."""
 
     def __init__(self, scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
-                 cfg: OptimizationConfig) -> None:
+                 cfg: OptimizationConfig, cell: TrialCell | None = None) -> None:
         self.scenario, self.nominal, self.cfg = scenario, nominal, cfg
-        self.sim = Simulator(scenario.sim_config(), optimization_layout(scenario, seed, subject))
+        self.cell: TrialCell = cell or SimTrialCell(scenario,
+                                                    optimization_layout(scenario, seed, subject))
+        self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
         self.skill = Skill(nominal=nominal)
-        approach = run_skill(self.skill, self.sim, default_stiffness=self.k_default,
+        approach = run_skill(self.skill, self.backend, default_stiffness=self.k_default,
                              subtasks=["approach"])
         if not approach[-1].succeeded:
             raise OptimizationError(f"subject {subject}: the nominal approach failed "
                                     f"({approach[-1].reason}); nothing to optimize from")
-        self.insert_start = self.sim.snapshot()
+        self.insert_start = self.cell.checkpoint()
         self.insert_final = nominal["insert"].final_pose  # x, y, z, φ, θ, ψ
         self.push_final = nominal["push"].final_pose
 
@@ -126,35 +124,33 @@ class SubjectOptimization:
 
     # --------------------------------------------------------------- objectives
     def insert_objective(self, params: dict[str, float]) -> TrialOutcome:
-        self.sim.restore(self.insert_start)
+        self.cell.restore(self.insert_start)
         skill = self.skill.with_parameters("insert", self.insert_parameters(params))
-        rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+        rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
         return outcome_from_record(rec, lambda r: insertion_cost(r, self.cfg.insertion_cost))
 
-    def push_start(self, insert_best: dict[str, float]) -> tuple[np.ndarray, str]:
+    def push_start(self, insert_best: dict[str, float]) -> tuple[object, str]:
         """The state after the best insertion, where every pushing trial starts, and ""
         or the failure the robot saw in that insertion (its safety stop, or e_z over the
         threshold: what its cost calls a failure; the simulator's verdict is not read)."""
-        self.sim.restore(self.insert_start)
+        self.cell.restore(self.insert_start)
         skill = self.skill.with_parameters("insert", self.insert_parameters(insert_best))
-        rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+        rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
         cost = insertion_cost(rec, self.cfg.insertion_cost)
         if cost.failure == EZ_FAILURE:
-            return self.sim.snapshot(), f"{EZ_FAILURE} at t={cost.failure_time_s:.3f} s"
+            return self.cell.checkpoint(), f"{EZ_FAILURE} at t={cost.failure_time_s:.3f} s"
         # a failure of the robot's own (safety stop, instability, timeout) is its reason
-        return self.sim.snapshot(), rec.reason if cost.failure else ""
+        return self.cell.checkpoint(), rec.reason if cost.failure else ""
 
-    def push_objective(self, start: np.ndarray, insert_best: dict[str, float]
+    def push_objective(self, start: object, insert_best: dict[str, float]
                        ) -> Callable[[dict[str, float]], TrialOutcome]:
-        pitch = self.scenario.scene.gear.pitch_angle_rad
-
         def objective(params: dict[str, float]) -> TrialOutcome:
-            self.sim.restore(start)
-            self.sim.set_tooth_phase(_phase_of(params, pitch))
+            self.cell.restore(start)
+            self.cell.before_push(params)
             skill = self.skill.with_parameters("push", self.push_parameters(params, insert_best))
-            rec = run_skill(skill, self.sim, default_stiffness=self.k_default,
+            rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                             subtasks=["push"])[-1]
             return outcome_from_record(rec, lambda r: pushing_cost(
                 r, self.cfg.push_cost, home_z_m=float(self.push_final[2])))
@@ -262,14 +258,14 @@ def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, 
 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                      cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
-                     progress: Callable[[str, LoopProgress], None] | None = None
-                     ) -> OptimizationSummary:
+                     progress: Callable[[str, LoopProgress], None] | None = None,
+                     cell: TrialCell | None = None) -> OptimizationSummary:
     """Run the three optimizations and the push's confirmation; returns per stage the
     trials' costs and the trial it returns (the robot's successes ranked by
     ``cfg.recommend``; the push: its most often confirmed candidate), and the optimized
     parameters per subtask (``insert``, ``push``)."""
     directory = Path(directory)
-    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
+    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg, cell=cell)
     xf = opt.insert_final
     results: dict[str, OptimizationResult] = {}
     moved: dict[str, list[str]] = {}
@@ -372,7 +368,7 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
                                 n_resumed=r.n_resumed, n_rerun=r.n_rerun)
                 for s, r in results.items()},
         trials=sum(len(r.trials) for r in results.values()),
-        layout=dataclasses.asdict(opt.sim.layout))
+        layout=dict(opt.cell.layout))
 
 
 def _best(result: OptimizationResult, stage: str) -> dict[str, float]:
