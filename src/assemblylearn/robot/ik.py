@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.robot import rotations
-from assemblylearn.robot.panda import N_JOINTS, Q_MAX_RAD, Q_MIN_RAD, Q_READY_RAD
+from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD
 
 FloatArray = NDArray[np.float64]
 
@@ -37,6 +37,7 @@ def solve_tcp_ik(model: mujoco.MjModel, pos: FloatArray, quat_wxyz: FloatArray, 
     ready pose in the null space so the solution stays in the arm's usual posture.
     """
     data = mujoco.MjData(model)
+    q_min, q_max = np.asarray(model.jnt_range[:N_JOINTS]).T.copy()  # the arm's own (Panda, FR3)
     q = np.array(Q_READY_RAD if q_start is None else q_start, dtype=float)
     sid = model.site(site).id
     jac = np.zeros((6, model.nv))
@@ -57,12 +58,12 @@ def solve_tcp_ik(model: mujoco.MjModel, pos: FloatArray, quat_wxyz: FloatArray, 
         dq = j.T @ np.linalg.solve(jjt, err)
         null = np.eye(N_JOINTS) - np.linalg.pinv(j) @ j
         dq += null @ (0.1 * (Q_READY_RAD - q))
-        q = np.clip(q + dq, Q_MIN_RAD, Q_MAX_RAD)
+        q = np.clip(q + dq, q_min, q_max)
     data.qpos[:N_JOINTS] = q
     mujoco.mj_kinematics(model, data)
     quat = rotations.matrix_to_quat_wxyz(data.site_xmat[sid].reshape(3, 3))
     pe = float(np.linalg.norm(np.asarray(pos) - data.site_xpos[sid]))
     re = float(np.linalg.norm(rotations.rotvec_error(quat, target_q)))
     margin = 1e-3
-    within = bool(np.all(q > Q_MIN_RAD + margin) and np.all(q < Q_MAX_RAD - margin))
+    within = bool(np.all(q > q_min + margin) and np.all(q < q_max - margin))
     return IKResult(q, pe, re, pe < 1e-4 and re < 1e-3, within)

@@ -77,6 +77,70 @@ HAND_COM_M = (-0.01, 0.0, 0.03)
 HAND_DIAGINERTIA = (0.001, 0.0025, 0.0017)
 HAND_YAW_RAD = -math.pi / 4  # the Franka Hand is mounted turned -45° about the flange z axis
 ARMATURE_KG_M2 = 0.1
+# The Franka Research 3 (FR3), which libfranka >= 0.10 serves. Its kinematics are the
+# Panda's (the same modified-DH table and flange); its joint position limits and speed limits
+# are those of the FCI documentation's FR3 page, torque limits as the Panda's. Its link
+# inertials are franka_description's (its fr3 model; centre of mass, principal axes as a
+# quaternion wxyz, principal moments), in the same DH link frames.
+FR3_Q_MIN_RAD = np.array([-2.7437, -1.7837, -2.9007, -3.0421, -2.8065, 0.5445, -3.0159])
+FR3_Q_MAX_RAD = np.array([2.7437, 1.7837, 2.9007, -0.1518, 2.8065, 4.5169, 3.0159])
+FR3_DQ_MAX_RAD_S = np.array([2.62, 2.62, 2.62, 2.62, 5.26, 4.18, 5.26])
+FR3_LINK_INERTIALS: tuple[tuple[float, tuple[float, float, float], tuple[float, float, float, float],
+                                tuple[float, float, float]], ...] = (
+    (2.92747, (4.128e-07, -0.0181251, -0.0386036), (0.998098, -0.0605364, 0.00380499, 0.0110109),
+     (0.0239286, 0.0227246, 0.00610634)),
+    (2.93554, (0.00318289, -0.0743222, 0.00881461), (0.502599, 0.584437, -0.465998, 0.434366),
+     (0.0629567, 0.0411924, 0.0246371)),
+    (2.2449, (0.0407016, -0.00482006, -0.0289731), (0.921025, -0.244161, 0.155272, 0.260745),
+     (0.0267409, 0.0189869, 0.0171587)),
+    (2.6156, (-0.0459101, 0.0630493, -0.00851879), (0.438018, 0.803311, 0.00937812, 0.403414),
+     (0.05139, 0.0372717, 0.0160047)),
+    (2.32712, (-0.00160396, 0.0292536, -0.0972966), (0.919031, 0.125604, 0.0751531, -0.366003),
+     (0.0579335, 0.0449144, 0.0130634)),
+    (1.81704, (0.0597131, -0.0410295, -0.0101693), (0.621301, 0.552665, 0.510011, 0.220081),
+     (0.0175039, 0.0161123, 0.00193529)),
+    (0.627143, (0.00452258, 0.00862619, -0.0161633), (0.727579, 0.0978688, -0.24906, 0.63168),
+     (0.000223836, 0.000223642, 5.64132e-07)),
+)
+
+
+@dataclass(frozen=True)
+class ArmSpec:
+    """One arm's facts: joint limits [rad, rad/s, N·m] and each link's inertial as MJCF
+    attributes (``mass``, ``pos`` and either ``fullinertia`` or ``quat`` + ``diaginertia``)."""
+
+    name: str
+    q_min_rad: np.ndarray
+    q_max_rad: np.ndarray
+    dq_max_rad_s: np.ndarray
+    tau_max_nm: np.ndarray
+    link_inertials: tuple[str, ...]
+
+
+def _full(mass: float, com: tuple[float, ...], inertia: tuple[float, ...]) -> str:
+    return f'mass="{mass}" pos="{_fmt(com)}" fullinertia="{_fmt(inertia)}"'
+
+
+def _principal(mass: float, com: tuple[float, ...], quat: tuple[float, ...],
+               diag: tuple[float, ...]) -> str:
+    return f'mass="{mass}" pos="{_fmt(com)}" quat="{_fmt(quat)}" diaginertia="{_fmt(diag)}"'
+
+
+ARMS: dict[str, ArmSpec] = {}
+
+
+def arm_spec(name: str) -> ArmSpec:
+    """The arm called ``name`` (``panda`` or ``fr3``)."""
+    if not ARMS:
+        ARMS["panda"] = ArmSpec("panda", Q_MIN_RAD, Q_MAX_RAD, DQ_MAX_RAD_S, TAU_MAX_NM,
+                                tuple(_full(*li) for li in LINK_INERTIALS))
+        ARMS["fr3"] = ArmSpec("fr3", FR3_Q_MIN_RAD, FR3_Q_MAX_RAD, FR3_DQ_MAX_RAD_S, TAU_MAX_NM,
+                              tuple(_principal(*li) for li in FR3_LINK_INERTIALS))
+    if name not in ARMS:
+        raise ValueError(f"robot must be one of {sorted(ARMS)}, got {name!r}")
+    return ARMS[name]
+
+
 # MuJoCo models dry friction as a soft constraint that lets a joint creep under torques
 # below the friction; the stiffest stable reference keeps the creep negligible.
 DRY_FRICTION = 'solreffriction="0.002 1" solimpfriction="0.99 0.999 0.001"'
@@ -90,18 +154,26 @@ class PandaConfig:
     damping_nms: viscous joint friction per joint [N·m·s/rad] (truth only).
     tcp_offset_m: TCP distance beyond the flange along its z axis [m]; at the gear's
         bottom face for the gearbox scene.
+    robot: ``panda`` or ``fr3`` (``arm_spec``): the same kinematics, their own limits and
+        link inertials.
     """
 
     frictionloss_nm: float = 0.0
     damping_nms: float = 0.0
     tcp_offset_m: float = 0.11
     armature_kg_m2: float = ARMATURE_KG_M2
+    robot: str = "panda"
+
+    @property
+    def arm(self) -> ArmSpec:
+        return arm_spec(self.robot)
 
     def __post_init__(self) -> None:
         require(self.frictionloss_nm >= 0, f"frictionloss_nm must be >= 0, got {self.frictionloss_nm}")
         require(self.damping_nms >= 0, f"damping_nms must be >= 0, got {self.damping_nms}")
         require(0 < self.tcp_offset_m < 0.5, f"tcp_offset_m must be in (0, 0.5), got {self.tcp_offset_m}")
         require(self.armature_kg_m2 >= 0, f"armature_kg_m2 must be >= 0, got {self.armature_kg_m2}")
+        require(self.robot in ("panda", "fr3"), f"robot must be 'panda' or 'fr3', got {self.robot!r}")
 
 
 def _fmt(values: object) -> str:
@@ -136,15 +208,15 @@ def panda_mjcf_body(cfg: PandaConfig, *, tool_xml: str = "", prefix: str = "") -
     for a, d, alpha in DH_MODIFIED:
         pos = (a, -math.sin(alpha) * d, math.cos(alpha) * d)
         poses.append((pos, _rotx_quat(alpha)))
+    arm = cfg.arm
     for i in range(N_JOINTS):
         pos, quat = poses[i]
-        mass, com, inertia = LINK_INERTIALS[i]
         child_pos = poses[i + 1][0] if i + 1 < N_JOINTS else (0.0, 0.0, FLANGE_D_M)
         parts.append(f'<body name="{prefix}link{i + 1}" pos="{_fmt(pos)}" quat="{_fmt(quat)}">')
-        parts.append(f'<inertial mass="{mass}" pos="{_fmt(com)}" fullinertia="{_fmt(inertia)}"/>')
+        parts.append(f"<inertial {arm.link_inertials[i]}/>")
         parts.append(
             f'<joint name="{prefix}joint{i + 1}" axis="0 0 1" '
-            f'range="{Q_MIN_RAD[i]:.6g} {Q_MAX_RAD[i]:.6g}" armature="{cfg.armature_kg_m2:.6g}" '
+            f'range="{arm.q_min_rad[i]:.6g} {arm.q_max_rad[i]:.6g}" armature="{cfg.armature_kg_m2:.6g}" '
             f'frictionloss="{cfg.frictionloss_nm:.6g}" damping="{cfg.damping_nms:.6g}" '
             f'{DRY_FRICTION}/>'
         )

@@ -57,6 +57,7 @@ class Scenario:
     # where subjects teach: "sampled" (each subject at a layout drawn from [layout]) or
     # "nominal" (all at the nominal layout; execution then happens elsewhere)
     teach_layout: str = "sampled"
+    robot: str = "panda"
     scene: GearboxConfig = field(default_factory=GearboxConfig)
     layout: LayoutSampling = field(default_factory=LayoutSampling)
     mismatch: MismatchConfig = field(default_factory=MismatchConfig)
@@ -69,6 +70,8 @@ class Scenario:
     optimization: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        require(self.robot in ("panda", "fr3"),
+                f"robot must be 'panda' or 'fr3', got {self.robot!r}")
         require(self.teach_layout in ("sampled", "nominal"),
                 f"teach_layout must be 'sampled' or 'nominal', got {self.teach_layout!r}")
         require(0.05 <= self.tcp_offset_m <= 0.3,
@@ -76,7 +79,8 @@ class Scenario:
 
     def sim_config(self) -> SimConfig:
         return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
-                         monitors=self.monitors, tcp_offset_m=self.tcp_offset_m)
+                         monitors=self.monitors, tcp_offset_m=self.tcp_offset_m,
+                         robot=self.robot)
 
     def uncertainty(self) -> str:
         """What the robot does not know about where the parts are at execution, in words

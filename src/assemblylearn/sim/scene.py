@@ -554,7 +554,7 @@ def controller_model_xml(cfg: GearboxConfig, panda: PandaConfig, *, gear_mass_kg
     """
     model_panda = PandaConfig(frictionloss_nm=0.0, damping_nms=0.0,
                               tcp_offset_m=panda.tcp_offset_m,
-                              armature_kg_m2=panda.armature_kg_m2)
+                              armature_kg_m2=panda.armature_kg_m2, robot=panda.robot)
     _, gear_body = gear_tool_xml(cfg, mass_kg=gear_mass_kg,
                                  tcp_offset_m=panda.tcp_offset_m, collide=False)
     return (

@@ -30,7 +30,7 @@ from assemblylearn.control.impedance import (
 from assemblylearn.errors import LayoutError
 from assemblylearn.robot import rotations
 from assemblylearn.robot.ik import solve_tcp_ik
-from assemblylearn.robot.panda import DQ_MAX_RAD_S, N_JOINTS, Q_READY_RAD, TAU_MAX_NM, PandaConfig
+from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD, PandaConfig, arm_spec
 from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.hand import HandPlan
 from assemblylearn.sim.layout import Layout
@@ -83,6 +83,7 @@ class SimConfig:
     control: ImpedanceConfig = field(default_factory=ImpedanceConfig)
     monitors: MonitorConfig = field(default_factory=MonitorConfig)
     tcp_offset_m: float = 0.11
+    robot: str = "panda"
 
 
 SCENE_SPEED_LIMIT_RAD_S = 50.0  # a hand-turned shaft or meshed gear never spins this fast
@@ -98,11 +99,11 @@ def pose_error(pos: FloatArray, quat: FloatArray, pos_d: FloatArray, quat_d: Flo
 
 
 def _truth_panda(cfg: SimConfig) -> PandaConfig:
-    """The simulated arm: the Panda with the joint friction the controller does not know."""
+    """The simulated arm (Panda or FR3) with the joint friction the controller does not know."""
     mm = cfg.mismatch
     return PandaConfig(frictionloss_nm=mm.joint_frictionloss_nm if mm.enabled else 0.0,
                        damping_nms=mm.joint_damping_nms if mm.enabled else 0.0,
-                       tcp_offset_m=cfg.tcp_offset_m)
+                       tcp_offset_m=cfg.tcp_offset_m, robot=cfg.robot)
 
 
 def truth_scene_xml(cfg: SimConfig, layout: Layout) -> str:
@@ -122,6 +123,7 @@ class Simulator:
         mm = cfg.mismatch
         on = mm.enabled
         truth_panda = _truth_panda(cfg)
+        self._arm = arm_spec(cfg.robot)
         gear_mass = cfg.scene.gear.mass_kg
         believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
         self.model = mujoco.MjModel.from_xml_string(truth_scene_xml(cfg, layout))
@@ -143,7 +145,7 @@ class Simulator:
                                         if s is not None])
         # the most any joint may move in one step: the arm twice its speed limit, the
         # gearbox's shaft and installed gear SCENE_SPEED_LIMIT
-        self._max_jump = np.concatenate([2.0 * DQ_MAX_RAD_S, np.full(
+        self._max_jump = np.concatenate([2.0 * self._arm.dq_max_rad_s, np.full(
             self.model.nq - N_JOINTS, SCENE_SPEED_LIMIT_RAD_S)]) * self.dt_s
         # the compiled loop (MuJoCo's C API from Numba) or the same loop on the bindings
         self.compiled_loop = True
@@ -384,7 +386,7 @@ class Simulator:
         sat_run = np.zeros(N_JOINTS, dtype=np.int64)
         sat_limit = max(1, round(mon.saturation_time_s / self.dt_s))
         reflex_args = (np.ascontiguousarray(stiff, dtype=np.float64), mon.safety_force_n,
-                       TAU_MAX_NM, DQ_MAX_RAD_S, sat_run, sat_limit, self._max_jump)
+                       self._arm.tau_max_nm, self._arm.dq_max_rad_s, sat_run, sat_limit, self._max_jump)
         warn0 = self._warn_at_start = [w.number for w in d.warning]
         check = mon.check_interval_steps
         failure: tuple[int, str] | None = None
@@ -436,7 +438,7 @@ class Simulator:
                     dc.site_xpos[self._ctcp], dc.site_xmat[self._ctcp], sp.pos, in_qinv, sp.vel,
                     hp, tremor, state, plan.joint_damping_nms, self.dt_s, d.ctrl,
                     d.xfrc_applied[gear], d.xipos[gear], log_x, d.qpos, log_tau, log_qpos,
-                    log_dq, DQ_MAX_RAD_S, max_jump)
+                    log_dq, self._arm.dq_max_rad_s, max_jump)
                 if code != fastloop.OK:
                     failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
                                                        sp, np.zeros(6), 1))
@@ -461,7 +463,7 @@ class Simulator:
                     f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s")
         if code == fastloop.SATURATION:
             return (f"safety stop: joint {joint + 1} torque saturated at "
-                    f"{TAU_MAX_NM[joint]:.0f} N·m for {sat_limit * self.dt_s * 1000:.0f} ms "
+                    f"{self._arm.tau_max_nm[joint]:.0f} N·m for {sat_limit * self.dt_s * 1000:.0f} ms "
                     f"at t={t:.3f} s")
         if code == fastloop.JUMP:
             warn = self._warnings_since(self._warn_at_start, i)
@@ -471,7 +473,8 @@ class Simulator:
                     + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"))
         if code == fastloop.SPEED:
             return (f"instability: joint {joint + 1} speed {abs(log_dq[i, joint]):.2f} rad/s "
-                    f"beyond the Panda's {DQ_MAX_RAD_S[joint]:.2f} rad/s at t={t:.3f} s")
+                    f"beyond the {self._arm.name.upper() if self._arm.name == 'fr3' else 'Panda'}'s "
+                    f"{self._arm.dq_max_rad_s[joint]:.2f} rad/s at t={t:.3f} s")
         return f"instability: non-finite joint state or torque at t={t:.3f} s"
 
     def _warnings_since(self, warn0: list[int], i: int) -> tuple[int, str] | None:
