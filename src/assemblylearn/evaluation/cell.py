@@ -46,6 +46,8 @@ class TrialCell(Protocol):
     """What an optimization needs from the world: one backend whose subtask trials each
     start where the subtask starts.
 
+    prepare: bring the robot near the skill's start pose before the first subtask
+        (simulator: it starts there; robot: a slow move).
     checkpoint / restore: remember the state a subtask starts from, and bring the cell back
         to it (simulator: its state; robot: a joint motion back, the gear held).
     before_push: set up the installed gear for a pushing trial with ``params``.
@@ -54,6 +56,8 @@ class TrialCell(Protocol):
 
     backend: Backend
     layout: dict[str, float]
+
+    def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None: ...
 
     def checkpoint(self) -> object: ...
 
@@ -80,6 +84,9 @@ class SimTrialCell:
         self.layout = {"x_m": layout.x_m, "y_m": layout.y_m, "psi_rad": layout.psi_rad,
                        "tooth_phase_rad": layout.tooth_phase_rad}
 
+    def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
+        """The simulated arm starts at the layout's start pose."""
+
     def checkpoint(self) -> object:
         return self.sim.snapshot()
 
@@ -104,6 +111,9 @@ class FrankaTrialCell:
         self.backend: Backend = backend
         self.move_s = move_s
         self.layout: dict[str, float] = {}
+
+    def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
+        self.robot.move_to_pose(start_pos, start_quat, duration_s=max(self.move_s, 3.0))
 
     def checkpoint(self) -> object:
         return self.robot.joint_positions()

@@ -91,6 +91,8 @@ class SubjectOptimization:
         self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
         self.skill = Skill(nominal=nominal)
+        start = self.skill.setpoint("approach")
+        self.cell.prepare(start.pos[0], start.quat[0])
         approach = run_skill(self.skill, self.backend, default_stiffness=self.k_default,
                              subtasks=["approach"])
         if not approach[-1].succeeded:
