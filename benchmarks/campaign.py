@@ -81,7 +81,7 @@ def main() -> int:
 
 def _rate(r: dict[str, Any], method: str) -> str:
     lo, hi = r[f"{method}_success_ci"]
-    return f"{100 * r[f'{method}_success_rate']:.1f} ({100 * lo:.0f}–{100 * hi:.0f})"
+    return f"{100 * r[f'{method}_success_rate']:.1f} % ({100 * lo:.0f}–{100 * hi:.0f})"
 
 
 def _run_one(cfg: CampaignConfig, out_root: Path | None, workers: int) -> CampaignSummary:
@@ -109,8 +109,8 @@ def _print_one(res: dict[str, Any], workers: int, quick: bool) -> None:
           f"parallel efficiency {busy / (workers * res['wall_time_s']):.2f}")
     for step, sec in sorted(steps.items(), key=lambda kv: -kv[1]):
         print(f"  {step:18s} {sec:8.0f} s  {100 * sec / busy:5.1f} %")
-    print(f"  HMM    {_rate(res, 'hmm')} %")
-    print(f"  HMM+BO {_rate(res, 'hmm_bo')} %")
+    print(f"  HMM    {_rate(res, 'hmm')}")
+    print(f"  HMM+BO {_rate(res, 'hmm_bo')}")
 
 
 if __name__ == "__main__":

@@ -19,12 +19,17 @@ import time
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
 
 
-def die_with_parent() -> None:
-    """Make this process end when its parent does (call it first thing in a worker)."""
-    parent = os.getppid()
+def die_with_parent(parent: int | None = None) -> None:
+    """Make this process end when its parent does (call it first thing in a worker).
+
+    parent: the parent's PID as the parent saw it (``initargs=(os.getpid(),)``): read in the
+        worker it would already be 1 if the parent died before this ran.
+    """
+    parent = os.getppid() if parent is None else parent
     if sys.platform.startswith("linux"):
         libc = ctypes.CDLL(None, use_errno=True)
         if libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0) == 0:
+            # the kernel only signals deaths after the call: check the one before it
             if os.getppid() != parent:  # the parent died before the call
                 os._exit(1)
             return

@@ -312,3 +312,10 @@ def test_execute_backend_options(tmp_path: Path) -> None:
             says=("--backend franka needs --robot-ip",))
     refused("execute", tmp_path, "--subject", "00", "--backend", "ros",
             says=("--backend must be 'sim' or 'franka'",))
+
+
+def test_demos_record_refuses_its_output_before_anyone_teaches(demos_file: Path) -> None:
+    # the subject file holds subject 04: refused before connecting to any robot
+    refused("demos", "record", "--robot-ip", "127.0.0.9", "--subject", "05", "--subtask",
+            "insert", "--seconds", "1", "--countdown", "0", "--out", demos_file,
+            says=("--out", "subject 04's demonstrations, not 05's"))

@@ -108,3 +108,12 @@ def test_a_record_written_before_the_truth_was_separate_still_reads(tmp_path: Pa
     back = load_trial_record(path)
     assert back.truth is not None and back.truth.final == rec.truth.final
     assert np.array_equal(back.truth.engagement_m, rec.truth.engagement_m)
+
+
+def test_an_unknown_failure_kind_is_a_clear_error(tmp_path: Path) -> None:
+    path = tmp_path / "r.h5"
+    save_trial_record(_record(failed=True), path)
+    with h5py.File(path, "a") as f:
+        f.attrs["failure_kind"] = "gremlins"
+    with pytest.raises(RecordError, match="failure_kind 'gremlins'"):
+        load_trial_record(path)

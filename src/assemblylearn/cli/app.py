@@ -318,6 +318,15 @@ def demos_record(
     if subtask not in SUBTASKS:
         _fail(f"--subtask must be one of {', '.join(SUBTASKS)}, got {subtask!r}")
     check_output(out, "--out", suffixes=(".h5", ".hdf5"))
+    if out.exists():  # refuse before the person teaches, not after
+        from assemblylearn.demos.storage import read_demonstrations
+
+        old = read_demonstrations(out)
+        if old and old[0].subject != subject:
+            _fail(f"--out {out}: holds subject {old[0].subject}'s demonstrations, not {subject}'s")
+        if any(d.subtask == subtask and d.rate_hz != 1000.0 for d in old):
+            _fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
+                  "a recording on the arm has")
     robot = FrankaBackend(robot_ip)
     for k in range(countdown, 0, -1):
         err_console.print(f"recording {subtask} in {k} s: take the arm", markup=False)
@@ -452,6 +461,15 @@ def optimize(
         if missing:
             raise AssemblyLearnError(f"{rd.skill(subject)}: the skill lacks subtask(s) {missing}")
         total = b1 + b2 + b3
+        trial_cell = None
+        if backend == "franka":  # before the progress bar, which would redraw over the prompt
+            from assemblylearn.evaluation.cell import FrankaTrialCell
+            from assemblylearn.robot.franka import FrankaBackend
+
+            robot = FrankaBackend(str(robot_ip), control=sc.control)
+            _ask_operator("place the parts for autonomous work, keep clear of the arm, "
+                          "then press Enter")
+            trial_cell = FrankaTrialCell(robot)
         with Progress(TextColumn("{task.description}"), BarColumn(),
                       TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
                       console=err_console, transient=as_json) as bar:
@@ -463,15 +481,6 @@ def optimize(
                 bar.update(task, completed=offsets[stage] + p.n_done,
                            description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
-            trial_cell = None
-            if backend == "franka":
-                from assemblylearn.evaluation.cell import FrankaTrialCell
-                from assemblylearn.robot.franka import FrankaBackend
-
-                robot = FrankaBackend(str(robot_ip), control=sc.control)
-                _ask_operator("place the parts for autonomous work, keep clear of the arm, "
-                              "then press Enter")
-                trial_cell = FrankaTrialCell(robot)
             res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
                                    cfg=cfg, directory=rd.optimization(subject), resume=resume,
                                    progress=progress, cell=trial_cell)
@@ -663,6 +672,16 @@ def execute(
                 shutil.rmtree(old, ignore_errors=True)
             else:
                 os.replace(staging, out)
+        except BaseException:
+            # an execution stopped half-way (a reflex on the arm, Ctrl-C) keeps what it recorded
+            if staging.exists() and any(staging.iterdir()):
+                k = 1
+                while out.with_name(f"{skill}.partial-{k}").exists():
+                    k += 1
+                os.replace(staging, out.with_name(f"{skill}.partial-{k}"))
+                err_console.print(f"note: the repetitions recorded so far are kept in "
+                                  f"{out.with_name(f'{skill}.partial-{k}')}", markup=False)
+            raise
         finally:
             shutil.rmtree(staging, ignore_errors=True)
     except AssemblyLearnError as exc:

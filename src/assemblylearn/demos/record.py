@@ -59,8 +59,10 @@ class Demonstration:
 
     def __post_init__(self) -> None:
         where = f"{self.source}: demonstration of subject {self.subject!r}, {self.subtask!r}"
-        if not (isinstance(self.subject, str) and self.subject.isascii() and self.subject.isdigit()):
-            raise DemonstrationError(f"{where}: the subject must be an ID of digits like 00")
+        if not (isinstance(self.subject, str) and self.subject.strip()
+                and self.subject.isprintable() and "/" not in self.subject):
+            # new IDs are digits (the command line checks); files with other names still read
+            raise DemonstrationError(f"{where}: the subject must be a printable ID like 00")
         if self.subtask not in SUBTASKS:
             raise DemonstrationError(f"{where}: subtask must be one of {SUBTASKS}")
         t = np.asarray(self.t, dtype=np.float64)

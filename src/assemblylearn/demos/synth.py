@@ -144,7 +144,8 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
             if progress:
                 progress(r)
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futs = [pool.submit(_run_subject, scenario_ref, i, seed, per_subtask, str(out), cfg)
                     for i in todo]
             for fut in as_completed(futs):

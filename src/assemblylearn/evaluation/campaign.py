@@ -304,7 +304,8 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                 progress(r)
     else:
         _pin_threads()
-        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent) as pool:
+        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futs = [pool.submit(run_subject, str(rd.root), cfg, i) for i in range(cfg.subjects)]
             for fut in as_completed(futs):
                 r = fut.result()

@@ -5,7 +5,8 @@ The three optimizations run one after the other (stage 1, stage 2, pushing), so 
 "after k trials" is the one the robot holds at that point of the chain: within stage 1 the
 insertion at the trial stage 1 would return from its first k trials (nominal push); within
 stage 2, stage 1's result refined by stage 2's first trials; within the push, the whole
-insertion and the push from its first trials. Each point re-uses the trials already run
+insertion and the push from its first trials; within the push's confirmation, the
+candidate that succeeded most often over the re-runs so far. Each point re-uses the trials already run
 (the stores of the optimization) and executes that skill for the campaign's repetitions at
 the same execution layouts as the HMM and HMM+BO columns, so k = 0 is the nominal skill
 and the last point the optimized one.

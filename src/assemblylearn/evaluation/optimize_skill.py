@@ -202,16 +202,22 @@ def nominal_point(space: SearchSpace, values: dict[str, float]) -> tuple[dict[st
 def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
                cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
                subject: int, progress: Callable[[str, LoopProgress], None] | None,
-               initial: list[dict[str, float]], superseded: dict[str, str]) -> OptimizationResult:
+               initial: list[dict[str, float]], superseded: dict[str, str],
+               start: dict[str, float] | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
-    the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns."""
+    the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
+
+    start: what the stage's trials depend on beyond their space (the push: the insertion it
+        starts from and takes x, y, ψ and stiffness from); part of the store's identity."""
     if stage == CONFIRM:
         seed = derived_seed(cfg.seed, subject, len(STAGES))
-        digest = config_digest({"push": cfg.stage_digest("push"), "points": initial})
+        digest = config_digest({"push": cfg.stage_digest("push"), "points": initial,
+                                "start": start})
         engine: Engine = FixedEngine(space, seed=seed, initial=initial)
     else:
         seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
-        digest = config_digest({"stage": cfg.stage_digest(stage), "initial": initial})
+        digest = config_digest({"stage": cfg.stage_digest(stage), "initial": initial}
+                               | ({} if start is None else {"start": start}))
         engine = make_engine(cfg.optimizer, space, seed=seed,
                              options=cfg.engine_options(stage=stage), initial=initial)
     header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
@@ -233,6 +239,13 @@ def _supersede(store_dir: Path, header: StoreHeader, superseded: dict[str, str])
     if not (store_dir / HEADER_FILE).exists():
         return
     if not TrialStore.load(store_dir).header.differences(header):
+        return
+    _set_aside(store_dir, superseded)
+
+
+def _set_aside(store_dir: Path, superseded: dict[str, str]) -> None:
+    """Keep a store this run does not use beside its place as ``STAGE.superseded-N``."""
+    if not store_dir.exists():
         return
     k = 1
     while store_dir.with_name(f"{store_dir.name}.superseded-{k}").exists():
@@ -288,7 +301,10 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     best2 = _best(results["stage2"], "stage2")
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
-        # the robot saw its best insertion fail: it would not go on to push
+        # the robot saw its best insertion fail: it would not go on to push (stores of an
+        # earlier run's push are set aside, so that nothing reads them as this run's)
+        for stage in ("push", CONFIRM):
+            _set_aside(directory / stage, superseded)
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
                         skipped={"push": f"the best insertion failed: {insert_failure}"},
                         moved=moved, superseded=superseded)
@@ -302,7 +318,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
-                                 initial=[first3], superseded=superseded)
+                                 initial=[first3], superseded=superseded, start=best2)
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
@@ -310,10 +326,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         points = confirmation_points(candidates, n_runs)
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
                           len(points), resume=resume, subject=subject, progress=progress,
-                          initial=points, superseded=superseded)
+                          initial=points, superseded=superseded, start=best2)
         pick = confirmed(candidates, conf.trials, label=REPEAT)
         results[CONFIRM] = dataclasses.replace(conf, best=None)
         results["push"] = dataclasses.replace(results["push"], best=pick)
+    else:
+        _set_aside(directory / CONFIRM, superseded)
     best3 = _best(results["push"], "push")
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
                                    "push": opt.push_parameters(best3, best2)}, skipped={},

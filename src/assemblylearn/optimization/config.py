@@ -390,11 +390,15 @@ class OptimizationConfig:
 
         It covers the optimizer and its options, the stage's ranges and its cost, and leaves
         out the budgets (the suggestions do not depend on them, so a finished optimization
-        can be extended) and the seed (the store keeps that itself).
+        can be extended), the push's confirmation plan and the seed (the store keeps that).
         """
         cost = self.stage_cost(stage)
         section = to_mapping(getattr(self, stage))
         section.pop("budget")
+        # how many of the push's candidates are confirmed changes the confirmation's
+        # store (its points), not the search's
+        section.pop("confirm_candidates", None)
+        section.pop("confirm_runs", None)
         options = self.engine_options(stage=stage)
         payload = {"optimizer": self.optimizer, "stage": stage, "ranges": section,
                    "cost": to_mapping(cost),

@@ -76,8 +76,7 @@ class CostResult:
     terms: the raw terms, ``e_xy_m`` (insertion only), ``e_z_m``, ``e_psi_rad``, ``e_f_n``
         and the penalty ``L`` (unitless), each before its gain and reference scale.
     failure: "" when the robot saw no failure, else one of ``ROBOT_FAILURES``,
-        ``SIMULATION_FAILURE`` or
-        ``EZ_FAILURE``.
+        ``SIMULATION_FAILURE``, ``EZ_FAILURE`` or ``NOT_HOME_FAILURE``.
     failure_time_s: when the robot saw the failure [s], or None.
     """
 

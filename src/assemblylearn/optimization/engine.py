@@ -21,7 +21,8 @@ absolute values in the space's units.
 engine's own suggestions (the optimization of a skill starts with its nominal parameters,
 so that the robot has measured the skill it already has). Each engine learns from them as
 from its own trials, except CMA-ES, whose generations must be its own samples; it starts
-its mean at the box's centre, which is where the nominal parameters of a stage lie.
+its mean at the box's centre (where the insertion's nominal parameters lie; the push's lie
+at the edges of its ranges).
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ ProgressCallback = Callable[[LoopProgress], None]
 
 @dataclass(frozen=True, kw_only=True)
 class OptimizationResult:
-    """All finished trials of the store (in order) and the best one.
+    """The store's first ``budget`` finished trials (in order) and the best of them.
 
     n_resumed: trials that were already finished in the store when the loop started.
     n_rerun: interrupted trials run again (0 or 1).

@@ -51,7 +51,7 @@ def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed:
 def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
          ) -> list[TrialEntry]:
     """The trials the robot saw succeed (all trials if none did), best first under
-    ``rule``, each parameter set once (its earliest trial)."""
+    ``rule``, each parameter set once (its best-ranked trial)."""
     if rule not in RECOMMENDATIONS:
         raise ValueError(f"recommendation must be one of {RECOMMENDATIONS}, got {rule!r}")
     entries = list(entries)

@@ -124,8 +124,19 @@ class FrankaBackend:
         self._last_state = state
 
     # ------------------------------------------------------------------ state
+    @property
+    def _lost(self) -> tuple[type[BaseException], ...]:
+        """libfranka's exceptions for a connection that is gone or refused (they share no
+        base class in pylibfranka)."""
+        pf = self._pf
+        return (pf.NetworkException, pf.FrankaException, pf.CommandException,
+                pf.RealtimeException, pf.InvalidOperationException)
+
     def read_state(self) -> Any:
-        self._last_state = self.robot.read_once()
+        try:
+            self._last_state = self.robot.read_once()
+        except self._lost as exc:
+            raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
         return self._last_state
 
     def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
@@ -174,8 +185,9 @@ class FrankaBackend:
         dq_gain = 2.0 * np.sqrt(kq) * np.array([1.0, 1.0, 1.0, 1.0, 0.6, 0.5, 0.3])
         ctrl = self.robot.start_torque_control()
         t = 0.0
+        ticks = n + 500  # the motion, then half a second to settle
         try:
-            for _ in range(n + 500):  # the motion, then half a second to settle
+            for j in range(ticks):
                 state, dt = ctrl.readOnce()
                 t += dt.to_sec()
                 k = min(int(round(t * 1000)), n - 1)
@@ -184,7 +196,7 @@ class FrankaBackend:
                 q, dq = np.asarray(state.q), np.asarray(state.dq)
                 tau = kq * (qd - q) + dq_gain * (dqd - dq) + np.asarray(self.model.coriolis(state))
                 cmd = pf.Torques(tau.tolist())
-                done = t >= duration_s + 0.5
+                done = t >= duration_s + 0.5 or j == ticks - 1
                 cmd.motion_finished = done
                 ctrl.writeOnce(cmd)
                 if done:
@@ -192,6 +204,8 @@ class FrankaBackend:
         except pf.ControlException as exc:
             self.recover()
             raise RobotConnectionError(f"robot at {self.ip}: joint motion stopped: {exc}") from exc
+        except self._lost as exc:
+            raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
 
     def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
         """Run ``plan`` from the current state; a reflex is a failed record, never raised."""
@@ -267,6 +281,8 @@ class FrankaBackend:
             reason, fail_t = f"safety stop: libfranka reflex: {exc}", t
             success_rate = math.nan
             self.recover()
+        except self._lost as exc:  # not a trial's failure: the robot is gone
+            raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
         finally:
             if gc_was:
                 gc.enable()
@@ -312,6 +328,7 @@ def robot_check(ip: str, *, hold_s: float = 2.0, control: ImpedanceConfig | None
             "tcp_pose": {"position_m": [float(v) for v in pos],
                          "quaternion_wxyz": [float(v) for v in quat]},
             "control_rate_hz": rec.summary["control_rate_hz"],
-            "control_command_success_rate": rec.summary["control_command_success_rate"],
+            "control_command_success_rate": (None if math.isnan(rec.summary["control_command_success_rate"])
+                                             else rec.summary["control_command_success_rate"]),
             "tracking_error_mm": rec.summary["tracking_error_mm"],
             "reflex": rec.reason or None, "hold_s": hold_s}

@@ -77,7 +77,7 @@ class TrialRecord:
     status: ``success`` or ``failed``; reason: why it failed ("" on success).
     failure_time_s: when the failure was detected, or None.
     failure_kind: the failure's kind (``FailureKind``), None on success (and in records
-        written before kinds were recorded: ``kind_of`` then reads the reason).
+        written before kinds were recorded: ``costs.robot_failure`` then reads the reason).
     summary: what the backend reports of its own run (a real arm: control rate, libfranka's
         command success rate, tracking error), JSON-serialisable.
     truth: the simulator's ground truth (``SimTruth``), None from a real robot.
@@ -169,10 +169,17 @@ def load_trial_record(path: str | Path) -> TrialRecord:
                 summary = {"backend": "sim"}
         elif "truth" in f:
             g = f["truth"]
+            missing = [n for n in _TRUTH_ARRAYS if n not in g] + \
+                ([] if "final_json" in g.attrs else ["final_json"])
+            if missing:
+                raise RecordError(f"{path}: the record's truth lacks {missing}")
             truth = SimTruth(**{n: np.asarray(g[n][()]) for n in _TRUTH_ARRAYS},
                              final=json.loads(str(g.attrs["final_json"])))
         ft = float(f.attrs["failure_time_s"])
         kind = str(f.attrs.get("failure_kind", ""))
+        if kind and kind not in {k.value for k in FailureKind}:
+            raise RecordError(f"{path}: failure_kind {kind!r}, expected one of "
+                              f"{[k.value for k in FailureKind]}")
         return TrialRecord(
             failure_kind=FailureKind(kind) if kind else None,
             subtask=str(f.attrs["subtask"]), status=str(f.attrs["status"]),
