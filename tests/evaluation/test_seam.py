@@ -1,0 +1,141 @@
+"""The seam, proved with a test double: the chained optimization and the execution run on a
+small in-memory backend and cell, with the simulator forbidden. The double is a point TCP
+that follows its setpoint, except that it cannot go below a "shaft top" unless it is within
+2 mm of the "hole" (the insertion's learned final x, y), within 30 mm of which the top
+stops it; it exists only here."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from assemblylearn.demos.record import DOF_NAMES
+from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.optimize_skill import optimize_subject
+from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.robot import rotations
+from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
+from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.record import FailureKind, TrialRecord
+from assemblylearn.skill.skill import Skill
+from assemblylearn.skill.trajectory import min_jerk
+
+CAPTURE_M = 0.002
+TOP_RADIUS_M = 0.03  # the shaft's top around the hole: a gear off by less rests on it
+
+
+class PointArm:
+    """The backend double (see the module docstring)."""
+
+    def __init__(self, hole_xy: np.ndarray, top_z: float) -> None:
+        self.hole_xy, self.top_z = hole_xy, top_z
+        self.pos, self.quat = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
+        self.runs = 0
+
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.pos.copy(), self.quat.copy()
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        self.runs += 1
+        sp = plan.setpoint
+        x = sp.pos.copy()
+        for i in range(len(x)):  # blocked on the top unless over the hole
+            r = np.hypot(*(x[i, :2] - self.hole_xy))
+            if CAPTURE_M < r < TOP_RADIUS_M and x[i, 2] < self.top_z:
+                x[i, 2] = self.top_z
+        f_hat = np.zeros((len(x), 6))
+        f_hat[:, :3] = plan.stiffness[:3] * (sp.pos - x)
+        over = np.flatnonzero(np.linalg.norm(f_hat[:, :3], axis=1) > 40.0)
+        n = int(over[0]) + 1 if over.size else len(x)
+        self.pos, self.quat = x[n - 1].copy(), sp.quat[n - 1].copy()
+        t = np.arange(n) * sp.dt_s
+        return TrialRecord(
+            subtask=plan.subtask, t=t, x_pos=x[:n], x_quat=sp.quat[:n], xd_pos=sp.pos[:n],
+            xd_quat=sp.quat[:n], f_hat=f_hat[:n], tau=np.zeros((n, 7)), q=np.zeros((n, 7)),
+            dq=np.zeros((n, 7)), status="failed" if over.size else "success",
+            reason="safety stop: estimated force over 40 N" if over.size else "",
+            failure_time_s=float(t[-1]) if over.size else None,
+            failure_kind=FailureKind.SAFETY_STOP if over.size else None,
+            summary={"backend": "point arm"})
+
+
+class PointCell:
+    """Both cells in one: trials restart from a remembered pose; a repetition succeeds when
+    its insertion ended over the hole, below the top."""
+
+    name = "point"
+
+    def __init__(self, arm: PointArm) -> None:
+        self.arm, self.backend, self.layout = arm, arm, {}
+
+    def prepare(self, start_pos: np.ndarray, start_quat: np.ndarray) -> None:
+        self.arm.pos, self.arm.quat = np.array(start_pos), np.array(start_quat)
+
+    def checkpoint(self) -> object:
+        return self.arm.tcp_pose()
+
+    def restore(self, token: object) -> None:
+        self.arm.pos, self.arm.quat = (np.array(v) for v in token)  # type: ignore[attr-defined]
+
+    def before_push(self, params: dict[str, float]) -> None:
+        pass
+
+    def start_repetition(self, rep: int, start_pos: np.ndarray, start_quat: np.ndarray
+                         ) -> tuple[PointArm, dict[str, float]]:
+        self.prepare(start_pos, start_quat)
+        return self.arm, {}
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        inserts = [r for r in records if r.subtask == "insert"]
+        end = inserts[0].x_pos[-1] if inserts else np.full(3, np.inf)
+        ok = (len(records) == n_subtasks and all(r.succeeded for r in records)
+              and np.hypot(*(end[:2] - self.arm.hole_xy)) <= CAPTURE_M and end[2] < self.arm.top_z)
+        return bool(ok), "" if ok else "not on the shaft"
+
+
+def _vertical_skill() -> NominalSkill:
+    """Down to 15 cm above (0.5, 0), 3 cm down into the hole, then 1 cm more: a skill
+    written by hand, so that nothing here learns or simulates."""
+    down = rotations.euler_to_quat_wxyz(np.pi, 0.0, 0.0)
+    waypoints = {"approach": (0.30, 0.15), "insert": (0.15, 0.12), "push": (0.12, 0.11)}
+    trajs = {}
+    for sub, (z0, z1) in waypoints.items():
+        sp = min_jerk(pos0=np.array([0.5, 0.0, z0]), quat0=down, pos1=np.array([0.5, 0.0, z1]),
+                      quat1=down, duration_s=1.0, dt_s=0.001, hold_s=0.2)
+        trajs[sub] = NominalTrajectory(
+            subtask=sub, rate_hz=1000.0, t_s=np.arange(sp.n_samples) * 0.001, pos_m=sp.pos,
+            quat_wxyz=sp.quat, selected=dict.fromkeys(DOF_NAMES, 0),
+            log_likelihood={d: (0.0,) for d in DOF_NAMES}, details={"source": "by hand"})
+    return NominalSkill(subject="00", subtasks=trajs)
+
+
+def test_the_chain_runs_through_the_seam_alone(paper, tmp_path, monkeypatch: pytest.MonkeyPatch
+                                               ) -> None:
+    import assemblylearn.sim.simulator as simulator
+
+    def forbidden(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the chain built a Simulator")
+
+    monkeypatch.setattr(simulator.Simulator, "__init__", forbidden)
+    nominal = _vertical_skill()
+    arm = PointArm(hole_xy=np.array([0.5, 0.0]), top_z=0.13)
+    cell = PointCell(arm)
+    base = OptimizationConfig(optimizer="random", seed=0)
+    cfg = dataclasses.replace(base.with_budgets(8, 4, 6))
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "opt",
+                           cell=cell)
+    # the push's 6: 4 searched, its best 2 successes run once more (the confirmation)
+    assert [len(res.stages[s].values) for s in ("stage1", "stage2", "push", "confirm")] == \
+        [8, 4, 4, 2]
+    assert res.trials == 18 and arm.runs > res.trials and res.layout == {}
+    s1 = res.stages["stage1"]
+    # the nominal insertion (trial 0, over the hole) succeeded; what the stage returns did too
+    assert not s1.penalized[0] and s1.best_index is not None and not s1.penalized[s1.best_index]
+    assert sum(s1.penalized) >= 1  # random trials ±7.5 mm off mostly stopped on the top
+    ins = res.parameters["insert"]
+    assert np.hypot(ins.dx_m, ins.dy_m) <= CAPTURE_M
+    ex = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters), seed=0,
+                       subject=0, reps=2, cell=cell)
+    assert ex.successes == 2 and all(r.layout == {} for r in ex.repetitions)
