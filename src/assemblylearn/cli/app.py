@@ -69,8 +69,6 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
     out_console.print(table)
 
 
-def _fail(exc: object) -> None:
-    fail(exc)
 
 
 @sim_app.command("trial")
@@ -93,36 +91,33 @@ def sim_trial(
     from assemblylearn.sim.simulator import Simulator
 
     if law not in ("shaped", "franka"):
-        _fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
+        fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
     if layout_seed < 0:
-        _fail(f"--layout-seed must be >= 0, got {layout_seed}")
+        fail(f"--layout-seed must be >= 0, got {layout_seed}")
     offsets = {"--taught-offset-mm": taught_offset_mm, "--taught-offset-deg": (taught_offset_deg,)}
     for option, values in offsets.items():
         if not all(math.isfinite(v) for v in values):
-            _fail(f"{option} must be finite numbers, got {' '.join(str(v) for v in values)}")
-    try:
-        if video is not None:
-            from assemblylearn.sim.video import check_rendering
+            fail(f"{option} must be finite numbers, got {' '.join(str(v) for v in values)}")
+    if video is not None:
+        from assemblylearn.sim.video import check_rendering
 
-            check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
-            check_rendering()
-        sc = load_scenario(scenario)
-        layout = sc.sample_layout(layout_seed)
-        with err_console.status("building the scene"):
-            sim = Simulator(sc.sim_config(), layout)
-        with err_console.status("simulating approach → insertion → push"):
-            summary, records = run_scripted_trial(
-                sim, sc.trial, taught_dx_m=taught_offset_mm[0] / 1000,
-                taught_dy_m=taught_offset_mm[1] / 1000,
-                taught_dpsi_rad=math.radians(taught_offset_deg), law=law)
-        if video is not None:
-            from assemblylearn.sim.video import render_records
+        check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
+        check_rendering()
+    sc = load_scenario(scenario)
+    layout = sc.sample_layout(layout_seed)
+    with err_console.status("building the scene"):
+        sim = Simulator(sc.sim_config(), layout)
+    with err_console.status("simulating approach → insertion → push"):
+        summary, records = run_scripted_trial(
+            sim, sc.trial, taught_dx_m=taught_offset_mm[0] / 1000,
+            taught_dy_m=taught_offset_mm[1] / 1000,
+            taught_dpsi_rad=math.radians(taught_offset_deg), law=law)
+    if video is not None:
+        from assemblylearn.sim.video import render_records
 
-            with err_console.status(f"rendering {video.name!r}"):
-                summary["video_frames"] = render_records(sim, records, video, fps=fps)
-            summary["video"] = str(video)
-    except AssemblyLearnError as exc:
-        _fail(exc)
+        with err_console.status(f"rendering {video.name!r}"):
+            summary["video_frames"] = render_records(sim, records, video, fps=fps)
+        summary["video"] = str(video)
     summary["layout"] = {"x_m": layout.x_m, "y_m": layout.y_m,
                          "psi_deg": math.degrees(layout.psi_rad),
                          "tooth_phase_deg": math.degrees(layout.tooth_phase_rad)}
@@ -148,25 +143,22 @@ def sim_scene(
     from assemblylearn.sim.simulator import truth_scene_xml
     from assemblylearn.storage import temp_beside
 
+    if layout_seed < 0:
+        raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
+    if out.is_dir():
+        raise AssemblyLearnError(f"--out {out} is a directory; expected a file such as scene.xml")
+    sc = load_scenario(scenario)
+    layout = sc.sample_layout(layout_seed)
+    xml = truth_scene_xml(sc.sim_config(), layout)
+    out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        if layout_seed < 0:
-            raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
-        if out.is_dir():
-            raise AssemblyLearnError(f"--out {out} is a directory; expected a file such as scene.xml")
-        sc = load_scenario(scenario)
-        layout = sc.sample_layout(layout_seed)
-        xml = truth_scene_xml(sc.sim_config(), layout)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            fd, tmp = temp_beside(out)
-            with os.fdopen(fd, "w") as f:
-                f.write(xml)
-            model = mujoco.MjModel.from_xml_path(tmp)  # what a viewer will load
-            os.replace(tmp, out)
-        except OSError as exc:
-            raise AssemblyLearnError(f"cannot write {out}: {exc.strerror or exc}") from exc
-    except AssemblyLearnError as exc:
-        _fail(exc)
+        fd, tmp = temp_beside(out)
+        with os.fdopen(fd, "w") as f:
+            f.write(xml)
+        model = mujoco.MjModel.from_xml_path(tmp)  # what a viewer will load
+        os.replace(tmp, out)
+    except OSError as exc:
+        raise AssemblyLearnError(f"cannot write {out}: {exc.strerror or exc}") from exc
     _emit({"out": str(out), "scenario": sc.name, "layout_seed": layout_seed,
            "nbody": model.nbody, "ngeom": model.ngeom, "nmesh": model.nmesh,
            "layout": {"x_m": layout.x_m, "y_m": layout.y_m,
@@ -187,10 +179,7 @@ def bench_sim(
     from assemblylearn.bench.sim import run_sim_benchmark
     from assemblylearn.sim.scenario import load_scenario
 
-    try:
-        sc = load_scenario(scenario)
-    except AssemblyLearnError as exc:
-        _fail(exc)
+    sc = load_scenario(scenario)
     with err_console.status("benchmarking") as status:
         res = run_sim_benchmark(sc, layout_seed=layout_seed, repeats=repeats,
                                 progress=lambda msg: status.update(f"benchmarking: {msg}"))
@@ -232,17 +221,14 @@ def demos_synth(
     from assemblylearn.demos.synth import synthesize
 
     if out is None:
-        _fail("--out is required: the folder for the subject files, e.g. runs/mine/demos")
+        fail("--out is required: the folder for the subject files, e.g. runs/mine/demos")
     assert out is not None
     check_out_dir(out, "--out")
-    try:
-        with Progress(console=err_console, transient=as_json) as progress:
-            task = progress.add_task("subjects", total=subjects)
-            res = synthesize(scenario, subjects=subjects, per_subtask=per_subtask, seed=seed,
-                             out_dir=out, workers=workers,
-                             progress=lambda r: progress.advance(task))
-    except AssemblyLearnError as exc:
-        _fail(exc)
+    with Progress(console=err_console, transient=as_json) as progress:
+        task = progress.add_task("subjects", total=subjects)
+        res = synthesize(scenario, subjects=subjects, per_subtask=per_subtask, seed=seed,
+                         out_dir=out, workers=workers,
+                         progress=lambda r: progress.advance(task))
     if not as_json:
         res = {k: v for k, v in res.items() if k != "files"}
     _emit(res, as_json, "demos synth")
@@ -253,11 +239,8 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool) -> 
 
     check_subject(subject)
     check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"))
-    try:
-        demo = demo_fn()
-        total = append_demonstrations(out, [demo])
-    except AssemblyLearnError as exc:
-        _fail(exc)
+    demo = demo_fn()
+    total = append_demonstrations(out, [demo])
     _emit({"out": str(out), "subject": demo.subject, "subtask": demo.subtask,
            "n_samples": demo.n_samples, "rate_hz": demo.rate_hz, "duration_s": demo.duration_s,
            "provenance": demo.provenance, "n_demonstrations": total}, as_json, "demos import")
@@ -316,16 +299,16 @@ def demos_record(
 
     check_subject(subject)
     if subtask not in SUBTASKS:
-        _fail(f"--subtask must be one of {', '.join(SUBTASKS)}, got {subtask!r}")
+        fail(f"--subtask must be one of {', '.join(SUBTASKS)}, got {subtask!r}")
     check_output(out, "--out", suffixes=(".h5", ".hdf5"))
     if out.exists():  # refuse before the person teaches, not after
         from assemblylearn.demos.storage import read_demonstrations
 
         old = read_demonstrations(out)
         if old and old[0].subject != subject:
-            _fail(f"--out {out}: holds subject {old[0].subject}'s demonstrations, not {subject}'s")
+            fail(f"--out {out}: holds subject {old[0].subject}'s demonstrations, not {subject}'s")
         if any(d.subtask == subtask and d.rate_hz != 1000.0 for d in old):
-            _fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
+            fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
     robot = FrankaBackend(robot_ip)
     for k in range(countdown, 0, -1):
@@ -355,10 +338,7 @@ def demos_show(
 
     if plot is not None:
         check_output(plot, "--plot", inputs=[src], suffixes=FIGURE_SUFFIXES)
-    try:
-        demos = read_demonstrations(src)
-    except AssemblyLearnError as exc:
-        _fail(exc)
+    demos = read_demonstrations(src)
     rates = sorted({d.rate_hz for d in demos})
     res: dict[str, Any] = {
         "file": str(src), "subject": demos[0].subject if demos else None,
@@ -427,71 +407,68 @@ def optimize(
     from assemblylearn.skill.optimized import save_optimized_parameters
 
     if backend not in ("sim", "franka"):
-        _fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
+        fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
     if backend == "franka" and not robot_ip:
-        _fail("--backend franka needs --robot-ip")
+        fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
+    triple = None if budget is None else _int_triple(budget)
+    if budget is not None and triple is None:
+        raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
+                                 f"got {budget!r}")
+    check_subject(subject)
+    info = rd.read_info()
+    sc = load_scenario(info["scenario"])
+    # the scenario's [optimization] settings, then the config file's over them, then
+    # the options given on the command line over both
+    table = dict(sc.optimization)
+    source = f"scenario {info['scenario']!r} [optimization]"
+    if config is not None:
+        table = merged(table, read_toml_table(config, "optimization"))
+        source = f"{config} [optimization] over {source}"
+    base = from_mapping(OptimizationConfig, table, source=source)
     try:
-        triple = None if budget is None else _int_triple(budget)
-        if budget is not None and triple is None:
-            raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
-                                     f"got {budget!r}")
-        check_subject(subject)
-        info = rd.read_info()
-        sc = load_scenario(info["scenario"])
-        # the scenario's [optimization] settings, then the config file's over them, then
-        # the options given on the command line over both
-        table = dict(sc.optimization)
-        source = f"scenario {info['scenario']!r} [optimization]"
-        if config is not None:
-            table = merged(table, read_toml_table(config, "optimization"))
-            source = f"{config} [optimization] over {source}"
-        base = from_mapping(OptimizationConfig, table, source=source)
-        try:
-            cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer or base.optimizer),
-                                      seed=base.seed if seed is None else seed)
-            if triple is not None:
-                cfg = cfg.with_budgets(*triple)
-        except ValueError as exc:
-            raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
-        b1, b2, b3 = cfg.budgets
-        optimizer, seed = cfg.optimizer, cfg.seed
-        nominal = load_nominal_skill(rd.skill(subject))
-        missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
-        if missing:
-            raise AssemblyLearnError(f"{rd.skill(subject)}: the skill lacks subtask(s) {missing}")
-        total = b1 + b2 + b3
-        trial_cell = None
-        if backend == "franka":  # before the progress bar, which would redraw over the prompt
-            from assemblylearn.evaluation.cell import FrankaTrialCell
-            from assemblylearn.robot.franka import FrankaBackend
+        cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer or base.optimizer),
+                                  seed=base.seed if seed is None else seed)
+        if triple is not None:
+            cfg = cfg.with_budgets(*triple)
+    except ValueError as exc:
+        raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
+    b1, b2, b3 = cfg.budgets
+    optimizer, seed = cfg.optimizer, cfg.seed
+    nominal = load_nominal_skill(rd.skill(subject))
+    missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
+    if missing:
+        raise AssemblyLearnError(f"{rd.skill(subject)}: the skill lacks subtask(s) {missing}")
+    total = b1 + b2 + b3
+    trial_cell = None
+    if backend == "franka":  # before the progress bar, which would redraw over the prompt
+        from assemblylearn.evaluation.cell import FrankaTrialCell
+        from assemblylearn.robot.franka import FrankaBackend
 
-            robot = FrankaBackend(str(robot_ip), control=sc.control)
-            _ask_operator("place the parts for autonomous work, keep clear of the arm, "
-                          "then press Enter")
-            trial_cell = FrankaTrialCell(robot)
-        with Progress(TextColumn("{task.description}"), BarColumn(),
-                      TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
-                      console=err_console, transient=as_json) as bar:
-            task = bar.add_task(f"subject {subject}", total=total, best="–")
-            offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2,
-                       "confirm": b1 + b2 + cfg.push.confirm_plan()[0]}
+        robot = FrankaBackend(str(robot_ip), control=sc.control)
+        _ask_operator("place the parts for autonomous work, keep clear of the arm, "
+                      "then press Enter")
+        trial_cell = FrankaTrialCell(robot)
+    with Progress(TextColumn("{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
+                  console=err_console, transient=as_json) as bar:
+        task = bar.add_task(f"subject {subject}", total=total, best="–")
+        offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2,
+                   "confirm": b1 + b2 + cfg.push.confirm_plan()[0]}
 
-            def progress(stage: str, p: Any) -> None:
-                bar.update(task, completed=offsets[stage] + p.n_done,
-                           description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
+        def progress(stage: str, p: Any) -> None:
+            bar.update(task, completed=offsets[stage] + p.n_done,
+                       description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
-            res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
-                                   cfg=cfg, directory=rd.optimization(subject), resume=resume,
-                                   progress=progress, cell=trial_cell)
-        save_optimized_parameters(rd.skill(subject), res.parameters,
-                                  {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
-                                   "best": {k: v.best_value for k, v in res.stages.items()},
-                                   "skipped": res.skipped})
-        fig = stage_figure(res, rd.optimization(subject) / "costs.png",
-                           title=f"subject {subject}, {optimizer}")
-    except AssemblyLearnError as exc:
-        _fail(exc)
+        res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
+                               cfg=cfg, directory=rd.optimization(subject), resume=resume,
+                               progress=progress, cell=trial_cell)
+    save_optimized_parameters(rd.skill(subject), res.parameters,
+                              {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
+                               "best": {k: v.best_value for k, v in res.stages.items()},
+                               "skipped": res.skipped})
+    fig = stage_figure(res, rd.optimization(subject) / "costs.png",
+                       title=f"subject {subject}, {optimizer}")
     for stage, kept in res.superseded.items():
         err_console.print(f"note: {stage} started again from the new result of the stage "
                           f"before it; its earlier trials are kept in {kept}", markup=False)
@@ -586,8 +563,8 @@ def reproduce(
             task = bar.add_task("subjects", total=cfg.subjects)
             res = run_campaign(cfg, out, workers=workers, executor=executor,
                                ray_address=ray_address, progress=lambda r: bar.advance(task))
-    except (AssemblyLearnError, ValueError) as exc:
-        _fail(exc if isinstance(exc, AssemblyLearnError) else AssemblyLearnError(str(exc)))
+    except ValueError as exc:  # a config's own checks (CampaignConfig, the scenario's)
+        fail(exc)
     data = res.to_json()
     if not as_json:
         data = {k: v for k, v in data.items() if k not in ("per_subject",)}
@@ -622,70 +599,67 @@ def execute(
     from assemblylearn.storage import DIR_MODE
 
     if skill not in ("nominal", "optimized"):
-        _fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
+        fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
     if backend not in ("sim", "franka"):
-        _fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
+        fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
     if backend == "franka" and not robot_ip:
-        _fail("--backend franka needs --robot-ip")
+        fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
+    info = rd.read_info()
+    sc = load_scenario(info["scenario"])
+    check_subject(subject)
+    nominal = load_nominal_skill(rd.skill(subject))
+    if skill == "optimized":
+        from assemblylearn.skill.optimized import load_optimized_parameters
+
+        the_skill = Skill(nominal=nominal,
+                          parameters=load_optimized_parameters(rd.skill(subject)))
+    else:
+        the_skill = Skill(nominal=nominal)
+    # the records go to a new folder that replaces the previous execution's only when
+    # complete, so that no record of an earlier --reps is left beside the new ones;
+    # the summary is RUN/execution/ID/SKILL/summary.json (the campaign's own summaries,
+    # RUN/execution/ID/SKILL.json, are not touched)
+    out = rd.execution(subject) / skill
+    out.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{skill}.", dir=out.parent))
     try:
-        info = rd.read_info()
-        sc = load_scenario(info["scenario"])
-        check_subject(subject)
-        nominal = load_nominal_skill(rd.skill(subject))
-        if skill == "optimized":
-            from assemblylearn.skill.optimized import load_optimized_parameters
+        cell = None
+        if backend == "franka":
+            from assemblylearn.evaluation.cell import FrankaCell
+            from assemblylearn.robot.franka import FrankaBackend
 
-            the_skill = Skill(nominal=nominal,
-                              parameters=load_optimized_parameters(rd.skill(subject)))
+            cell = FrankaCell(FrankaBackend(str(robot_ip), control=sc.control), ask=_ask_operator)
+            ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
+                               reps=reps, out_dir=staging, cell=cell)
         else:
-            the_skill = Skill(nominal=nominal)
-        # the records go to a new folder that replaces the previous execution's only when
-        # complete, so that no record of an earlier --reps is left beside the new ones;
-        # the summary is RUN/execution/ID/SKILL/summary.json (the campaign's own summaries,
-        # RUN/execution/ID/SKILL.json, are not touched)
-        out = rd.execution(subject) / skill
-        out.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{skill}.", dir=out.parent))
-        try:
-            cell = None
-            if backend == "franka":
-                from assemblylearn.evaluation.cell import FrankaCell
-                from assemblylearn.robot.franka import FrankaBackend
-
-                cell = FrankaCell(FrankaBackend(str(robot_ip), control=sc.control), ask=_ask_operator)
-                ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
-                                   reps=reps, out_dir=staging, cell=cell)
-            else:
-                with err_console.status(f"executing {skill} skill of subject {subject}"):
-                    ex = execute_skill(sc, the_skill, seed=int(info["seed"]),
-                                       subject=int(subject), reps=reps, out_dir=staging)
-            res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out),
-                   "backend": backend}
-            (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
-            os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
-            if out.exists():
-                old = out.with_name(f".{skill}.old")
-                shutil.rmtree(old, ignore_errors=True)
-                os.replace(out, old)
-                os.replace(staging, out)
-                shutil.rmtree(old, ignore_errors=True)
-            else:
-                os.replace(staging, out)
-        except BaseException:
-            # an execution stopped half-way (a reflex on the arm, Ctrl-C) keeps what it recorded
-            if staging.exists() and any(staging.iterdir()):
-                k = 1
-                while out.with_name(f"{skill}.partial-{k}").exists():
-                    k += 1
-                os.replace(staging, out.with_name(f"{skill}.partial-{k}"))
-                err_console.print(f"note: the repetitions recorded so far are kept in "
-                                  f"{out.with_name(f'{skill}.partial-{k}')}", markup=False)
-            raise
-        finally:
-            shutil.rmtree(staging, ignore_errors=True)
-    except AssemblyLearnError as exc:
-        _fail(exc)
+            with err_console.status(f"executing {skill} skill of subject {subject}"):
+                ex = execute_skill(sc, the_skill, seed=int(info["seed"]),
+                                   subject=int(subject), reps=reps, out_dir=staging)
+        res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out),
+               "backend": backend}
+        (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
+        os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
+        if out.exists():
+            old = out.with_name(f".{skill}.old")
+            shutil.rmtree(old, ignore_errors=True)
+            os.replace(out, old)
+            os.replace(staging, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(staging, out)
+    except BaseException:
+        # an execution stopped half-way (a reflex on the arm, Ctrl-C) keeps what it recorded
+        if staging.exists() and any(staging.iterdir()):
+            k = 1
+            while out.with_name(f"{skill}.partial-{k}").exists():
+                k += 1
+            os.replace(staging, out.with_name(f"{skill}.partial-{k}"))
+            err_console.print(f"note: the repetitions recorded so far are kept in "
+                              f"{out.with_name(f'{skill}.partial-{k}')}", markup=False)
+        raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     if not as_json:
         res = {k: v for k, v in res.items() if k != "repetitions"}
     _emit(res, as_json, f"execute {skill}")

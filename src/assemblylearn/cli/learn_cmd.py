@@ -13,13 +13,13 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, Any
 
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from assemblylearn.cli.common import FIGURE_SUFFIXES, check_output, fail, guarded
+from assemblylearn.cli.common import FIGURE_SUFFIXES, check_output, guarded
 from assemblylearn.errors import AssemblyLearnError
 
 _err = Console(stderr=True)
@@ -28,8 +28,6 @@ _out = Console()
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 
 
-def _fail(exc: AssemblyLearnError) -> NoReturn:
-    fail(exc)
 
 
 def _write_json(result: dict[str, Any]) -> None:
@@ -53,30 +51,27 @@ def learn(
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.skill.nominal import save_nominal_skill
 
-    try:
-        # the outputs are checked before anything is written: a bad --plot must not cost
-        # the skill file, and no output may be the demonstrations themselves
-        check_output(out, "--out", inputs=[demos] + ([config] if config else []))
-        if plot is not None:
-            check_output(plot, "--plot", inputs=[demos, out], suffixes=FIGURE_SUFFIXES)
-        cfg = LearningConfig() if config is None else load_learning_config(config)
-        if selection is not None:
-            if selection not in SELECTIONS:
-                raise AssemblyLearnError(f"--selection must be one of {list(SELECTIONS)}, "
-                                         f"got {selection!r}")
-            cfg = dataclasses.replace(cfg, selection=selection)
-        with _err.status(f"learning from {escape(str(demos))}"):
-            learning = learn_skill(demos, cfg)
-        save_nominal_skill(learning.skill, out)
-        result = learning.report()
-        result["out"] = str(out)
-        if plot is not None:
-            from assemblylearn.learning.plot import plot_learning
+    # the outputs are checked before anything is written: a bad --plot must not cost
+    # the skill file, and no output may be the demonstrations themselves
+    check_output(out, "--out", inputs=[demos] + ([config] if config else []))
+    if plot is not None:
+        check_output(plot, "--plot", inputs=[demos, out], suffixes=FIGURE_SUFFIXES)
+    cfg = LearningConfig() if config is None else load_learning_config(config)
+    if selection is not None:
+        if selection not in SELECTIONS:
+            raise AssemblyLearnError(f"--selection must be one of {list(SELECTIONS)}, "
+                                     f"got {selection!r}")
+        cfg = dataclasses.replace(cfg, selection=selection)
+    with _err.status(f"learning from {escape(str(demos))}"):
+        learning = learn_skill(demos, cfg)
+    save_nominal_skill(learning.skill, out)
+    result = learning.report()
+    result["out"] = str(out)
+    if plot is not None:
+        from assemblylearn.learning.plot import plot_learning
 
-            with _err.status(f"drawing {escape(str(plot))}"):
-                result["plot"] = str(plot_learning(learning, plot))
-    except AssemblyLearnError as exc:
-        _fail(exc)
+        with _err.status(f"drawing {escape(str(plot))}"):
+            result["plot"] = str(plot_learning(learning, plot))
     for sub, dofs in result["smoothing"].items():
         for dof, s in dofs.items():
             if not s["acceleration_reduced"]:

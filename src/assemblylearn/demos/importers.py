@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation, Slerp
 
-from assemblylearn.demos.record import QUAT_NORM_TOL, RATE_RANGE_HZ, REACH_M, Demonstration
+from assemblylearn.demos.record import QUAT_NORM_TOL, RATE_RANGE_HZ, Demonstration
 from assemblylearn.errors import DemonstrationError
 from assemblylearn.robot import rotations
 
@@ -48,8 +48,9 @@ def check_rate(rate_hz: float, option: str = "--rate-hz") -> float:
     return float(rate_hz)
 
 
-def check_units(t: FloatArray, pos: FloatArray, where: str) -> None:
-    """Refuse time stamps and positions whose units cannot be seconds and metres."""
+def check_units(t: FloatArray, where: str) -> None:
+    """Refuse time stamps whose unit cannot be seconds (positions: ``Demonstration`` checks
+    the arm's reach)."""
     steps = np.diff(t)
     rate = 1.0 / float(np.median(steps)) if steps.size else math.nan
     lo, hi = RATE_RANGE_HZ
@@ -59,13 +60,6 @@ def check_units(t: FloatArray, pos: FloatArray, where: str) -> None:
                 else "the recording is far too slow for a demonstration")
         raise DemonstrationError(f"{where}: the time stamps imply {rate:.4g} Hz, outside "
                                  f"{lo:g}-{hi:g} Hz: {hint}; time must be in seconds")
-    reach = float(np.max(np.abs(pos)))  # per coordinate: a norm of 1e300 overflows
-    if reach > REACH_M:
-        hint = ("positions look like millimetres" if reach < 1e3 * REACH_M
-                else "positions are far beyond any arm")
-        raise DemonstrationError(f"{where}: a position coordinate of {reach:.4g} m lies beyond "
-                                 f"the arm's reach ({REACH_M:g} m allowed): {hint}; positions "
-                                 "must be in metres")
 
 
 def _read_text(path: Path) -> str:
@@ -169,7 +163,7 @@ def import_csv(path: str | Path, *, subject: str, subtask: str, rate_hz: float =
 
     t = data[:, 0]
     _check_times(t, str(path), row_of)
-    check_units(t, data[:, 1:4] if columns == QUAT_COLUMNS else data[:, [13, 14, 15]], str(path))
+    check_units(t, str(path))
     if columns == QUAT_COLUMNS:
         pos, quat = data[:, 1:4], data[:, 4:8]
         norms = np.linalg.norm(quat, axis=1)
@@ -273,7 +267,7 @@ def import_rosbag(path: str | Path, *, topic: str, subject: str, subtask: str,
                                  f"pose.orientation is not a unit quaternion "
                                  f"(norm {norms[bad[0]]:.6f})")
     _check_times(t, f"{path}: topic {topic!r}", lambda i: f"message {i}")
-    check_units(t, arr[:, :3], f"{path}: topic {topic!r}")
+    check_units(t, f"{path}: topic {topic!r}")
     tu, pu, qu = resample(t, arr[:, :3], arr[:, 3:] / norms[:, None], rate_hz)
     return Demonstration(subject=subject, subtask=subtask, t=tu, pos=pu, quat=qu,
                          rate_hz=rate_hz, layout=layout or {},

@@ -98,9 +98,11 @@ class Demonstration:
                                      f"{RATE_RANGE_HZ[1]:g} Hz, got {self.rate_hz}")
         reach = float(np.max(np.abs(pos)))  # per coordinate: a norm of 1e300 overflows
         if reach > REACH_M:
+            hint = ("positions look like millimetres" if reach < 1e3 * REACH_M
+                    else "positions are far beyond any arm")
             raise DemonstrationError(f"{where}: field 'pos' has a coordinate of {reach:.4g} m, beyond "
-                                     f"the arm's reach ({REACH_M:g} m allowed); positions are in "
-                                     "metres")
+                                     f"the arm's reach ({REACH_M:g} m allowed): {hint}; positions "
+                                     "must be in metres")
         if abs(float(np.median(steps)) * self.rate_hz - 1.0) > 1e-3:
             raise DemonstrationError(f"{where}: field 'rate_hz' = {self.rate_hz} does not match "
                                      f"the time stamps' median step {np.median(steps):.6g} s")

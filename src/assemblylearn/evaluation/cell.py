@@ -14,6 +14,7 @@ starts, and it judges whether the assembly succeeded.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Protocol
 
@@ -81,8 +82,7 @@ class SimTrialCell:
         self.sim = Simulator(scenario.sim_config(), layout)
         self.backend: Backend = self.sim
         self.pitch_rad = scenario.scene.gear.pitch_angle_rad
-        self.layout = {"x_m": layout.x_m, "y_m": layout.y_m, "psi_rad": layout.psi_rad,
-                       "tooth_phase_rad": layout.tooth_phase_rad}
+        self.layout = dataclasses.asdict(layout)
 
     def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
         """The simulated arm starts at the layout's start pose."""
@@ -151,9 +151,7 @@ class SimCell:
         from assemblylearn.sim.simulator import Simulator
 
         layout = self.scenario.execution_layout(self.seed, self.subject, rep)
-        sim = Simulator(self.scenario.sim_config(), layout)
-        return sim, {"x_m": layout.x_m, "y_m": layout.y_m, "psi_rad": layout.psi_rad,
-                     "tooth_phase_rad": layout.tooth_phase_rad}
+        return Simulator(self.scenario.sim_config(), layout), dataclasses.asdict(layout)
 
     def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
         last = records[-1]
