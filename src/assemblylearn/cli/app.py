@@ -7,6 +7,7 @@ names the file, field or value at fault.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -583,6 +584,9 @@ def execute(
              "operator re-placing the parts and judging each repetition).")] = "sim",
     robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
     = None,
+    search: Annotated[bool | None, typer.Option(
+        "--search/--no-search",
+        help="Insert with the search by touch (default: as the run's scenario says).")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
@@ -609,13 +613,15 @@ def execute(
     sc = load_scenario(info["scenario"])
     check_subject(subject)
     nominal = load_nominal_skill(rd.skill(subject))
+    searching = sc.search.enabled if search is None else search
+    how = dataclasses.replace(sc.search, enabled=True) if searching else None
     if skill == "optimized":
         from assemblylearn.skill.optimized import load_optimized_parameters
 
         the_skill = Skill(nominal=nominal,
-                          parameters=load_optimized_parameters(rd.skill(subject)))
+                          parameters=load_optimized_parameters(rd.skill(subject)), search=how)
     else:
-        the_skill = Skill(nominal=nominal)
+        the_skill = Skill(nominal=nominal, search=how)
     # the records go to a new folder that replaces the previous execution's only when
     # complete, so that no record of an earlier --reps is left beside the new ones;
     # the summary is RUN/execution/ID/SKILL/summary.json (the campaign's own summaries,
@@ -637,7 +643,7 @@ def execute(
                 ex = execute_skill(sc, the_skill, seed=int(info["seed"]),
                                    subject=int(subject), reps=reps, out_dir=staging)
         res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out),
-               "backend": backend}
+               "backend": backend, "search": searching}
         (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))
         os.chmod(staging, DIR_MODE)  # mkdtemp makes it 0700
         if out.exists():

@@ -176,6 +176,14 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                      lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
                                            subject=index, reps=cfg.reps))
     lap("hmm_execution")
+    search = sc.search if sc.search.enabled else None
+    hmm_search = None
+    if search is not None:  # the nominal skill with the search by touch: HMM+search
+        hmm_search = _execution(
+            rd.execution(sid) / "nominal-search.json", cfg.reps,
+            lambda: execute_skill(sc, Skill(nominal=nominal, search=search), seed=cfg.seed,
+                                  subject=index, reps=cfg.reps))
+        lap("hmm_search_execution")
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True)
@@ -184,9 +192,12 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
     lap("optimization")
     bo = _execution(rd.execution(sid) / "optimized.json", cfg.reps,
-                    lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt.parameters),
+                    lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt.parameters,
+                                                    search=search),
                                           seed=cfg.seed, subject=index, reps=cfg.reps))
     lap("hmm_bo_execution")
+    times = {} if hmm_search is None else {"hmm_search": hmm_search.search_times_s,
+                                           "hmm_bo": bo.search_times_s}
     return SubjectResult(
         subject=sid, reps=cfg.reps, hmm_successes=hmm.successes, hmm_bo_successes=bo.successes,
         trials=opt.trials, hmm_failure_reasons=hmm.failure_reasons,
@@ -194,8 +205,12 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         stage_values={s: v.values for s, v in opt.stages.items()},
         stage_penalized={s: v.penalized for s, v in opt.stages.items()},
         stage_statuses={s: v.statuses for s, v in opt.stages.items()},
-        skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s,
-        wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True)
+        skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s
+        + (hmm_search.sim_time_s if hmm_search else 0.0),
+        wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,
+        hmm_search_successes=None if hmm_search is None else hmm_search.successes,
+        hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
+        search_time_s=times)
 
 
 def _execution(path: Path, reps: int, run: Callable[[], ExecutionResult]) -> ExecutionResult:
@@ -225,7 +240,8 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     sc = load_scenario(cfg.scenario)
     nominal = load_nominal_skill(rd.skill(sid))
     ocfg = _optimization_config(sc, cfg, optimizer)
-    known = {0: results.hmm_successes}
+    known = {0: results.hmm_successes if results.hmm_search_successes is None
+             else results.hmm_search_successes}
     if optimizer == cfg.optimizer:
         directory = rd.optimization(sid)
         known[results.trials] = results.hmm_bo_successes

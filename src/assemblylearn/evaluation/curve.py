@@ -18,7 +18,13 @@ from pathlib import Path
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.execute import execute_skill
-from assemblylearn.evaluation.optimize_skill import CONFIRM, REPEAT, STAGES, SubjectOptimization
+from assemblylearn.evaluation.optimize_skill import (
+    CONFIRM,
+    REPEAT,
+    STAGES,
+    SubjectOptimization,
+    search_values,
+)
 from assemblylearn.evaluation.results import SuccessCurve
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.recommend import confirmed, recommend
@@ -68,6 +74,7 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     insert = picked.get("stage2", picked.get("stage1"))
     if insert is None:
         return {}
+    insert = {**search_values(picked["stage1"]), **insert}
     params = {"insert": opt.insert_parameters(insert)}
     if "push" in picked:
         params["push"] = opt.push_parameters(picked["push"], insert)
@@ -115,7 +122,8 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
             n_ok = known[k_eff]
         else:
             params = anytime_parameters(opt, stores, k_eff, cfg.recommend)
-            ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params), seed=seed,
+            ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params,
+                                               search=scenario.search), seed=seed,
                                subject=subject, reps=reps)
             n_ok = ex.successes
             known[k_eff] = n_ok

@@ -6,11 +6,12 @@ import re
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 from assemblylearn.evaluation.cell import Cell, SimCell
 from assemblylearn.evaluation.results import ExecutionResult, Repetition
 from assemblylearn.sim.scenario import Scenario
-from assemblylearn.skill.record import save_trial_record
+from assemblylearn.skill.record import TrialRecord, save_trial_record
 from assemblylearn.skill.skill import Skill, run_skill
 
 
@@ -20,6 +21,18 @@ def failure_kind(reason: str) -> str:
     # N above # N``."""
     head = reason.split(",")[0].split(" at t=")[0].split(" (")[0]
     return re.sub(r"[-+]?\d+(\.\d+)?", "#", head).strip()
+
+
+def search_account(records: list[TrialRecord]) -> dict[str, Any] | None:
+    """What the insertion's search did (``Repetition.search``), or None if it did not search."""
+    rec = next((r for r in records if r.subtask == "insert"), None)
+    info = None if rec is None else rec.summary.get("search")
+    if not isinstance(info, dict):
+        return None
+    path = [xy for p in info.get("paths_xy_m", []) for xy in p.get("xy", [])[::5]]
+    return {"time_s": float(info.get("search_time_s", 0.0)), "contact": info.get("contact", ""),
+            "falls": int(info.get("falls", 0)), "engaged": info.get("engaged"),
+            "path_xy_m": path}
 
 
 def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, reps: int,
@@ -43,7 +56,8 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
         backend, layout = cell.start_repetition(rep, start.pos[0], start.quat[0])
         records = run_skill(skill, backend, default_stiffness=scenario.control.stiffness())
         ok, reason = cell.judge(records, len(skill.subtasks()))
-        outcomes.append(Repetition(rep=rep, success=ok, reason=reason, layout=layout))
+        outcomes.append(Repetition(rep=rep, success=ok, reason=reason, layout=layout,
+                                   search=search_account(records)))
         sim_time += sum(r.sim_time_s for r in records)
         if out_dir is not None:
             for r in records:

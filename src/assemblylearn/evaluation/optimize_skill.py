@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +51,7 @@ from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, ru
 from assemblylearn.optimization.recommend import confirmed, rank, recommend
 from assemblylearn.optimization.space import (
     ROTATIONAL_STIFFNESS,
+    SEARCH_PREFIX,
     SHARED_STIFFNESS,
     TRANSLATIONAL_STIFFNESS,
     Parameter,
@@ -65,6 +66,7 @@ from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_f
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.skill.nominal import NominalSkill
+from assemblylearn.skill.search import SearchParameters
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
 STAGES = ("stage1", "stage2", "push")
@@ -90,7 +92,7 @@ class SubjectOptimization:
                                                     optimization_layout(scenario, seed, subject))
         self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
-        self.skill = Skill(nominal=nominal)
+        self.skill = Skill(nominal=nominal, search=scenario.search)
         start = self.skill.setpoint("approach")
         self.cell.prepare(start.pos[0], start.quat[0])
         approach = run_skill(self.skill, self.backend, default_stiffness=self.k_default,
@@ -104,12 +106,27 @@ class SubjectOptimization:
 
     # --------------------------------------------------------------- parameters
     def insert_parameters(self, params: dict[str, float]) -> SubtaskParameters:
+        """The insertion at ``params``: x, y, ψ, and (stage 2) z and stiffness; with a search,
+        its parameters (``search_*``, stage 1's; the search's defaults for those absent)."""
         xf = self.insert_final
+        search = None
+        if self.skill.searches:
+            assert self.skill.search is not None
+            base = self.skill.search.defaults.to_dict()
+            given = {k[len(SEARCH_PREFIX):]: v for k, v in search_values(params).items()}
+            search = SearchParameters.from_dict({**base, **given})
         return SubtaskParameters(
             dx_m=params["x_m"] - xf[0], dy_m=params["y_m"] - xf[1],
             dpsi_rad=params["psi_rad"] - xf[5],
             dz_final_m=params.get("z_m", xf[2]) - xf[2],
-            stiffness=_six(stiffness_from_params(params, self.k_default)))
+            stiffness=_six(stiffness_from_params(params, self.k_default)), search=search)
+
+    def search_nominal(self) -> dict[str, float]:
+        """The search's default parameters under stage 1's names ({} without a search)."""
+        if not self.skill.searches:
+            return {}
+        assert self.skill.search is not None
+        return {SEARCH_PREFIX + k: v for k, v in self.skill.search.defaults.to_dict().items()}
 
     def push_parameters(self, params: dict[str, float], insert_best: dict[str, float]
                         ) -> SubtaskParameters:
@@ -187,6 +204,11 @@ class FixedEngine(Engine):
         """Nothing to learn."""
 
 
+def search_values(params: dict[str, float]) -> dict[str, float]:
+    """The search's parameters among a stage's parameters (stage 1's ``search_*``)."""
+    return {k: v for k, v in params.items() if k.startswith(SEARCH_PREFIX)}
+
+
 def nominal_point(space: SearchSpace, values: dict[str, float]) -> tuple[dict[str, float], list[str]]:
     """``values`` (a superset of the space's names) brought into the box, and the names
     that had to be moved."""
@@ -203,7 +225,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
                subject: int, progress: Callable[[str, LoopProgress], None] | None,
                initial: list[dict[str, float]], superseded: dict[str, str],
-               start: dict[str, float] | None = None) -> OptimizationResult:
+               start: Mapping[str, object] | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
@@ -285,8 +307,10 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     results: dict[str, OptimizationResult] = {}
     moved: dict[str, list[str]] = {}
     superseded: dict[str, str] = {}
-    s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1)
-    first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
+    s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1,
+                                search=opt.skill.searches)
+    first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5],
+                                                 **opt.search_nominal()})
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
                                    progress=progress, initial=[first1], superseded=superseded)
@@ -295,10 +319,14 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})
-    results["stage2"] = _run_stage("stage2", s2, opt.insert_objective, cfg, directory,
-                                   cfg.stage2.budget, resume=resume, subject=subject,
-                                   progress=progress, initial=[first2], superseded=superseded)
-    best2 = _best(results["stage2"], "stage2")
+    # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
+    searched = search_values(best1)
+    results["stage2"] = _run_stage("stage2", s2, lambda p: opt.insert_objective({**searched, **p}),
+                                   cfg, directory, cfg.stage2.budget, resume=resume,
+                                   subject=subject, progress=progress, initial=[first2],
+                                   superseded=superseded,
+                                   start={"search": searched} if searched else None)
+    best2 = {**searched, **_best(results["stage2"], "stage2")}
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
         # the robot saw its best insertion fail: it would not go on to push (stores of an

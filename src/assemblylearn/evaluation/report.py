@@ -47,9 +47,14 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
     bo = sum(r.hmm_bo_successes for r in results)
     fail_hmm: Counter[str] = Counter()
     fail_bo: Counter[str] = Counter()
+    fail_search: Counter[str] = Counter()
     for r in results:
         fail_hmm.update(r.hmm_failure_reasons)
         fail_bo.update(r.hmm_bo_failure_reasons)
+        fail_search.update(r.hmm_search_failure_reasons)
+    searched = [r for r in results if r.hmm_search_successes is not None]
+    hs = sum(r.hmm_search_successes or 0 for r in searched)
+    n_s = sum(r.reps for r in searched)
     return CampaignSummary(
         scenario=cfg.scenario, subjects=len(results), reps=cfg.reps, repetitions=n,
         seed=cfg.seed, optimizer=cfg.optimizer, budgets=list(cfg.budgets),
@@ -62,11 +67,26 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         hmm_failure_reasons=dict(fail_hmm), hmm_bo_failure_reasons=dict(fail_bo),
         per_subject=[SubjectLine(subject=r.subject, hmm_successes=r.hmm_successes,
                                  hmm_bo_successes=r.hmm_bo_successes, trials=r.trials,
-                                 skipped=r.skipped) for r in results],
+                                 skipped=r.skipped, hmm_search_successes=r.hmm_search_successes)
+                     for r in results],
+        hmm_search_success_rate=hs / n_s if searched else None,
+        hmm_search_success_ci=list(wilson_interval(hs, n_s)) if searched else None,
+        hmm_search_failure_reasons=dict(fail_search), search_time_s=search_times(results),
         sim_time_s=sum(r.sim_time_s for r in results), wall_time_s=wall_time_s,
         step_wall_s=_step_totals(results),
         recomputed_subjects=[r.subject for r in results if r.recomputed],
         success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results))
+
+
+def search_times(results: list[SubjectResult]) -> dict[str, dict[str, float]]:
+    """Per method that searched, the search time per execution: median, 90th percentile."""
+    out: dict[str, dict[str, float]] = {}
+    for method in ("hmm_search", "hmm_bo"):
+        t = [v for r in results for v in r.search_time_s.get(method, [])]
+        if t:
+            out[method] = {"median": float(np.median(t)), "p90": float(np.percentile(t, 90)),
+                           "executions": float(len(t))}
+    return out
 
 
 def cost_audit(results: list[SubjectResult]) -> dict[str, dict[str, int]]:
@@ -126,12 +146,17 @@ def _figures(rd: RunDir, summary: CampaignSummary, results: list[SubjectResult])
     labels = ["HMM", "HMM+BO"]
     rates = [summary.hmm_success_rate, summary.hmm_bo_success_rate]
     cis = [summary.hmm_success_ci, summary.hmm_bo_success_ci]
+    paper = [summary.paper_hmm_success_rate, summary.paper_hmm_bo_success_rate]
+    if summary.hmm_search_success_rate is not None and summary.hmm_search_success_ci:
+        labels = ["HMM", "HMM+search", "HMM+search+BO"]
+        rates.insert(1, summary.hmm_search_success_rate)
+        cis.insert(1, summary.hmm_search_success_ci)
+        paper.insert(1, math.nan)
     err = np.array([[r - c[0] for r, c in zip(rates, cis, strict=True)],
                     [c[1] - r for r, c in zip(rates, cis, strict=True)]])
-    x = np.arange(2)
+    x = np.arange(len(labels))
     ax.bar(x - 0.18, rates, 0.36, yerr=err, capsize=4, label="this simulation (Wilson 95 %)")
-    ax.bar(x + 0.18, [summary.paper_hmm_success_rate, summary.paper_hmm_bo_success_rate],
-           0.36, label="paper (real robot)", color="0.7")
+    ax.bar(x + 0.18, paper, 0.36, label="paper (real robot)", color="0.7")
     ax.set_xticks(x, labels)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
@@ -184,8 +209,58 @@ def _figures(rd: RunDir, summary: CampaignSummary, results: list[SubjectResult])
         ax.set_title("success versus trials spent (Wilson 95 % bands)")
         save_figure(fig, out / "success_vs_trials.png", dpi=110)
         names.append("success_vs_trials.png")
+    if search_paths_figure(rd, results, out / "search_paths.png"):
+        names.append("search_paths.png")
     names += sorted(p.name for p in out.glob("fig3-subject-*.png"))
     return names
+
+
+def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
+                        subjects: int = 4, reps: int = 2) -> bool:
+    """The HMM+search executions' paths in x–y, relative to the shaft's true axis (the
+    layout, which only the simulation knows), over the shaft's outline and the region
+    where the gear can rest on its top: a few repetitions of the first subjects. False
+    if no execution searched."""
+    from assemblylearn.evaluation.results import ExecutionResult
+    from assemblylearn.sim.scene import GearboxConfig
+
+    plt = pyplot()
+    gear = GearboxConfig()
+    half = gear.shaft.side_m / 2
+    fig, ax = plt.subplots(figsize=(5.2, 5.2))
+    drawn = 0
+    for r in results[:subjects]:
+        f = rd.execution(r.subject) / "nominal-search.json"
+        if not f.exists():
+            continue
+        ex = ExecutionResult.from_json(json.loads(f.read_text()), source=str(f))
+        for rep in ex.repetitions[:reps]:
+            if not rep.search or not rep.search.get("path_xy_m"):
+                continue
+            xy = np.asarray(rep.search["path_xy_m"], dtype=float) - \
+                [rep.layout["x_m"], rep.layout["y_m"]]
+            ax.plot(1000 * xy[:, 0], 1000 * xy[:, 1], lw=0.8,
+                    label=f"subject {r.subject} rep {rep.rep}: {rep.search['time_s']:.0f} s, "
+                          f"{'seated' if rep.success else 'failed'}")
+            ax.plot(1000 * xy[-1, 0], 1000 * xy[-1, 1], "k.", ms=4)
+            drawn += 1
+    if not drawn:
+        plt.close(fig)
+        return False
+    c, s = np.array([-1, 1, 1, -1, -1]) * half, np.array([-1, -1, 1, 1, -1]) * half
+    ax.fill(1000 * c, 1000 * s, color="0.3", alpha=0.6, label="shaft (20 mm square)")
+    reach = gear.gear.tip_radius_m + half * math.sqrt(2)
+    t = np.linspace(0, 2 * math.pi, 200)
+    ax.plot(1000 * reach * np.cos(t), 1000 * reach * np.sin(t), "--", color="0.5", lw=0.8,
+            label=f"gear rests on the top within {1000 * reach:.0f} mm")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x − shaft axis [mm]")
+    ax.set_ylabel("y − shaft axis [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6, loc="upper right")
+    ax.set_title("search paths (HMM+search), true shaft at the origin")
+    save_figure(fig, path, dpi=110)
+    return True
 
 
 def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
@@ -211,9 +286,20 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
         "|---|---|---|---|",
         f"| HMM | {pct(summary.hmm_success_rate)} | {pct(summary.hmm_success_ci[0])}–"
         f"{pct(summary.hmm_success_ci[1])} | {pct(summary.paper_hmm_success_rate)} |",
-        f"| HMM+BO | {pct(summary.hmm_bo_success_rate)} | "
+        *([] if summary.hmm_search_success_rate is None or not summary.hmm_search_success_ci
+          else [f"| HMM+search | {pct(summary.hmm_search_success_rate)} | "
+                f"{pct(summary.hmm_search_success_ci[0])}–{pct(summary.hmm_search_success_ci[1])}"
+                " | — |"]),
+        f"| HMM{'+search' if summary.hmm_search_success_rate is not None else ''}+BO | "
+        f"{pct(summary.hmm_bo_success_rate)} | "
         f"{pct(summary.hmm_bo_success_ci[0])}–{pct(summary.hmm_bo_success_ci[1])} | "
         f"{pct(summary.paper_hmm_bo_success_rate)} |", "",
+        *([] if not summary.search_time_s else [
+            "Search time per execution: " + "; ".join(
+                f"{m}: median {v['median']:.1f} s, 90th percentile {v['p90']:.1f} s "
+                f"({v['executions']:.0f} executions)" for m, v in summary.search_time_s.items()),
+            "", "Failure reasons, HMM+search: "
+            + (json.dumps(summary.hmm_search_failure_reasons) or "none"), ""]),
         f"Trials per subject: {summary.trials_per_subject}. Simulated time "
         f"{summary.sim_time_s:.0f} s, wall time {summary.wall_time_s:.0f} s.", "",
         "Failure reasons, HMM: " + (json.dumps(summary.hmm_failure_reasons) or "none"), "",

@@ -32,12 +32,17 @@ def _build(cls: type[T], data: Any, source: str, **nested: Any) -> T:
 
 @dataclass(frozen=True, kw_only=True)
 class Repetition:
-    """One execution of a skill at its own layout; ``reason`` is "" on success."""
+    """One execution of a skill at its own layout; ``reason`` is "" on success.
+
+    search: for an insertion that searched by touch, what the search did (``time_s``,
+    ``contact``, ``falls``, ``engaged``, and its path ``path_xy_m`` thinned to 0.1 s), else None.
+    """
 
     rep: int
     success: bool
     reason: str
     layout: dict[str, float]
+    search: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,6 +59,12 @@ class ExecutionResult:
     @property
     def success_rate(self) -> float:
         return self.successes / self.reps if self.reps else 0.0
+
+    @property
+    def search_times_s(self) -> list[float]:
+        """Each repetition's search time [s] (those whose insertion searched)."""
+        return [float(r.search["time_s"]) for r in self.repetitions
+                if r.search is not None and "time_s" in r.search]
 
     def to_json(self) -> dict[str, Any]:
         return {**dataclasses.asdict(self), "success_rate": self.success_rate}
@@ -88,7 +99,10 @@ class SuccessCurve:
 @dataclass(frozen=True, kw_only=True)
 class SubjectResult:
     """One subject of a campaign: its nominal (HMM) and optimized (HMM+BO) executions,
-    its optimization's trials per stage, and where the time went."""
+    its optimization's trials per stage, and where the time went. With a search by touch
+    (``skill.search``): also the nominal skill with the search (``hmm_search_*``, the
+    column HMM+search), the optimized skill searches too, and ``search_time_s`` holds each
+    repetition's search time per method (``hmm_search``, ``hmm_bo``)."""
 
     subject: str
     reps: int
@@ -106,6 +120,15 @@ class SubjectResult:
     step_wall_s: dict[str, float] = field(default_factory=dict)
     recomputed: bool = True
     curves: dict[str, SuccessCurve] = field(default_factory=dict)
+    hmm_search_successes: int | None = None
+    hmm_search_failure_reasons: dict[str, int] = field(default_factory=dict)
+    search_time_s: dict[str, list[float]] = field(default_factory=dict)
+
+    @property
+    def before_optimization(self) -> int:
+        """Successes of the skill the optimization started from: the better of HMM and
+        HMM+search (a method that makes either worse is a bug)."""
+        return max(self.hmm_successes, self.hmm_search_successes or 0)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -137,6 +160,7 @@ class SubjectLine:
     hmm_bo_successes: int
     trials: int
     skipped: dict[str, str]
+    hmm_search_successes: int | None = None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -169,6 +193,12 @@ class CampaignSummary:
     success_vs_trials: dict[str, CurveSummary]
     cost_audit: dict[str, dict[str, int]]
     report: str = ""
+    hmm_search_success_rate: float | None = None
+    hmm_search_success_ci: list[float] | None = None
+    hmm_search_failure_reasons: dict[str, int] = field(default_factory=dict)
+    # per method with a search (hmm_search, hmm_bo): median and 90th percentile [s], and
+    # how many repetitions searched
+    search_time_s: dict[str, dict[str, float]] = field(default_factory=dict)
 
     @property
     def worst_subject(self) -> SubjectLine:
@@ -177,8 +207,10 @@ class CampaignSummary:
 
     @property
     def worse_than_nominal(self) -> list[str]:
-        """Subjects whose optimized skill succeeded less often than their nominal one."""
-        return [p.subject for p in self.per_subject if p.hmm_bo_successes < p.hmm_successes]
+        """Subjects whose optimized skill succeeded less often than their nominal one (with
+        a search: than the better of HMM and HMM+search)."""
+        return [p.subject for p in self.per_subject
+                if p.hmm_bo_successes < max(p.hmm_successes, p.hmm_search_successes or 0)]
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -64,19 +64,38 @@ class Stage1Config:
 
     x_offset_m, y_offset_m: setpoint offsets from the learned final pose [m].
     psi_offset_deg: offset of the rotation about world z from the learned final pose [deg].
+    search_*: for an insertion that searches by touch (``skill.search``), the absolute range
+        of each of its tunable parameters (``SearchParameters``: pitch [m], speed [m/s],
+        press [N], radius [m], ψ sweep [deg], probe [m]) that stage 1 searches beside x, y,
+        ψ; None keeps that parameter at the search's default. Without a search, ignored.
     budget: trials.
     """
 
     x_offset_m: tuple[float, float] = (-0.0075, 0.0075)
     y_offset_m: tuple[float, float] = (-0.0075, 0.0075)
     psi_offset_deg: tuple[float, float] = (-5.0, 5.0)
+    search_pitch_m: tuple[float, float] | None = None
+    search_speed_m_s: tuple[float, float] | None = None
+    search_press_n: tuple[float, float] | None = None
+    search_radius_m: tuple[float, float] | None = None
+    search_psi_sweep_deg: tuple[float, float] | None = None
+    search_probe_m: tuple[float, float] | None = None
     budget: int = 60
 
     def __post_init__(self) -> None:
         _check_range("x_offset_m", self.x_offset_m)
         _check_range("y_offset_m", self.y_offset_m)
         _check_range("psi_offset_deg", self.psi_offset_deg)
+        for name, rng in self.search_ranges().items():
+            _check_range(f"search_{name}", rng)
+            require(rng[0] >= 0, f"search_{name}: must not be negative, got {list(rng)}")
         _check_budget(self.budget)
+
+    def search_ranges(self) -> dict[str, tuple[float, float]]:
+        """The searched parameters of the search by touch, by their config names (without
+        ``search_``), in their config units."""
+        names = ("pitch_m", "speed_m_s", "press_n", "radius_m", "psi_sweep_deg", "probe_m")
+        return {n: r for n in names if (r := getattr(self, f"search_{n}")) is not None}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -178,6 +197,16 @@ class InsertionCostConfig:
     subtask_time_s: T#2, the target subtask time in L = e^{−t/T} [s].
     gain_penalty: 20 puts every failure (L ≥ e^{−1}, so G_L L ≥ 7.4) below a successful
         trial whose four terms are at their reference scales (4).
+    variant: ``paper``: J#2 as eqs. 2–8 write it; an insertion that searched by touch is
+        scored on all it ran, and its engagement probe's verdict is not read (a trial whose
+        search gave up is a failure, as a timeout is). ``verified``: the probe's verdict
+        counts: a free probe is a failure the robot sees at the probe; J#2 gains the term
+        G_s t_s / s_s of the search's time t_s, so that the optimizer moves the setpoint
+        toward where the search ends; L is taken on the time outside the search, and the
+        e_z test leaves out the search's pressing phases (spiral, sweep), where the setpoint
+        lies under a surface on purpose. Without a search both variants are the paper's.
+    gain_search, ref_search_s: G_s and s_s. 10 s: a search of that length costs as much as
+        each other term at its reference scale.
     """
 
     gain_xy: float = 1.0
@@ -191,13 +220,18 @@ class InsertionCostConfig:
     ref_f_n: float = 40.0
     ez_threshold_m: float = 0.005
     subtask_time_s: float = 4.0
+    variant: str = "paper"
+    gain_search: float = 1.0
+    ref_search_s: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("gain_xy", "gain_z", "gain_psi", "gain_f", "gain_penalty"):
+        for name in ("gain_xy", "gain_z", "gain_psi", "gain_f", "gain_penalty", "gain_search"):
             _check_gain(name, getattr(self, name))
         for name in ("ref_xy_m", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
-                     "subtask_time_s"):
+                     "subtask_time_s", "ref_search_s"):
             _check_positive(name, getattr(self, name))
+        require(self.variant in ("paper", "verified"),
+                f"variant: expected 'paper' or 'verified', got {self.variant!r}")
 
 
 @dataclass(frozen=True, kw_only=True)

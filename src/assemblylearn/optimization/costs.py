@@ -2,9 +2,11 @@
 
 A cost reads only what a sensorless robot knows about its own trial: the measured TCP pose
 (``x_pos``, ``x_quat``), its setpoint (``xd_pos``, ``xd_quat``), the force estimate
-``f_hat = K (x_d − x)`` (the force the robot applies), time, and the robot's own failure
-signals. It never reads the simulator's ground truth: ``engagement_m``, ``axis_error_m``,
-``phase_error_rad``, ``summary``, nor ``status``.
+``f_hat = K (x_d − x)`` (the force the robot applies), time, the robot's own failure
+signals, and for an insertion that searched by touch the search's account of what it did
+(``summary["search"]``: its phases and time, decided from those same measurements). It
+never reads the simulator's ground truth (``truth``), the backend's ``summary``, nor
+``status``.
 
 Failures (paper §V-C): the robot knows that a trial failed when
 
@@ -93,7 +95,7 @@ class CostResult:
 SIMULATION_FAILURE = "simulation"
 
 
-def robot_failure(record: TrialRecord) -> str:
+def robot_failure(record: TrialRecord, *, probe_counts: bool = True) -> str:
     """The failure the cost counts: one the robot itself signalled (one of
     ``ROBOT_FAILURES``), or ``SIMULATION_FAILURE`` for the simulator's own trouble; "" for
     none, and for the simulator's verdicts on the true state, which the robot cannot see.
@@ -104,6 +106,8 @@ def robot_failure(record: TrialRecord) -> str:
     ones) are read by their reason's prefix.
     """
     kind = record.failure_kind
+    if kind is FailureKind.NOT_ENGAGED and not probe_counts:
+        return ""
     if kind is not None:
         if kind.robot_sees:
             return kind.value
@@ -148,16 +152,49 @@ def _max_finite(values: FloatArray) -> float:
     return float(v.max()) if v.size else 0.0
 
 
-def _failure(record: TrialRecord, threshold_m: float) -> tuple[str, float | None]:
-    """The failure the robot sees first and its time, or ("", None)."""
+SEARCH_PRESSING = ("spiral", "sweep")  # the search's phases that press on a surface
+
+
+def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
+    """The search's phases (name, t0_s, t1_s) of an insertion that searched, else []."""
+    info = record.summary.get("search") if isinstance(record.summary, dict) else None
+    return list(info.get("phases", [])) if isinstance(info, dict) else []
+
+
+def _in_phases(t: FloatArray, phases: list[dict[str, float | str]], names: tuple[str, ...]
+               ) -> NDArray[np.bool_]:
+    inside = np.zeros(t.shape, dtype=bool)
+    for ph in phases:
+        if ph.get("phase") in names:
+            inside |= (t >= float(ph["t0_s"]) - 1e-9) & (t <= float(ph["t1_s"]) + 1e-9)
+    return inside
+
+
+def search_time_before(phases: list[dict[str, float | str]], t: float) -> float:
+    """Time spent in the search's pressing phases before ``t`` [s]."""
+    return sum(max(0.0, min(t, float(ph["t1_s"])) - float(ph["t0_s"]))
+               for ph in phases if ph.get("phase") in SEARCH_PRESSING)
+
+
+def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = True,
+             ez_skip: tuple[str, ...] = ()) -> tuple[str, float | None]:
+    """The failure the robot sees first and its time, or ("", None). ``ez_skip``: search
+    phases left out of the e_z test."""
     candidates: list[tuple[float, str]] = []
-    kind = robot_failure(record)
+    kind = robot_failure(record, probe_counts=probe_counts)
     if kind:
         t_r = record.failure_time_s
         if t_r is None or not math.isfinite(t_r):
             t_r = record.sim_time_s
         candidates.append((float(t_r), kind))
-    t_e = ez_exceedance_time_s(record, threshold_m)
+    if ez_skip:
+        ez = height_error_m(record)
+        t = np.asarray(record.t, dtype=float)
+        over = np.flatnonzero(np.isfinite(ez) & (ez > threshold_m)
+                              & ~_in_phases(t, search_phases(record), ez_skip))
+        t_e = float(t[over[0]]) if over.size else None
+    else:
+        t_e = ez_exceedance_time_s(record, threshold_m)
     if t_e is not None:
         candidates.append((t_e, EZ_FAILURE))
     if not candidates:
@@ -184,23 +221,34 @@ def _terms(record: TrialRecord, t_end: float | None) -> dict[str, FloatArray]:
 
 
 def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) -> CostResult:
-    """J#2 of one insertion trial (eqs. 2–8); see the module docstring."""
+    """J#2 of one insertion trial (eqs. 2–8), in ``cfg.variant``: ``paper`` as written,
+    ``verified`` with the search's probe and time (``InsertionCostConfig``); see the module
+    docstring."""
     cfg = cfg or InsertionCostConfig()
     _check_shapes(record)
-    failure, t_fail = _failure(record, cfg.ez_threshold_m)
+    phases = search_phases(record)
+    verified = cfg.variant == "verified" and bool(phases)
+    failure, t_fail = _failure(record, cfg.ez_threshold_m, probe_counts=cfg.variant == "verified",
+                               ez_skip=SEARCH_PRESSING if verified else ())
     err = _terms(record, t_fail)
+    t_end = float(record.t[-1]) if t_fail is None else t_fail
+    t_search = search_time_before(phases, t_end) if verified else 0.0
     terms = {
         "e_xy_m": _max_finite(err["xy"]),
-        "e_z_m": _max_finite(err["z"]),
+        "e_z_m": _max_finite(err["z"][~_in_phases(err["t"], phases, SEARCH_PRESSING)]
+                             if verified else err["z"]),
         "e_psi_rad": _max_finite(err["psi"]),
         "e_f_n": _max_finite(err["f_xyz"]),
-        "L": 0.0 if t_fail is None else failure_penalty(t_fail, cfg.subtask_time_s),
+        "L": 0.0 if t_fail is None else failure_penalty(t_fail - t_search, cfg.subtask_time_s),
     }
+    if verified:
+        terms["t_search_s"] = t_search
     value = -(cfg.gain_xy * terms["e_xy_m"] / cfg.ref_xy_m
               + cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
               + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)
               + cfg.gain_f * terms["e_f_n"] / cfg.ref_f_n
-              + cfg.gain_penalty * terms["L"])
+              + cfg.gain_penalty * terms["L"]
+              + cfg.gain_search * terms.get("t_search_s", 0.0) / cfg.ref_search_s)
     return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
 
 

@@ -142,15 +142,35 @@ def _around(name: str, centre: float, offsets: tuple[float, float], unit: str,
                      unit=unit)
 
 
+SEARCH_PREFIX = "search_"  # stage 1's parameters of the search by touch
+_SEARCH_UNITS = {"pitch_m": "m", "speed_m_s": "m/s", "press_n": "N", "radius_m": "m",
+                 "psi_sweep_deg": "rad", "probe_m": "m"}
+
+
+def search_parameter_name(config_name: str) -> str:
+    """The space's name of a search parameter (``psi_sweep_deg`` → ``search_psi_sweep_rad``)."""
+    return SEARCH_PREFIX + (config_name[:-4] + "_rad" if config_name.endswith("_deg")
+                            else config_name)
+
+
 def insertion_stage1_space(*, x_m: float, y_m: float, psi_rad: float,
-                           cfg: Stage1Config | None = None) -> SearchSpace:
-    """Insertion stage 1: setpoint x, y [m] and ψ [rad] around the learned final pose x_f."""
+                           cfg: Stage1Config | None = None, search: bool = False) -> SearchSpace:
+    """Insertion stage 1: setpoint x, y [m] and ψ [rad] around the learned final pose x_f;
+    with ``search``, the search's parameters that ``cfg`` gives ranges for (absolute; ψ
+    sweep in rad)."""
     cfg = cfg or Stage1Config()
     deg = math.pi / 180.0
+    extra = []
+    if search:
+        for name, (lo, hi) in cfg.search_ranges().items():
+            scale = deg if name.endswith("_deg") else 1.0
+            extra.append(Parameter(name=search_parameter_name(name), low=lo * scale,
+                                   high=hi * scale, unit=_SEARCH_UNITS[name]))
     return SearchSpace((
         _around("x_m", x_m, cfg.x_offset_m, "m"),
         _around("y_m", y_m, cfg.y_offset_m, "m"),
         _around("psi_rad", psi_rad, cfg.psi_offset_deg, "rad", deg),
+        *extra,
     ))
 
 

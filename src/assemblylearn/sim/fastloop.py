@@ -63,7 +63,20 @@ _mj_solve_m = _fn("mj_solveM", _P, _P, _P, _P, _I)
 _mj_jac_dot = _fn("mj_jacDot", _P, _P, _P, _P, _P, _I)
 
 
-OK, FORCE, SATURATION, SPEED, NONFINITE, JUMP = 0, 1, 2, 3, 4, 5
+OK, FORCE, SATURATION, SPEED, NONFINITE, JUMP, STOP = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit(cache=True, nogil=True)
+def stop_condition(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
+                   stop: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """The plan's stop condition after step i (``SubtaskPlan.stop``, as an array
+    [press_n, below_z_m, from_step]): from step ``from_step`` on, the robot presses down
+    with at least ``press_n`` (−f̂_z = K_z (x_z − x_z^d)), or its TCP is below ``below_z_m``."""
+    if i < stop[2]:
+        return False
+    if stiff[2] * (log_x[i, 2] - sp_pos[i, 2]) >= stop[0]:
+        return True
+    return log_x[i, 2] < stop[1]
 
 
 @njit(cache=True, nogil=True)
@@ -134,8 +147,10 @@ def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr:
               ctrl: np.ndarray, log_x: np.ndarray, qpos: np.ndarray, log_tau: np.ndarray,
               log_qpos: np.ndarray, log_dq: np.ndarray, stiff: np.ndarray, force_limit: float,
               tau_max: np.ndarray, dq_max: np.ndarray, sat_run: np.ndarray, sat_limit: int,
-              max_jump: np.ndarray) -> tuple[int, int, int]:  # pragma: no cover
-    """Steps [k0, k1) until a reflex fires: returns (code, step, joint), code OK if none."""
+              max_jump: np.ndarray, stop: np.ndarray
+              ) -> tuple[int, int, int]:  # pragma: no cover
+    """Steps [k0, k1) until a reflex fires or the plan's stop condition holds: returns
+    (code, step, joint), code OK if neither, STOP for the stop condition."""
     jj_addr = jj.ctypes.data
     jr_addr = jj_addr + 3 * jj.shape[1] * 8
     jd_addr = jj_addr + 6 * jj.shape[1] * 8
@@ -155,6 +170,8 @@ def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr:
                                dq_max, sat_run, sat_limit, log_qpos, max_jump)
         if code != OK:
             return code, i, joint
+        if stop_condition(i, stiff, sp_pos, log_x, stop):
+            return STOP, i, -1
         _mj_step(m_addr, d_addr)
     return OK, k1, -1
 
@@ -168,7 +185,7 @@ def run_steps_reference(k0: int, k1: int, m: mujoco.MjModel, d: mujoco.MjData,
     jac = jj[:6]
     law: Any = control_step
     check: Any = reflexes
-    law_args, reflex_args = rest[:-7], rest[-7:]
+    law_args, reflex_args, stop = rest[:-8], rest[-8:-1], rest[-1]
     sp_pos, ctrl, log_x, log_qpos = rest[0], rest[8], rest[9], rest[12]
     for i in range(k0, k1):
         cq[:] = q
@@ -188,6 +205,8 @@ def run_steps_reference(k0: int, k1: int, m: mujoco.MjModel, d: mujoco.MjData,
                                log_qpos, reflex_args[6])
         if code != OK:
             return code, i, joint
+        if stop_condition(i, reflex_args[0], sp_pos, log_x, stop):
+            return STOP, i, -1
         mujoco.mj_step(m, d)
     return OK, k1, -1
 

@@ -1,8 +1,10 @@
 """Scenarios: a named TOML file that fixes the scene, the layouts and every default.
 
 Scenario files live in ``assemblylearn/scenarios/*.toml``; ``load_scenario`` takes a
-name (``paper``) or a path to a TOML file of the same tables. Unknown keys and bad
-values are errors that name the file and the dotted field.
+name (``paper``) or a path to a TOML file of the same tables. A file may start from
+another scenario with ``base = "NAME"`` (a packaged name, or a path relative to the file)
+and state only what differs: its tables are merged over the base's, key by key. Unknown
+keys and bad values are errors that name the file and the dotted field.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from assemblylearn.config import load_toml, require
+from assemblylearn.config import from_mapping, merged, read_toml, require
 from assemblylearn.control.impedance import ImpedanceConfig
 from assemblylearn.errors import ConfigError
 from assemblylearn.sim.layout import Layout, LayoutSampling
@@ -23,6 +25,7 @@ from assemblylearn.sim.monitors import MonitorConfig
 from assemblylearn.sim.scene import GearboxConfig
 from assemblylearn.sim.scripted import ScriptedTrialConfig
 from assemblylearn.sim.simulator import MismatchConfig, SimConfig
+from assemblylearn.skill.search import SearchConfig
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,6 +68,8 @@ class Scenario:
     monitors: MonitorConfig = field(default_factory=MonitorConfig)
     trial: ScriptedTrialConfig = field(default_factory=ScriptedTrialConfig)
     protocol: ProtocolConfig = field(default_factory=ProtocolConfig)
+    # the insertion as a search by touch (skill.search); off: the paper's insertion
+    search: SearchConfig = field(default_factory=SearchConfig)
     # overrides of the optimization's config (its [optimization] table), kept as given:
     # the simulated cell does not know the optimizer; the campaign applies them
     optimization: dict[str, Any] = field(default_factory=dict)
@@ -136,15 +141,40 @@ def scenario_names() -> list[str]:
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".toml"))
 
 
-def load_scenario(name_or_path: str | Path) -> Scenario:
-    """The scenario called ``name_or_path`` (a packaged name or a TOML file's path)."""
+def _scenario_path(name_or_path: str | Path) -> Path | None:
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        return load_toml(Scenario, p)
-    names = scenario_names()
-    if str(name_or_path) not in names:
-        raise ConfigError(f"unknown scenario {str(name_or_path)!r}; "
-                          f"expected one of {names} or a path to a .toml file")
-    res = resources.files("assemblylearn") / "scenarios" / f"{name_or_path}.toml"
-    with resources.as_file(res) as path:
-        return load_toml(Scenario, path)
+        return p
+    return None
+
+
+def _raw_scenario(name_or_path: str | Path, seen: tuple[str, ...] = ()) -> tuple[dict[str, Any], str]:
+    """The scenario's tables with its ``base`` chain merged in, and the file it came from."""
+    p = _scenario_path(name_or_path)
+    if p is None:
+        names = scenario_names()
+        if str(name_or_path) not in names:
+            raise ConfigError(f"unknown scenario {str(name_or_path)!r}; "
+                              f"expected one of {names} or a path to a .toml file")
+        res = resources.files("assemblylearn") / "scenarios" / f"{name_or_path}.toml"
+        with resources.as_file(res) as path:
+            data, source = read_toml(path), str(path)
+        here: Path | None = None
+    else:
+        data, source, here = read_toml(p), str(p), p.parent
+    base = data.pop("base", None)
+    if base is None:
+        return data, source
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"{source}: 'base' must be a scenario name or a path, got {base!r}")
+    key = str(Path(here or ".", base)) if _scenario_path(Path(here or ".", base)) else base
+    if key in seen:
+        raise ConfigError(f"{source}: 'base' {base!r} leads back to itself")
+    parent, _ = _raw_scenario(key, (*seen, key))
+    return merged(parent, data), source
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """The scenario called ``name_or_path`` (a packaged name or a TOML file's path)."""
+    data, source = _raw_scenario(name_or_path)
+    return from_mapping(Scenario, data, source=source)

@@ -389,20 +389,30 @@ class Simulator:
                        self._arm.tau_max_nm, self._arm.dq_max_rad_s, sat_run, sat_limit, self._max_jump)
         warn0 = self._warn_at_start = [w.number for w in d.warning]
         check = mon.check_interval_steps
+        stop = (plan.stop.as_array(self.dt_s) if plan.stop is not None
+                else np.array([math.inf, -math.inf, float(n)]))
         failure: tuple[int, str] | None = None
+        stopped: int | None = None
         k = 0
-        while k < n and failure is None:
+        while k < n and failure is None and stopped is None:
             k_end = min(n, k + check)
-            code, at, joint = steps(k, k_end, *handles, site, body, shaped, *views, *reflex_args)
-            if code != fastloop.OK:
+            code, at, joint = steps(k, k_end, *handles, site, body, shaped, *views, *reflex_args,
+                                    stop)
+            if code == fastloop.STOP:
+                stopped, k_end = at, at + 1
+                failure = self._warnings_since(warn0, at)
+            elif code != fastloop.OK:
                 failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
                                                    sp, stiff, sat_limit))
             else:
                 failure = self._warnings_since(warn0, k_end - 1)
             k = k_end
-        n_done = n if failure is None else failure[0] + 1
-        return self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
-                                 log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
+        n_done = k if failure is None else failure[0] + 1
+        rec = self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
+                                log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
+        if stopped is not None:
+            rec.summary["stopped_s"] = stopped * self.dt_s
+        return rec
 
     def run_guided(self, plan: HandPlan) -> TrialRecord:
         """Kinesthetic teaching: the arm in guidance mode, moved by the simulated hand.

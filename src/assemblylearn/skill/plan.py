@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,6 +17,33 @@ GOALS = ("reach", "engage", "seat")
 
 
 @dataclass(frozen=True, kw_only=True)
+class StopCondition:
+    """End a plan early, as a success, on what the robot measures (checked every tick).
+
+    press_n: the robot presses down with at least this force, −f̂_z = K_z (x_z − x_z^d) [N]
+        (a guarded move: the part met something); inf: never.
+    below_z_m: the TCP's measured height fell below this [m] (a drop: the hole took the
+        shaft); −inf: never.
+    after_s: not before this time into the plan [s].
+    """
+
+    press_n: float = math.inf
+    below_z_m: float = -math.inf
+    after_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if math.isnan(self.press_n) or self.press_n <= 0:
+            raise ValueError(f"stop press_n must be > 0, got {self.press_n}")
+        if math.isnan(self.below_z_m) or not (self.after_s >= 0 and math.isfinite(self.after_s)):
+            raise ValueError(f"stop below_z_m must be a number and after_s >= 0, got "
+                             f"{self.below_z_m}, {self.after_s}")
+
+    def as_array(self, dt_s: float) -> NDArray[np.float64]:
+        """[press_n, below_z_m, first step], the form the 1 kHz loops read."""
+        return np.array([self.press_n, self.below_z_m, math.ceil(self.after_s / dt_s - 1e-9)])
+
+
+@dataclass(frozen=True, kw_only=True)
 class SubtaskPlan:
     """One subtask for a backend to execute from the robot's current state.
 
@@ -27,6 +55,8 @@ class SubtaskPlan:
         ``engage`` (gear on the shaft by ``engagement_m``), ``seat`` (seated and meshed).
     engagement_m: the engagement an ``engage`` goal needs [m].
     law: ``shaped`` or ``franka``, or None for the backend's configured law.
+    stop: a condition that ends the plan early as a success (``StopCondition``); the
+        record's ``summary["stopped_s"]`` then says when. None: run the whole setpoint.
     """
 
     subtask: str
@@ -36,6 +66,7 @@ class SubtaskPlan:
     damping: FloatArray | None = None
     engagement_m: float = 0.0
     law: str | None = None
+    stop: StopCondition | None = None
 
     def __post_init__(self) -> None:
         if self.subtask not in SUBTASKS:

@@ -26,7 +26,10 @@ class FailureKind(enum.StrEnum):
     ran beyond their speed limits), ``TIMEOUT``. Not the robot's: ``SIMULATION`` (the
     simulator's own trouble: MuJoCo's warnings, a non-finite state, a scene joint that
     jumped; a real arm would not have failed there) and ``GOAL`` (the simulator's verdict on
-    the true state: blocked, off the shaft, not meshed).
+    the true state: blocked, off the shaft, not meshed). The search's own verdicts, from
+    what the robot measured (``skill.search``): ``SEARCH`` (the descent stopped where no
+    shaft can be, or the spiral found no hole) and ``NOT_ENGAGED`` (the engagement probe
+    moved freely).
     """
 
     SAFETY_STOP = "safety stop"
@@ -34,10 +37,13 @@ class FailureKind(enum.StrEnum):
     TIMEOUT = "timeout"
     SIMULATION = "simulation"
     GOAL = "goal"
+    SEARCH = "search"
+    NOT_ENGAGED = "not engaged"
 
     @property
     def robot_sees(self) -> bool:
-        return self in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT)
+        return self in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT,
+                        FailureKind.SEARCH, FailureKind.NOT_ENGAGED)
 
 
 TRIAL_RECORD_SCHEMA = 2  # 1: the simulator's truth as top-level fields (still read)

@@ -28,6 +28,7 @@ from assemblylearn.skill.backend import Backend
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.plan import SUBTASKS, SubtaskPlan
 from assemblylearn.skill.record import TrialRecord
+from assemblylearn.skill.search import SearchConfig, SearchParameters, run_search_insertion
 from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, with_psi_wiggle
 
 FloatArray = NDArray[np.float64]
@@ -46,6 +47,8 @@ class SubtaskParameters:
     dz_final_m: change of the final height, blended in along the path [m].
     stiffness: K as 6 values [N/m ×3, N·m/rad ×3], or None for the backend's default.
     wiggle_amplitude_rad, wiggle_omega_rad_s: ψ(t) += α sin(ω t) over the subtask.
+    search: the search's tuned parameters (insertion with a search only), or None for the
+        search's defaults.
     """
 
     dx_m: float = 0.0
@@ -55,6 +58,7 @@ class SubtaskParameters:
     stiffness: tuple[float, float, float, float, float, float] | None = None
     wiggle_amplitude_rad: float = 0.0
     wiggle_omega_rad_s: float = 1.0
+    search: SearchParameters | None = None
 
     def __post_init__(self) -> None:
         for name in ("dx_m", "dy_m", "dpsi_rad", "dz_final_m", "wiggle_amplitude_rad",
@@ -66,11 +70,15 @@ class SubtaskParameters:
         require(self.wiggle_amplitude_rad >= 0, "wiggle_amplitude_rad must be >= 0")
 
     def to_dict(self) -> dict[str, Any]:
-        return {"dx_m": self.dx_m, "dy_m": self.dy_m, "dpsi_rad": self.dpsi_rad,
-                "dz_final_m": self.dz_final_m,
-                "stiffness": None if self.stiffness is None else list(self.stiffness),
-                "wiggle_amplitude_rad": self.wiggle_amplitude_rad,
-                "wiggle_omega_rad_s": self.wiggle_omega_rad_s}
+        out: dict[str, Any] = {
+            "dx_m": self.dx_m, "dy_m": self.dy_m, "dpsi_rad": self.dpsi_rad,
+            "dz_final_m": self.dz_final_m,
+            "stiffness": None if self.stiffness is None else list(self.stiffness),
+            "wiggle_amplitude_rad": self.wiggle_amplitude_rad,
+            "wiggle_omega_rad_s": self.wiggle_omega_rad_s}
+        if self.search is not None:
+            out["search"] = self.search.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SubtaskParameters:
@@ -79,7 +87,9 @@ class SubtaskParameters:
                    dpsi_rad=float(data["dpsi_rad"]), dz_final_m=float(data["dz_final_m"]),
                    stiffness=None if k is None else tuple(float(v) for v in k),  # type: ignore[arg-type]
                    wiggle_amplitude_rad=float(data["wiggle_amplitude_rad"]),
-                   wiggle_omega_rad_s=float(data["wiggle_omega_rad_s"]))
+                   wiggle_omega_rad_s=float(data["wiggle_omega_rad_s"]),
+                   search=None if data.get("search") is None
+                   else SearchParameters.from_dict(data["search"]))
 
 
 def shifted_setpoint(pos: FloatArray, quat: FloatArray, dt_s: float,
@@ -108,13 +118,19 @@ class Skill:
     nominal: NominalSkill
     parameters: Mapping[str, SubtaskParameters] = field(default_factory=dict)
     transition_s: float = 0.4
+    search: SearchConfig | None = None
 
     def params(self, subtask: str) -> SubtaskParameters:
         return self.parameters.get(subtask, SubtaskParameters())
 
     def with_parameters(self, subtask: str, p: SubtaskParameters) -> Skill:
         return Skill(nominal=self.nominal, parameters={**self.parameters, subtask: p},
-                     transition_s=self.transition_s)
+                     transition_s=self.transition_s, search=self.search)
+
+    @property
+    def searches(self) -> bool:
+        """Whether the insertion runs as a search (``skill.search``)."""
+        return self.search is not None and self.search.enabled
 
     def setpoint(self, subtask: str) -> SetpointTrajectory:
         nom = self.nominal[subtask]
@@ -124,6 +140,8 @@ class Skill:
              default_stiffness: FloatArray) -> SubtaskPlan:
         """The backend plan of ``subtask`` from the robot's current pose."""
         traj = self.setpoint(subtask)
+        if subtask == "push" and self.searches:
+            traj = follow_shaft(traj, start_pos, start_quat)
         lead = min_jerk(pos0=start_pos, quat0=start_quat, pos1=traj.pos[0], quat1=traj.quat[0],
                         duration_s=self.transition_s, dt_s=traj.dt_s)
         p = self.params(subtask)
@@ -136,16 +154,39 @@ class Skill:
         return [s for s in SUBTASKS if s in self.nominal.subtasks]
 
 
+def follow_shaft(traj: SetpointTrajectory, start_pos: FloatArray, start_quat: FloatArray
+                 ) -> SetpointTrajectory:
+    """``traj`` moved in x, y and turned about world z so that it starts where the robot is:
+    after a search by touch the gear is on the shaft, so the shaft's axis is where the TCP
+    is (within the clearance), whatever the taught setpoints said. The push then follows
+    the shaft the search found."""
+    psi_now = rotations.pose6_from_pos_quat(np.asarray(start_pos)[None],
+                                            np.asarray(start_quat)[None])[0, 5]
+    psi_sp = rotations.pose6_from_pos_quat(traj.pos[:1], traj.quat[:1])[0, 5]
+    dpsi = float(np.angle(np.exp(1j * (psi_now - psi_sp))))
+    pivot = traj.pos[0]
+    moved = (traj.pos - pivot) @ rotations.rot_z(dpsi).T + pivot
+    moved[:, :2] += np.asarray(start_pos)[:2] - pivot[:2]
+    turned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0.0, 0.0, dpsi), traj.quat)
+    return SetpointTrajectory.from_samples(moved, turned, traj.dt_s)
+
+
 def run_skill(skill: Skill, backend: Backend, *, default_stiffness: FloatArray,
               subtasks: list[str] | None = None) -> list[TrialRecord]:
     """Execute the skill's subtasks in order from the robot's current state; stop at the
-    first failed one. Returns the records of the subtasks that ran."""
+    first failed one. Returns the records of the subtasks that ran. With a search
+    (``Skill.search``), the insertion is a search by touch (``skill.search``)."""
     records = []
     for sub in subtasks or skill.subtasks():
         pos, quat = backend.tcp_pose()
         plan = skill.plan(sub, start_pos=np.asarray(pos), start_quat=np.asarray(quat),
                           default_stiffness=default_stiffness)
-        rec = backend.run_subtask(plan)
+        if sub == "insert" and skill.searches:
+            assert skill.search is not None
+            rec = run_search_insertion(plan, backend, cfg=skill.search,
+                                       params=skill.params(sub).search)
+        else:
+            rec = backend.run_subtask(plan)
         records.append(rec)
         if not rec.succeeded:
             break

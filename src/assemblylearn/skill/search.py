@@ -1,0 +1,494 @@
+"""Finding the shaft by touch: a guarded descent, a contact classification, a spiral search
+while pressing lightly, and an engagement probe — the insertion a skilled integrator would
+program for a part that is not where it was taught.
+
+Everything here decides from what the robot measures of itself (its TCP pose, its
+setpoint, the force estimate f̂ = K (x_d − x), time) and from the backend's stop
+conditions (``SubtaskPlan.stop``, checked every tick by the 1 kHz loop); never from a
+simulator's state or monitors. The insertion becomes a sequence of plans on the same
+backend, returned as one ``TrialRecord`` (their samples joined, ``summary["search"]``
+saying what happened):
+
+1. **descent**: the learned insertion (shifted as optimized), stopped by contact: the
+   robot pressing down with ``contact_force_n``.
+2. **classification** of the stop height against the learned insertion: the taught
+   insertion ends ``expected_engagement_m`` below the shaft's top, so the top is expected
+   at z_f + that. A stop within ``top_band_m`` above it, or anywhere between it and the
+   insertion's end, is *on the shaft* (its top, or the hole's mouth); a stop higher is
+   *above* (something else under the gear: a failure); no stop means the gear went down
+   to the insertion's end: engaged, or beside the shaft — the probe tells.
+3. **spiral** (on the shaft): an Archimedean spiral r = p θ / 2π around the stop point at
+   constant path speed, pressing with ``press_n``, ψ dithered, until the TCP drops
+   ``drop_m`` below the stop height (the hole has taken the shaft's tip), or the spiral
+   reaches ``radius_m`` (the search gives up: a failure the robot sees).
+4. **finish**: down to the insertion's end from where the hole took the tip.
+5. **probe**: ±``probe_m`` in x and in y from the insertion's end. On the shaft each is
+   blocked within the clearance; beside it, some are free. A free probe is a failure the
+   robot sees (``FailureKind.NOT_ENGAGED``), and the descent then goes on beside the shaft
+   to say where it stops (a lower surface, or nothing within ``lower_depth_m``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.config import require
+from assemblylearn.skill.backend import Backend
+from assemblylearn.skill.plan import StopCondition, SubtaskPlan
+from assemblylearn.skill.record import FailureKind, SimTruth, TrialRecord
+from assemblylearn.skill.trajectory import SetpointTrajectory, hold, min_jerk, with_psi_wiggle
+
+FloatArray = NDArray[np.float64]
+
+# The hole captures the shaft's tip from this far off its axis: clearance 0.3 mm + hole
+# chamfer 1 mm + tip chamfer 2 mm (DESIGN's gearbox). The defaults below follow from it.
+CAPTURE_RADIUS_M = 0.0033
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchParameters:
+    """What optimization may tune in the search (stage 1, beside x, y, ψ).
+
+    pitch_m: the spiral's pitch. Every point of the plane lies within p/2 of an
+        Archimedean spiral of pitch p, so p ≤ 2 × the capture radius (6.6 mm) cannot miss
+        the hole; 4 mm leaves room for the tracking lag.
+    speed_m_s: path speed of the spiral. The capture disc (6.6 mm across) is crossed in
+        about 0.15 s at 40 mm/s, time for the pressed gear to sink into the hole's mouth.
+    press_n: the force pressed down with during the spiral [N]. Above the force estimate's
+        noise from joint friction (~1 N); with ``SearchConfig.press_depth_m`` it sets the
+        spiral's K_z.
+    radius_m: where the spiral gives up. The shaft's top lies under some part of the gear
+        only within the gear's tip radius (31 mm) plus half the shaft's diagonal (14 mm)
+        of its axis; a descent cannot have stopped on it from further away.
+    psi_sweep_rad: amplitude of the ψ sweep once the shaft's tip is in the hole's mouth.
+        The square hole takes the square tip only within about 1.7° (its 0.3 mm clearance
+        at the foot of the tip chamfer); parts may be placed 1.5–3° off: 4° covers them.
+    probe_m: the engagement probe's amplitude. On the shaft a lateral move is blocked
+        within the 0.3 mm clearance; 2 mm is far beyond it and gives a blocked probe
+        f̂ ≈ K × 1.7 mm ≈ 4 N at the default stiffness, far under the 40 N reflex.
+    """
+
+    pitch_m: float = 0.004
+    speed_m_s: float = 0.04
+    press_n: float = 4.0
+    radius_m: float = 0.045
+    psi_sweep_rad: float = math.radians(4.0)
+    probe_m: float = 0.002
+
+    def __post_init__(self) -> None:
+        for name in ("pitch_m", "speed_m_s", "press_n", "radius_m", "probe_m"):
+            v = getattr(self, name)
+            require(math.isfinite(v) and v > 0, f"search {name} must be > 0, got {v}")
+        require(math.isfinite(self.psi_sweep_rad) and self.psi_sweep_rad >= 0,
+                f"search psi_sweep_rad must be >= 0, got {self.psi_sweep_rad}")
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: float(getattr(self, k)) for k in
+                ("pitch_m", "speed_m_s", "press_n", "radius_m", "psi_sweep_rad", "probe_m")}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> SearchParameters:
+        return cls(**{k: float(v) for k, v in data.items()})
+
+
+@dataclass(frozen=True, kw_only=True)
+class SearchConfig:
+    """The fixed part of the search (``[search]`` of a scenario); see the module docstring.
+
+    enabled: run the insertion as a search (HMM+search); off: the paper's insertion.
+    expected_engagement_m: how far below the shaft's top the taught insertion ends (DESIGN:
+        the insertion goes down to 10 mm engagement).
+    contact_force_n: the press that means the descent met something [N]: twice the force
+        estimate's noise from the arm's unmodelled friction and payload (≈ 1.5 N).
+    top_band_m: a stop up to this far above the expected top is the shaft's top [m]: the
+        teaching's spread of final heights (~1 mm) plus the press's lag.
+    mouth_m: a sink this far below the stop height during the spiral means the shaft's tip
+        is in the hole's mouth [m]: five times the height noise of a gear sliding on the
+        shaft's top (~0.1 mm), under the 2 mm a misaligned gear sinks onto the chamfer.
+    drop_m: a drop this far below the stop height means the hole took the tip [m]: more
+        than the tip chamfer's 2 mm that a misaligned gear can sink onto.
+    press_depth_m: the spiral's setpoint lies this far below the stop height, with K_z =
+        press_n / press_depth_m [m]: deeper than ``drop_m`` (the gear can drop that far
+        before its press runs out), shallower than ē_z (5 mm), so e_z never fails a search.
+    sweep_s: duration of one ψ sweep in the hole's mouth (one period) [s].
+    mouth_stiffness_xy_n_per_m, mouth_stiffness_psi_nm_per_rad: K_x, K_y and K_ψ during the
+        sweep: compliant, so that the chamfers centre and turn the gear. The 45° chamfers
+        turn the press (4 N) into a lateral push of about as much, less the arm's joint
+        friction (~1 N at the TCP); at 50 N/m the spring takes 0.17 N of it over the
+        capture radius (3.3 mm); at 300 N/m a gear 3 mm off stayed on the chamfer's foot.
+        At 50 N·m/rad the chamfers turn the gear 2° with 0.05 N·m.
+    fall_radius_m: how far from the shaft's axis the gear's centre is when it drops off
+        the shaft's top [m]: the tooth ring's tip radius (31 mm) plus the tip's half width
+        (10 mm) to half its diagonal (14 mm), less the overhang a pressed gear tips over
+        at. Measured: 42.0–45.0 mm, median 43.5 mm, over 36 falls in 12 directions from
+        22, 30 and 38 mm off (a property of the parts, fixed before any campaign). A gear
+        that fell there tells where the shaft is: the spiral's centre lay fall_radius_m − r
+        from it, opposite to where the spiral of radius r fell.
+    recentres: how often a gear that fell off the shaft's top searches again around the
+        shaft's position estimated from where it fell.
+    lift_m: how far above the stop height the gear is lifted to move to a new centre [m].
+    probe_free_m: a probe that moves the TCP further than this is free [m]: three times
+        the clearance, well under the 2 mm asked.
+    probe_s: duration of one probe move out (and again back) [s].
+    lower_depth_m: how far below the expected top a free gear goes on looking for a
+        lower surface (the installed gear's top at 15 mm, the housing's at 40 mm) [m].
+    descent_speed_m_s: speed of that descent and of the finishing move [m/s].
+    spiral_ramp_s: the spiral's path speed ramps up over this time [s].
+    defaults: the tunable parameters' values before any optimization.
+    """
+
+    enabled: bool = False
+    expected_engagement_m: float = 0.010
+    contact_force_n: float = 3.0
+    top_band_m: float = 0.004
+    mouth_m: float = 0.0006
+    drop_m: float = 0.0025
+    press_depth_m: float = 0.004
+    sweep_s: float = 1.5
+    mouth_stiffness_xy_n_per_m: float = 50.0
+    mouth_stiffness_psi_nm_per_rad: float = 50.0
+    fall_radius_m: float = 0.0435
+    recentres: int = 2
+    lift_m: float = 0.003
+    probe_free_m: float = 0.001
+    probe_s: float = 0.15
+    lower_depth_m: float = 0.045
+    descent_speed_m_s: float = 0.02
+    spiral_ramp_s: float = 0.3
+    defaults: SearchParameters = field(default_factory=SearchParameters)
+
+    def __post_init__(self) -> None:
+        require(self.press_depth_m > self.drop_m > self.mouth_m,
+                f"search: press_depth_m > drop_m > mouth_m expected, got {self.press_depth_m}, "
+                f"{self.drop_m}, {self.mouth_m}")
+        require(self.recentres >= 0, f"search.recentres must be >= 0, got {self.recentres}")
+        for name in ("expected_engagement_m", "contact_force_n", "top_band_m", "mouth_m",
+                     "sweep_s", "fall_radius_m", "lift_m", "probe_free_m", "probe_s",
+                     "lower_depth_m", "descent_speed_m_s", "spiral_ramp_s"):
+            v = getattr(self, name)
+            require(math.isfinite(v) and v > 0, f"search.{name} must be > 0, got {v}")
+
+
+@dataclass
+class _Segments:
+    """The plans run so far, joined into one record at the end."""
+
+    records: list[TrialRecord] = field(default_factory=list)
+    phases: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def t_end(self) -> float:
+        return sum(r.sim_time_s + (r.t[1] - r.t[0] if r.t.size > 1 else 0.0)
+                   for r in self.records)
+
+    def run(self, backend: Backend, name: str, plan: SubtaskPlan) -> TrialRecord:
+        t0 = self.t_end
+        rec = backend.run_subtask(plan)
+        self.records.append(rec)
+        self.phases.append({"phase": name, "t0_s": round(t0, 4),
+                            "t1_s": round(t0 + rec.sim_time_s, 4),
+                            "stopped": "stopped_s" in rec.summary})
+        return rec
+
+    @property
+    def last(self) -> TrialRecord:
+        return self.records[-1]
+
+
+def spiral(*, centre: FloatArray, z_m: float, quat: FloatArray, p: SearchParameters,
+           cfg: SearchConfig, dt_s: float) -> SetpointTrajectory:
+    """The search setpoint: an Archimedean spiral r = p θ / 2π around ``centre`` at height
+    ``z_m`` at path speed v (ramped up over ``spiral_ramp_s``); it ends where r reaches
+    ``radius_m``. Arc length of that spiral: s(θ) ≈ p θ² / 4π, hence θ(s)."""
+    ta = cfg.spiral_ramp_s
+    s_total = math.pi * p.radius_m**2 / p.pitch_m
+    t_total = s_total / p.speed_m_s + ta / 2
+    t = np.arange(0.0, t_total + dt_s, dt_s)
+    s = np.where(t < ta, p.speed_m_s * t**2 / (2 * ta), p.speed_m_s * (t - ta / 2))
+    theta = np.sqrt(4 * math.pi * s / p.pitch_m)
+    r = np.minimum(p.pitch_m * theta / (2 * math.pi), p.radius_m)
+    pos = np.column_stack([centre[0] + r * np.cos(theta), centre[1] + r * np.sin(theta),
+                           np.full(t.size, z_m)])
+    return SetpointTrajectory.from_samples(pos, np.tile(quat, (t.size, 1)), dt_s)
+
+
+def psi_sweep(*, pos: FloatArray, quat: FloatArray, amplitude_rad: float, duration_s: float,
+              dt_s: float) -> SetpointTrajectory:
+    """A held position with ψ(t) = ψ₀ + A sin(2π t / duration): one full sweep."""
+    hold_sp = hold(pos=pos, quat=quat, duration_s=duration_s, dt_s=dt_s)
+    return with_psi_wiggle(hold_sp, amplitude_rad=amplitude_rad,
+                           omega_rad_s=2 * math.pi / duration_s)
+
+
+def _move(pos0: FloatArray, quat0: FloatArray, pos1: FloatArray, quat1: FloatArray,
+          speed_m_s: float, dt_s: float, hold_s: float = 0.1) -> SetpointTrajectory:
+    dist = float(np.linalg.norm(np.asarray(pos1) - np.asarray(pos0)))
+    return min_jerk(pos0=pos0, quat0=quat0, pos1=pos1, quat1=quat1,
+                    duration_s=max(0.2, 1.875 * dist / speed_m_s), dt_s=dt_s, hold_s=hold_s)
+
+
+def _plan(base: SubtaskPlan, setpoint: SetpointTrajectory, *, goal: str = "reach",
+          stop: StopCondition | None = None) -> SubtaskPlan:
+    return replace(base, setpoint=setpoint, goal=goal, stop=stop,
+                   engagement_m=base.engagement_m if goal == "engage" else 0.0)
+
+
+def _pose(backend: Backend) -> tuple[FloatArray, FloatArray]:
+    pos, quat = backend.tcp_pose()
+    return np.asarray(pos, dtype=float), np.asarray(quat, dtype=float)
+
+
+def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConfig,
+                         params: SearchParameters | None = None) -> TrialRecord:
+    """The insertion ``plan`` (the learned, shifted setpoint with its gains and goal) run as
+    a search; see the module docstring. Returns one record of all its phases."""
+    p = params or cfg.defaults
+    dt = plan.setpoint.dt_s
+    z_f = float(plan.setpoint.pos[-1, 2])
+    z_top = z_f + cfg.expected_engagement_m
+    seg = _Segments()
+    soft = plan.stiffness.copy()
+    soft[2] = p.press_n / cfg.press_depth_m
+    pressing = replace(plan, stiffness=soft)
+    info: dict[str, Any] = {"expected_top_z_m": z_top, "search_time_s": 0.0, "paths_xy_m": [],
+                            "falls": 0}
+
+    def finish(status: str = "success", kind: FailureKind | None = None,
+               reason: str = "") -> TrialRecord:
+        if seg.last.succeeded and status == "success":
+            # a last short hold carries the plan's goal: the backend's own check at the end
+            seg.run(backend, "hold", _plan(plan, hold(
+                pos=seg.last.xd_pos[-1], quat=seg.last.xd_quat[-1], duration_s=0.05, dt_s=dt),
+                goal=plan.goal))
+        return _joined(plan, seg, info, status=status, kind=kind, reason=reason)
+
+    contact = StopCondition(press_n=cfg.contact_force_n, after_s=0.05)
+    descent = seg.run(backend, "descent", _plan(plan, plan.setpoint, stop=contact))
+    if not descent.succeeded:
+        return finish()
+    if "stopped_s" in descent.summary:
+        z_stop = float(_pose(backend)[0][2])
+        info["stop_height_m"] = z_stop - z_top
+        if z_stop > z_top + cfg.top_band_m:
+            info["contact"] = "above"
+            return finish("failed", FailureKind.SEARCH,
+                          f"search: the descent stopped {1000 * (z_stop - z_top):.1f} mm above "
+                          "the shaft's expected top: something else is under the gear")
+        info["contact"] = "shaft top"
+        t0 = seg.t_end
+        verdict = _search_on_top(plan, pressing, backend, seg, info, cfg, p, z_stop)
+        info["search_time_s"] = seg.t_end - t0
+        if verdict is not None:
+            return finish(*verdict)
+    else:
+        info["contact"] = "none"
+        engaged = _probe(plan, backend, seg, info, cfg, p)
+        if engaged is None or engaged:
+            return finish()
+    if not seg.last.succeeded or info.get("engaged"):
+        return finish()
+    # beside the shaft: go on down to say where the gear stops
+    pos, _ = _pose(backend)
+    start, q0 = seg.last.xd_pos[-1], seg.last.xd_quat[-1]
+    below = seg.run(backend, "descent beside", _plan(plan, _move(
+        start, q0, np.array([pos[0], pos[1], z_top - cfg.lower_depth_m]), q0,
+        cfg.descent_speed_m_s, dt), stop=contact))
+    where = "no contact"
+    if below.succeeded and "stopped_s" in below.summary:
+        z = float(below.x_pos[-1, 2])
+        info["lower_surface_m"] = z - z_top
+        where = f"a lower surface {1000 * (z_top - z):.1f} mm below the shaft's expected top"
+        info["contact"] = "lower surface" if info["contact"] == "none" else info["contact"]
+    elif below.succeeded:
+        where = (f"nothing within {1000 * cfg.lower_depth_m:.0f} mm below the shaft's "
+                 "expected top")
+    moved = max(info.get("probe_moved_m", [0.0]))
+    return finish("failed", FailureKind.NOT_ENGAGED,
+                  f"not engaged: the probe moved {1000 * moved:.1f} mm (more than "
+                  f"{1000 * cfg.probe_free_m:.1f} mm) and the gear, lowered beside, met {where}")
+
+
+def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, seg: _Segments,
+                   info: dict[str, Any], cfg: SearchConfig, p: SearchParameters,
+                   z_stop: float) -> tuple[str, FailureKind, str] | None:
+    """Spiral → ψ sweep in the mouth → finish → probe, re-centring after a fall off the
+    shaft's top. Returns a failure verdict, or None (engaged, or a segment's own failure,
+    or a probe that found the gear free after every re-centre)."""
+    dt = plan.setpoint.dt_s
+    z_f = float(plan.setpoint.pos[-1, 2])
+    quat_f = plan.setpoint.quat[-1]
+    centre = _pose(backend)[0][:2]
+    sp_quat = seg.last.xd_quat[-1]
+    k_mouth = pressing.stiffness.copy()
+    k_mouth[:2] = cfg.mouth_stiffness_xy_n_per_m
+    k_mouth[5] = cfg.mouth_stiffness_psi_nm_per_rad
+    mouth = replace(pressing, stiffness=k_mouth)
+    # the top's height: the highest stop (a descent may stop in the hole's mouth, lower)
+    z_ref = z_stop
+
+    def sweep_here() -> bool | None:
+        """Compliant ψ sweep where the gear is, pressing: True if it dropped."""
+        pos, _ = _pose(backend)
+        at = np.array([pos[0], pos[1], z_ref - cfg.press_depth_m])
+        rec = seg.run(backend, "sweep", _plan(mouth, min_jerk(
+            pos0=seg.last.xd_pos[-1], quat0=seg.last.xd_quat[-1], pos1=at, quat1=sp_quat,
+            duration_s=0.1, dt_s=dt).then(psi_sweep(
+                pos=at, quat=sp_quat, amplitude_rad=p.psi_sweep_rad, duration_s=cfg.sweep_s,
+                dt_s=dt)), stop=StopCondition(below_z_m=z_ref - cfg.drop_m)))
+        if not rec.succeeded:
+            return None
+        return "stopped_s" in rec.summary
+
+    recentres = 0
+    while True:
+        # a touch: first sweep where it stopped (the tip may be in the mouth already)
+        dropped = sweep_here()
+        if dropped is None:
+            return None
+        path = spiral(centre=centre, z_m=z_ref - cfg.press_depth_m, quat=sp_quat, p=p,
+                      cfg=cfg, dt_s=dt)
+        k0 = 0
+        info["paths_xy_m"].append({"centre": [float(centre[0]), float(centre[1])], "xy": []})
+        while not dropped:  # the spiral, resumed after a sweep that found the mouth empty
+            rest = SetpointTrajectory(dt_s=dt, pos=path.pos[k0:], quat=path.quat[k0:],
+                                      vel=path.vel[k0:], acc=path.acc[k0:]) \
+                if path.n_samples - k0 >= 2 else hold(pos=path.pos[-1], quat=path.quat[-1],
+                                                      duration_s=dt, dt_s=dt)
+            lead = min_jerk(pos0=seg.last.xd_pos[-1], quat0=seg.last.xd_quat[-1],
+                            pos1=rest.pos[0], quat1=rest.quat[0], duration_s=0.2, dt_s=dt)
+            n_lead = lead.n_samples - 1
+            # the spiral first leaves the mouth it found empty (a capture diameter)
+            away_s = 2 * CAPTURE_RADIUS_M / p.speed_m_s
+            rec = seg.run(backend, "spiral", _plan(pressing, lead.then(rest), stop=StopCondition(
+                below_z_m=z_ref - cfg.mouth_m, after_s=0.2 + away_s)))
+            info["paths_xy_m"][-1]["xy"] += _thin(rec.x_pos[:, :2])
+            if not rec.succeeded:
+                return None
+            if "stopped_s" not in rec.summary:
+                info["contact"] = "shaft top, not found"
+                return ("failed", FailureKind.SEARCH,
+                        f"search: no hole within {1000 * p.radius_m:.0f} mm of where the "
+                        f"descent stopped ({seg.t_end:.1f} s into the insertion)")
+            k0 += max(0, rec.t.size - n_lead)
+            # the tip in the hole's mouth (or the gear tipping off the edge): sweep there
+            dropped = sweep_here()
+            if dropped is None:
+                return None
+        # it dropped: down to the insertion's end, then probe
+        pos, _ = _pose(backend)
+        fell_at = pos[:2].copy()
+        down = seg.run(backend, "finish", _plan(plan, _move(
+            seg.last.xd_pos[-1], seg.last.xd_quat[-1], np.array([pos[0], pos[1], z_f]), quat_f,
+            _DESCENT, dt)))
+        if not down.succeeded:
+            return None
+        engaged = _probe(plan, backend, seg, info, cfg, p)
+        if engaged is None or engaged:
+            info["found_xy_m"] = [float(fell_at[0]), float(fell_at[1])]
+            return None
+        if recentres >= cfg.recentres:
+            return None
+        # it fell off the top's edge: the shaft lies fall_radius − r from the centre, on
+        # the side opposite to where it fell
+        recentres += 1
+        info["falls"] = recentres
+        info.setdefault("fell_at_xy_m", []).append([float(fell_at[0]), float(fell_at[1])])
+        away = centre - fell_at
+        r = float(np.linalg.norm(away))
+        if r < 1e-6:
+            return None
+        centre = centre + (cfg.fall_radius_m - r) * away / r
+        pos, _ = _pose(backend)
+        q0 = seg.last.xd_quat[-1]
+        up = np.array([pos[0], pos[1], z_ref + cfg.lift_m])
+        over = np.array([centre[0], centre[1], z_ref + cfg.lift_m])
+        lift = seg.run(backend, "re-centre", _plan(plan, _move(
+            seg.last.xd_pos[-1], q0, up, q0, _DESCENT, dt, hold_s=0.0).then(
+            _move(up, q0, over, sp_quat, 2 * p.speed_m_s, dt))))
+        if not lift.succeeded:
+            return None
+        again = seg.run(backend, "descent", _plan(plan, _move(
+            over, sp_quat, np.array([centre[0], centre[1], z_f]), sp_quat, _DESCENT, dt),
+            stop=StopCondition(press_n=cfg.contact_force_n, after_s=0.05)))
+        if not again.succeeded:
+            return None
+        if "stopped_s" not in again.summary:  # straight onto the shaft
+            engaged = _probe(plan, backend, seg, info, cfg, p)
+            if engaged:
+                info["found_xy_m"] = [float(centre[0]), float(centre[1])]
+            return None
+        z_ref = max(z_ref, float(_pose(backend)[0][2]))
+
+
+_DESCENT = 0.02  # m/s: vertical moves of the search (SearchConfig.descent_speed_m_s)
+
+
+def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, Any],
+           cfg: SearchConfig, p: SearchParameters) -> bool | None:
+    """±probe_m in x and y from where the gear is. True: blocked every way (engaged);
+    False: free; None: a probe move failed."""
+    dt = plan.setpoint.dt_s
+    pos, _ = _pose(backend)
+    centre = np.array([pos[0], pos[1], seg.last.xd_pos[-1, 2]])
+    q0 = seg.last.xd_quat[-1]
+    moved: list[float] = []
+    directions = ((1, 0), (-1, 0), (0, 1), (0, -1))
+    for k, (ux, uy) in enumerate(directions):
+        out = centre + p.probe_m * np.array([ux, uy, 0.0])
+        sp = min_jerk(pos0=seg.last.xd_pos[-1] if k == 0 else centre, quat0=q0, pos1=out,
+                      quat1=q0, duration_s=cfg.probe_s, dt_s=dt, hold_s=0.05).then(
+            min_jerk(pos0=out, quat0=q0, pos1=centre, quat1=q0, duration_s=cfg.probe_s,
+                     dt_s=dt, hold_s=0.02))
+        rec = seg.run(backend, "probe", _plan(plan, sp))
+        d = (rec.x_pos[:, :2] - centre[:2]) @ np.array([ux, uy], dtype=float)
+        moved.append(float(np.max(d)) if d.size else 0.0)
+        if not rec.succeeded:
+            info["probe_moved_m"] = moved
+            return None
+    info["probe_moved_m"] = moved
+    info["engaged"] = max(moved) <= cfg.probe_free_m
+    return bool(info["engaged"])
+
+
+def _thin(xy: FloatArray, step: int = 20) -> list[list[float]]:
+    return [[round(float(a), 5), round(float(b), 5)] for a, b in xy[::step]]
+
+
+def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: str,
+            kind: FailureKind | None, reason: str) -> TrialRecord:
+    """One record of the segments; a failed segment's failure, else the search's verdict,
+    else the last segment's (the backend's goal check)."""
+    recs = seg.records
+    offsets = np.cumsum([0.0] + [r.sim_time_s + (r.t[1] - r.t[0] if r.t.size > 1 else 0.0)
+                                 for r in recs[:-1]])
+    t = np.concatenate([r.t + o for r, o in zip(recs, offsets, strict=True)])
+    cat = {name: np.concatenate([getattr(r, name) for r in recs]) for name in
+           ("x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq")}
+    last = recs[-1]
+    bad = next((i for i, r in enumerate(recs) if not r.succeeded), None)
+    failure_time = None
+    if bad is not None:
+        r = recs[bad]
+        status, kind, reason = r.status, r.failure_kind, r.reason
+        failure_time = None if r.failure_time_s is None else r.failure_time_s + offsets[bad]
+    elif status != "success":
+        failure_time = float(t[-1])
+    truth = None
+    if all(r.truth is not None for r in recs):
+        tr = [r.truth for r in recs]
+        truth = SimTruth(**{n: np.concatenate([getattr(x, n) for x in tr]) for n in
+                            ("q_scene", "engagement_m", "axis_error_m", "phase_error_rad")},
+                         final=dict(last.truth.final) if last.truth else {})
+    info["phases"] = seg.phases
+    summary = dict(last.summary)
+    summary.pop("stopped_s", None)
+    summary["search"] = info
+    return TrialRecord(subtask=plan.subtask, t=t, **cat, status=status, reason=reason,
+                       failure_time_s=failure_time, failure_kind=kind, summary=summary,
+                       wall_time_s=sum(r.wall_time_s for r in recs), truth=truth)
