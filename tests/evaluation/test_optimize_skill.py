@@ -69,3 +69,32 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     assert anytime_parameters(opt, stores, 45, cfg.recommend) == res.parameters
     assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res.parameters
     assert checkpoints((25, 10, 10)) == [0, 8, 17, 25, 28, 32, 35, 38, 42, 45]
+
+
+@pytest.mark.slow
+def test_relocated_optimization_tunes_the_search_and_keeps_it(tmp_path: Path) -> None:
+    """In `relocated` stage 1 searches the search's parameters beside x, y, ψ; stage 2 and
+    the optimized skill keep the ones stage 1 chose; the trials' J reads the verified J#2."""
+    from assemblylearn.config import from_mapping
+    from assemblylearn.evaluation.optimize_skill import optimization_layout
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.sim.simulator import Simulator
+
+    sc = load_scenario("relocated")
+    nominal = scripted_nominal_skill(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial)
+    cfg = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": "random"}
+                       ).with_budgets(4, 2, 3)
+    res = optimize_subject(sc, nominal, seed=0, subject=2, cfg=cfg, directory=tmp_path / "o")
+    s1 = TrialStore.load(tmp_path / "o" / "stage1")
+    assert "search_pitch_m" in s1.header.space.names
+    first = s1.trials[0].params  # the nominal point: the search's defaults
+    assert first["search_pitch_m"] == sc.search.defaults.pitch_m
+    chosen = res.stages["stage1"].best_params
+    assert chosen is not None
+    got = res.parameters["insert"].search
+    assert got is not None and got.pitch_m == pytest.approx(chosen["search_pitch_m"])
+    s2 = TrialStore.load(tmp_path / "o" / "stage2")
+    assert not any(n.startswith("search_") for n in s2.header.space.names)
+    lay = optimization_layout(sc, 0, 2)
+    assert abs(lay.x_m - sc.layout.nominal_x_m) + abs(lay.y_m) > 0.002  # really relocated

@@ -295,3 +295,65 @@ def test_failure_kinds_tell_the_robots_failures_from_the_simulators() -> None:
     blocked = dataclasses.replace(record(reason="blocked: gear rests on the shaft top",
                                          status="failed"), failure_kind=FailureKind.GOAL)
     assert insertion_cost(blocked).failure == ""
+
+
+# ------------------------------------------------------------- a search by touch
+def searched(*, kind=None, dz: np.ndarray = DZ_OK, found=(0.004, 0.003)) -> TrialRecord:
+    """The hand-built record as an insertion that searched: samples 1–2 are its spiral
+    (1 s of search), the gear found 5 mm from the planned final setpoint."""
+    rec = record(dz=dz, status="failed" if kind else "success",
+                 reason=kind.value if kind else "", failure_time_s=3.0 if kind else None)
+    info = {"phases": [{"phase": "descent", "t0_s": 0.0, "t1_s": 0.9},
+                       {"phase": "spiral", "t0_s": 1.0, "t1_s": 2.0},
+                       {"phase": "probe", "t0_s": 2.1, "t1_s": 3.0}],
+            "search_time_s": 1.0, "planned_xy_m": [0.0, 0.0]}
+    if kind is None:
+        info["found_xy_m"] = list(found)
+    return dataclasses.replace(rec, failure_kind=kind, summary={"search": info})
+
+
+def test_verified_j2_adds_the_search_time_and_where_it_found_the_shaft() -> None:
+    cfg = InsertionCostConfig(variant="verified")
+    res = insertion_cost(searched(), cfg)
+    assert not res.penalized
+    assert res.terms["t_search_s"] == pytest.approx(1.0)
+    assert res.terms["d_found_m"] == pytest.approx(0.005)
+    # e_z leaves the spiral out: 2 mm (t = 3 s) instead of 3 mm (t = 2 s)
+    assert res.terms["e_z_m"] == pytest.approx(0.002)
+    assert res.value == pytest.approx(SUCCESS_J + 0.001 / 0.005 - 1.0 / 10.0 - 0.005 / 0.01,
+                                      abs=TOL)
+    # the paper's J#2 of the same trial has neither term
+    assert insertion_cost(searched()).value == pytest.approx(SUCCESS_J, abs=TOL)
+
+
+def test_verified_j2_fails_a_free_probe_and_the_paper_j2_does_not_see_it() -> None:
+    from assemblylearn.skill.record import FailureKind
+
+    free = searched(kind=FailureKind.NOT_ENGAGED)
+    verified = insertion_cost(free, InsertionCostConfig(variant="verified"))
+    assert verified.failure == "not engaged" and verified.failure_time_s == 3.0
+    # L on the time outside the search: 3 s less its 1 s of spiral
+    assert verified.terms["L"] == pytest.approx(math.exp(-2.0 / 4.0))
+    assert insertion_cost(free).failure == ""
+    gave_up = insertion_cost(searched(kind=FailureKind.SEARCH))
+    assert gave_up.failure == "search"
+
+
+def test_verified_j2_leaves_the_search_press_out_of_the_ez_test() -> None:
+    # 6 mm under the setpoint during the spiral (t = 1, 2 s): pressing on purpose
+    pressing = np.array([0.0, 0.006, 0.006, 0.002])
+    assert insertion_cost(searched(dz=pressing)).failure == EZ_FAILURE
+    res = insertion_cost(searched(dz=pressing), InsertionCostConfig(variant="verified"))
+    assert not res.penalized and res.terms["e_z_m"] == pytest.approx(0.002)
+    # outside the search the test holds as ever
+    late = np.array([0.0, 0.0, 0.0, 0.006])
+    assert insertion_cost(searched(dz=late), InsertionCostConfig(variant="verified")).failure \
+        == EZ_FAILURE
+
+
+def test_verified_j2_reads_no_truth() -> None:
+    cfg = InsertionCostConfig(variant="verified")
+    rec = searched()
+    assert insertion_cost(dataclasses.replace(rec, truth=None), cfg) == insertion_cost(rec, cfg)
+    with pytest.raises(ValueError, match="variant"):
+        InsertionCostConfig(variant="blind")

@@ -200,13 +200,20 @@ class InsertionCostConfig:
     variant: ``paper``: J#2 as eqs. 2–8 write it; an insertion that searched by touch is
         scored on all it ran, and its engagement probe's verdict is not read (a trial whose
         search gave up is a failure, as a timeout is). ``verified``: the probe's verdict
-        counts: a free probe is a failure the robot sees at the probe; J#2 gains the term
-        G_s t_s / s_s of the search's time t_s, so that the optimizer moves the setpoint
-        toward where the search ends; L is taken on the time outside the search, and the
+        counts: a free probe is a failure the robot sees at the probe; J#2 gains the terms
+        G_s t_s / s_s of the search's time t_s and G_d d / s_d of the distance d from the
+        insertion's final setpoint to where the probe found the gear on the shaft (its axis,
+        within the clearance), so that the optimizer moves the setpoint to where the search
+        ends: d grows like a cone around the shaft, a gradient blind offsets never have
+        (the search time grows in steps, with the spiral's turns and a fall off the top);
+        L is taken on the time outside the search, and the
         e_z test leaves out the search's pressing phases (spiral, sweep), where the setpoint
         lies under a surface on purpose. Without a search both variants are the paper's.
     gain_search, ref_search_s: G_s and s_s. 10 s: a search of that length costs as much as
         each other term at its reference scale.
+    gain_found, ref_found_m: G_d and s_d. 10 mm: a setpoint a third of the relocated box
+        (±30 mm) off costs as much as each other term at its reference scale; 30 mm off (3)
+        stays above a failure (G_L e^{−1} ≈ 7.4).
     """
 
     gain_xy: float = 1.0
@@ -223,12 +230,15 @@ class InsertionCostConfig:
     variant: str = "paper"
     gain_search: float = 1.0
     ref_search_s: float = 10.0
+    gain_found: float = 1.0
+    ref_found_m: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("gain_xy", "gain_z", "gain_psi", "gain_f", "gain_penalty", "gain_search"):
+        for name in ("gain_xy", "gain_z", "gain_psi", "gain_f", "gain_penalty", "gain_search",
+                     "gain_found"):
             _check_gain(name, getattr(self, name))
         for name in ("ref_xy_m", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
-                     "subtask_time_s", "ref_search_s"):
+                     "subtask_time_s", "ref_search_s", "ref_found_m"):
             _check_positive(name, getattr(self, name))
         require(self.variant in ("paper", "verified"),
                 f"variant: expected 'paper' or 'verified', got {self.variant!r}")

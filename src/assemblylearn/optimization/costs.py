@@ -161,6 +161,17 @@ def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
     return list(info.get("phases", [])) if isinstance(info, dict) else []
 
 
+def found_distance_m(record: TrialRecord) -> float:
+    """How far from the insertion's final setpoint the search found the gear on the shaft
+    (``summary["search"]``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by
+    the robot) [m]; 0 when it did not find it (the failure's penalty speaks then)."""
+    info = record.summary.get("search") if isinstance(record.summary, dict) else None
+    if not isinstance(info, dict) or "found_xy_m" not in info or "planned_xy_m" not in info:
+        return 0.0
+    d = np.subtract(info["found_xy_m"], info["planned_xy_m"], dtype=float)
+    return float(np.hypot(d[0], d[1]))
+
+
 def _in_phases(t: FloatArray, phases: list[dict[str, float | str]], names: tuple[str, ...]
                ) -> NDArray[np.bool_]:
     inside = np.zeros(t.shape, dtype=bool)
@@ -243,12 +254,14 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
     }
     if verified:
         terms["t_search_s"] = t_search
+        terms["d_found_m"] = found_distance_m(record)
     value = -(cfg.gain_xy * terms["e_xy_m"] / cfg.ref_xy_m
               + cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
               + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)
               + cfg.gain_f * terms["e_f_n"] / cfg.ref_f_n
               + cfg.gain_penalty * terms["L"]
-              + cfg.gain_search * terms.get("t_search_s", 0.0) / cfg.ref_search_s)
+              + cfg.gain_search * terms.get("t_search_s", 0.0) / cfg.ref_search_s
+              + cfg.gain_found * terms.get("d_found_m", 0.0) / cfg.ref_found_m)
     return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
 
 

@@ -232,6 +232,8 @@ class FrankaBackend:
         err12 = np.zeros(12)
         jac_prev = jac0
         reason, fail_t = "", None
+        stop = plan.stop
+        stopped: float | None = None
         t = 0.0
         k_done = 0
         ticks = 0
@@ -270,7 +272,10 @@ class FrankaBackend:
                 if not reason and float(np.linalg.norm(f_hat[:3])) > self.cfg.safety_force_n:
                     reason, fail_t = (f"safety stop: |f̂| {np.linalg.norm(f_hat[:3]):.1f} N over "
                                       f"{self.cfg.safety_force_n:g} N"), t
-                done = bool(reason) or k_done >= n
+                if (stop is not None and not reason and t >= stop.after_s
+                        and (-f_hat[2] >= stop.press_n or pos[2] < stop.below_z_m)):
+                    stopped = t  # the plan's stop condition (SubtaskPlan.stop): a success
+                done = bool(reason) or stopped is not None or k_done >= n
                 cmd = pf.Torques(np.asarray(tau, dtype=float).tolist())
                 cmd.motion_finished = done
                 ctrl.writeOnce(cmd)
@@ -288,6 +293,7 @@ class FrankaBackend:
                 gc.enable()
         wall = time.perf_counter() - wall0
         m = max(k_done, 1)
+        extra = {} if stopped is None else {"stopped_s": stopped}
         # setpoint samples at the recorded times
         idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
         x_pos, x_quat = log_x[:m, :3], log_x[:m, 3:]
@@ -304,7 +310,8 @@ class FrankaBackend:
             summary={"backend": "franka", "robot_ip": self.ip, "law": law,
                      "control_rate_hz": ticks / wall if wall > 0 else 0.0,
                      "control_command_success_rate": success_rate,
-                     "tracking_error_mm": 1e3 * float(np.max(np.linalg.norm(err[:, :3], axis=1)))})
+                     "tracking_error_mm": 1e3 * float(np.max(np.linalg.norm(err[:, :3], axis=1))),
+                     **extra})
 
     # ------------------------------------------------------------------ model
     def _jacobian(self, state: Any) -> FloatArray:

@@ -257,7 +257,7 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
     soft[2] = p.press_n / cfg.press_depth_m
     pressing = replace(plan, stiffness=soft)
     info: dict[str, Any] = {"expected_top_z_m": z_top, "search_time_s": 0.0, "paths_xy_m": [],
-                            "falls": 0}
+                            "falls": 0, "planned_xy_m": [float(v) for v in plan.setpoint.pos[-1, :2]]}
 
     def finish(status: str = "success", kind: FailureKind | None = None,
                reason: str = "") -> TrialRecord:
@@ -390,7 +390,6 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
             return None
         engaged = _probe(plan, backend, seg, info, cfg, p)
         if engaged is None or engaged:
-            info["found_xy_m"] = [float(fell_at[0]), float(fell_at[1])]
             return None
         if recentres >= cfg.recentres:
             return None
@@ -419,9 +418,7 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
         if not again.succeeded:
             return None
         if "stopped_s" not in again.summary:  # straight onto the shaft
-            engaged = _probe(plan, backend, seg, info, cfg, p)
-            if engaged:
-                info["found_xy_m"] = [float(centre[0]), float(centre[1])]
+            _probe(plan, backend, seg, info, cfg, p)
             return None
         z_ref = max(z_ref, float(_pose(backend)[0][2]))
 
@@ -453,6 +450,8 @@ def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, 
             return None
     info["probe_moved_m"] = moved
     info["engaged"] = max(moved) <= cfg.probe_free_m
+    if info["engaged"]:  # on the shaft: its axis is where the gear is, within the clearance
+        info["found_xy_m"] = [float(centre[0]), float(centre[1])]
     return bool(info["engaged"])
 
 
