@@ -303,3 +303,9 @@ def test_stage1_searches_the_search_parameters_the_scenario_gives_ranges_for() -
     assert "search_radius_m" not in space.names
     plain = insertion_stage1_space(x_m=0.5, y_m=0.0, psi_rad=0.0, cfg=cfg.stage1)
     assert plain.names == ("x_m", "y_m", "psi_rad")
+
+
+def test_a_folder_named_like_a_scenario_does_not_hide_it(tmp_path, monkeypatch) -> None:
+    (tmp_path / "relocated").mkdir()  # e.g. a run directory
+    monkeypatch.chdir(tmp_path)
+    assert load_scenario("relocated").name == "relocated"

@@ -142,8 +142,10 @@ def scenario_names() -> list[str]:
 
 
 def _scenario_path(name_or_path: str | Path) -> Path | None:
+    """A scenario file's path, or None for a packaged name (a folder of that name in the
+    working directory, such as a run directory called ``relocated``, is not a scenario)."""
     p = Path(name_or_path)
-    if p.suffix == ".toml" or p.exists():
+    if p.suffix == ".toml" or p.is_file():
         return p
     return None
 
