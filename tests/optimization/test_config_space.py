@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from assemblylearn.optimization import (
     pushing_space,
     stiffness_from_params,
 )
-from assemblylearn.optimization.config import PushConfig
+from assemblylearn.optimization.config import PushConfig, Stage1Config
 
 MM, DEG = 1e-3, math.pi / 180.0
 
@@ -173,3 +174,24 @@ def test_the_push_confirmation_takes_at_most_a_third_of_its_budget() -> None:
     assert PushConfig(budget=30, confirm_candidates=0).confirm_plan() == (30, 0, 2)
     with pytest.raises(ValueError, match="confirm_runs: must be a whole number"):
         PushConfig(confirm_runs=-1)
+
+
+def test_stage_digests_of_a_config_without_a_search_are_those_of_earlier_runs() -> None:
+    """Stores written before the search by touch existed keep their identity: the digests
+    of the default config, pinned from the release before it."""
+    c = OptimizationConfig()
+    assert c.stage_digest("stage1").startswith("82c1613390be4bcf")
+    assert c.stage_digest("stage2").startswith("26db1d14e18fb1e6")
+    assert c.stage_digest("push").startswith("1a3762808c220437")
+    verified = dataclasses.replace(c, insertion_cost=dataclasses.replace(
+        c.insertion_cost, variant="verified"))
+    assert verified.stage_digest("stage1") != c.stage_digest("stage1")
+
+
+def test_search_ranges_must_be_positive_but_the_sweep() -> None:
+    from assemblylearn.errors import ConfigError
+
+    with pytest.raises((ValueError, ConfigError), match="search_pitch_m"):
+        Stage1Config(search_pitch_m=(0.0, 0.004))
+    assert Stage1Config(search_psi_sweep_deg=(0.0, 4.0)).search_ranges() == \
+        {"psi_sweep_deg": (0.0, 4.0)}

@@ -318,10 +318,16 @@ def test_verified_j2_adds_the_search_time_and_where_it_found_the_shaft() -> None
     assert not res.penalized
     assert res.terms["t_search_s"] == pytest.approx(1.0)
     assert res.terms["d_found_m"] == pytest.approx(0.005)
-    # e_z leaves the spiral out: 2 mm (t = 3 s) instead of 3 mm (t = 2 s)
+    # the four errors leave the spiral (t = 1, 2 s) out: the samples at t = 0 and 3 s
     assert res.terms["e_z_m"] == pytest.approx(0.002)
-    assert res.value == pytest.approx(SUCCESS_J + 0.001 / 0.005 - 1.0 / 10.0 - 0.005 / 0.01,
-                                      abs=TOL)
+    assert res.terms["e_xy_m"] == pytest.approx(0.0005) and res.terms["e_f_n"] == 3.0
+    b = 1.5 * math.tanh(0.1 / 1.5) + 1.5 * math.tanh(0.5 / 1.5)  # the bounded search terms
+    assert res.value == pytest.approx(-(0.0005 / 0.0025 + 0.002 / 0.005 + 0.02 / PSI_REF
+                                        + 3.0 / 40.0 + b), abs=TOL)
+    # far away the search's terms stay under 1.5 each: a success above any failure
+    far = dataclasses.replace(searched(), summary={"search": {
+        **searched().summary["search"], "search_time_s": 1.0, "found_xy_m": [0.3, 0.0]}})
+    assert insertion_cost(far, cfg).value > -(1 + 1 + 1 + 1 + 3.0)
     # the paper's J#2 of the same trial has neither term
     assert insertion_cost(searched()).value == pytest.approx(SUCCESS_J, abs=TOL)
 

@@ -209,7 +209,7 @@ class _PoisonedTruth:
     def __init__(self, sim: Simulator) -> None:
         self.sim = sim
 
-    def tcp_pose(self):  # noqa: ANN201 - the Backend protocol's
+    def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         return self.sim.tcp_pose()
 
     def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
@@ -252,8 +252,12 @@ def test_spiral_covers_the_plane_within_half_a_pitch() -> None:
 
 
 def test_search_config_checks_its_values() -> None:
-    with pytest.raises(ValueError, match="press_depth_m"):
+    with pytest.raises(ValueError, match=r"press_depth_m > drop_m"):
         SearchConfig(drop_m=0.005)
+    with pytest.raises(ValueError, match="twice"):
+        SearchConfig(defaults=SearchParameters(probe_m=0.0015))
+    with pytest.raises(ValueError, match="unknown"):
+        SearchParameters.from_dict({"pitch": 0.004})
     with pytest.raises(ValueError, match="pitch_m"):
         SearchParameters(pitch_m=0.0)
 
@@ -285,7 +289,7 @@ def test_a_scenario_file_states_only_what_differs_from_its_base(tmp_path) -> Non
         load_scenario(loop)
     bad = tmp_path / "bad.toml"
     bad.write_text('base = "relocated"\n[search]\npitch = 1\n')
-    with pytest.raises(ConfigError, match="search.pitch"):
+    with pytest.raises(ConfigError, match=r"search\.pitch"):
         load_scenario(bad)
 
 
@@ -309,3 +313,26 @@ def test_a_folder_named_like_a_scenario_does_not_hide_it(tmp_path, monkeypatch) 
     (tmp_path / "relocated").mkdir()  # e.g. a run directory
     monkeypatch.chdir(tmp_path)
     assert load_scenario("relocated").name == "relocated"
+
+
+def test_a_run_made_before_the_search_is_not_resumed_with_it(tmp_path) -> None:
+    """A run directory of `relocated` made before the scenario searched (its run.json has
+    no "search") is refused by name, not mixed with searching results."""
+    import json
+
+    from assemblylearn.errors import RecordError
+    from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+    from assemblylearn.evaluation.rundir import RunDir, run_scenario
+
+    run = tmp_path / "old"
+    run.mkdir()
+    old = {"scenario": "relocated", "seed": 0, "subjects": 1, "per_subtask": 5, "reps": 1,
+           "budgets": [1, 1, 1], "optimizer": "bo", "recommend": "model"}
+    (run / "run.json").write_text(json.dumps(old))
+    before = (run / "run.json").read_text()
+    with pytest.raises(RecordError, match="without the search by touch"):
+        run_scenario(RunDir(run))
+    with pytest.raises(RecordError, match="belongs to another run"):
+        run_campaign(CampaignConfig(scenario="relocated", seed=0, subjects=1, reps=1,
+                                    budgets=(1, 1, 1)), run)
+    assert (run / "run.json").read_text() == before

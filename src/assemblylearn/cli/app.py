@@ -401,9 +401,8 @@ def optimize(
 
     from assemblylearn.config import from_mapping, merged, read_toml_table
     from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
-    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.optimization.config import OptimizationConfig
-    from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
 
@@ -418,7 +417,7 @@ def optimize(
                                  f"got {budget!r}")
     check_subject(subject)
     info = rd.read_info()
-    sc = load_scenario(info["scenario"])
+    sc = run_scenario(rd)
     # the scenario's [optimization] settings, then the config file's over them, then
     # the options given on the command line over both
     table = dict(sc.optimization)
@@ -596,8 +595,7 @@ def execute(
     import tempfile
 
     from assemblylearn.evaluation.execute import execute_skill
-    from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.skill import Skill
     from assemblylearn.storage import DIR_MODE
@@ -610,7 +608,7 @@ def execute(
         fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
     info = rd.read_info()
-    sc = load_scenario(info["scenario"])
+    sc = run_scenario(rd)
     check_subject(subject)
     nominal = load_nominal_skill(rd.skill(subject))
     searching = sc.search.enabled if search is None else search

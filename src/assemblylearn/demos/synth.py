@@ -23,7 +23,7 @@ from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.demos.teacher import TeacherConfig, demonstrate, sample_style
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.rundir import run_of_demos_dir
+from assemblylearn.evaluation.rundir import ASSUMED_INFO, run_of_demos_dir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.workers import die_with_parent
@@ -118,13 +118,15 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
                progress: Callable[[SubjectResult], None] | None = None) -> dict[str, Any]:
     """Synthesize ``subjects`` subjects into ``out_dir``; finished subjects are kept."""
     cfg = cfg or TeacherConfig()
-    load_scenario(scenario_ref)  # fail early on a bad scenario
+    sc = load_scenario(scenario_ref)  # fail early on a bad scenario
     out = Path(out_dir)
     existing = {i: _existing(subject_file(out, i), per_subtask) for i in range(subjects)
                 if subject_file(out, i).exists()}
     run_of_demos_dir(out).write_info({"scenario": scenario_ref, "seed": seed,
-                                      "subjects": subjects, "per_subtask": per_subtask},
-                                     identity=("scenario", "seed", "per_subtask"))
+                                      "subjects": subjects, "per_subtask": per_subtask,
+                                      "search": sc.search.enabled},
+                                     identity=("scenario", "seed", "per_subtask", "search"),
+                                     assumed=ASSUMED_INFO)
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []

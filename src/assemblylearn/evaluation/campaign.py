@@ -33,7 +33,7 @@ from assemblylearn.evaluation.results import (
     SubjectResult,
     SuccessCurve,
 )
-from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.evaluation.rundir import ASSUMED_INFO, RunDir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.workers import die_with_parent
 
@@ -302,9 +302,9 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
                    "per_subtask": cfg.per_subtask, "reps": cfg.reps,
                    "budgets": list(cfg.budgets), "optimizer": cfg.optimizer,
-                   "recommend": recommend},
+                   "recommend": recommend, "search": sc.search.enabled},
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
-                            "recommend"))
+                            "recommend", "search"), assumed=ASSUMED_INFO)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):

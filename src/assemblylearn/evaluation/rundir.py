@@ -62,12 +62,13 @@ class RunDir:
                               f"TOML path, got {info['scenario']!r}")
         return info
 
-    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed")
-                   ) -> None:
+    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed"),
+                   *, assumed: dict[str, Any] | None = None) -> None:
         """Write run.json atomically; an existing one must agree on the ``identity`` keys
-        it holds (what the stored results depend on)."""
+        it holds (what the stored results depend on). ``assumed``: what a run.json written
+        before a key existed meant by its absence (``search``: False)."""
         if self.info_path.exists():
-            old = self.read_info()
+            old = {**(assumed or {}), **self.read_info()}
             clash = {k: (old.get(k), v) for k, v in info.items()
                      if k in identity and k in old and old.get(k) != v}
             if clash:
@@ -78,6 +79,26 @@ class RunDir:
         with os.fdopen(fd, "w") as fh:
             json.dump(info, fh, indent=2, sort_keys=True)
         os.replace(tmp, self.info_path)
+
+
+# run.json files written before the search by touch existed ran without it
+ASSUMED_INFO = {"search": False}
+
+
+def run_scenario(rd: RunDir) -> Any:
+    """The scenario the run in ``rd`` was made with; RecordError if its file now searches
+    by touch and the run did not (or the reverse): its results would mix both."""
+    from assemblylearn.sim.scenario import load_scenario
+
+    info = {**ASSUMED_INFO, **rd.read_info()}
+    sc = load_scenario(info["scenario"])
+    if bool(info["search"]) != sc.search.enabled:
+        raise RecordError(
+            f"{rd.info_path}: the run was made with scenario {info['scenario']!r} "
+            f"{'with' if info['search'] else 'without'} the search by touch, and the scenario "
+            f"now {'searches' if sc.search.enabled else 'does not search'}; start a new run "
+            "directory (nothing in this one was changed)")
+    return sc
 
 
 def run_of_demos_dir(out_dir: str | Path) -> RunDir:

@@ -88,7 +88,10 @@ class Stage1Config:
         _check_range("psi_offset_deg", self.psi_offset_deg)
         for name, rng in self.search_ranges().items():
             _check_range(f"search_{name}", rng)
-            require(rng[0] >= 0, f"search_{name}: must not be negative, got {list(rng)}")
+            if name == "psi_sweep_deg":
+                require(rng[0] >= 0, f"search_{name}: must not be negative, got {list(rng)}")
+            else:  # an optimizer's point may lie on a bound
+                require(rng[0] > 0, f"search_{name}: must be positive, got {list(rng)}")
         _check_budget(self.budget)
 
     def search_ranges(self) -> dict[str, tuple[float, float]]:
@@ -201,14 +204,16 @@ class InsertionCostConfig:
         scored on all it ran, and its engagement probe's verdict is not read (a trial whose
         search gave up is a failure, as a timeout is). ``verified``: the probe's verdict
         counts: a free probe is a failure the robot sees at the probe; J#2 gains the terms
-        G_s t_s / s_s of the search's time t_s and G_d d / s_d of the distance d from the
+        G_s b(t_s / s_s) of the search's time t_s and G_d b(d / s_d) of the distance d from the
         insertion's final setpoint to where the probe found the gear on the shaft (its axis,
         within the clearance), so that the optimizer moves the setpoint to where the search
         ends: d grows like a cone around the shaft, a gradient blind offsets never have
         (the search time grows in steps, with the spiral's turns and a fall off the top);
-        L is taken on the time outside the search, and the
-        e_z test leaves out the search's pressing phases (spiral, sweep), where the setpoint
-        lies under a surface on purpose. Without a search both variants are the paper's.
+        L is taken on the time outside the search, and the e_z test and the four error
+        terms leave out the search's pressing phases (spiral, sweep), where the setpoint
+        lies under a surface and the arm is compliant on purpose. b(x) = 1.5 tanh(x / 1.5)
+        (``costs.bounded``) keeps both terms under 1.5, so that a success scores above
+        every failure. Without a search both variants are the paper's.
     gain_search, ref_search_s: G_s and s_s. 10 s: a search of that length costs as much as
         each other term at its reference scale.
     gain_found, ref_found_m: G_d and s_d. 10 mm: a setpoint a third of the relocated box
@@ -439,15 +444,27 @@ class OptimizationConfig:
         cost = self.stage_cost(stage)
         section = to_mapping(getattr(self, stage))
         section.pop("budget")
+        # what a stage without a search by touch never uses stays out, so that the stores
+        # of runs made before the search existed keep their identity
+        for key in [k for k, v in section.items() if k.startswith("search_") and v is None]:
+            section.pop(key)
+        cost_map = to_mapping(cost)
+        if cost_map.get("variant") == "paper":
+            for key in _VERIFIED_ONLY:
+                cost_map.pop(key, None)
         # how many of the push's candidates are confirmed changes the confirmation's
         # store (its points), not the search's
         section.pop("confirm_candidates", None)
         section.pop("confirm_runs", None)
         options = self.engine_options(stage=stage)
         payload = {"optimizer": self.optimizer, "stage": stage, "ranges": section,
-                   "cost": to_mapping(cost),
+                   "cost": cost_map,
                    "engine": None if options is None else to_mapping(options)}
         return config_digest(payload)
+
+
+# the insertion cost's settings that only the verified J#2 reads
+_VERIFIED_ONLY = ("variant", "gain_search", "ref_search_s", "gain_found", "ref_found_m")
 
 
 def config_digest(payload: Any) -> str:

@@ -64,7 +64,7 @@ from assemblylearn.skill.record import FailureKind, TrialRecord
 
 FloatArray = NDArray[np.float64]
 
-ROBOT_FAILURES = ("safety stop", "instability", "timeout")
+ROBOT_FAILURES = ("safety stop", "instability", "timeout")  # and the search's (FailureKind)
 EZ_FAILURE = "e_z over threshold"
 NOT_HOME_FAILURE = "not home"
 _ROBOT_FAILURE_RE = re.compile(r"^\s*(safety stop|instability|timeout)\b")
@@ -161,6 +161,18 @@ def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
     return list(info.get("phases", [])) if isinstance(info, dict) else []
 
 
+SEARCH_TERM_BOUND = 1.5
+
+
+def bounded(x: float) -> float:
+    """B tanh(x / B) with B = ``SEARCH_TERM_BOUND``: x near 0 (slope 1), never above B. The
+    verified J#2's search terms are bounded so that a trial the robot saw succeed scores
+    above every one it saw fail (the four error terms at most ~1 each and both search terms
+    at most 1.5 stay under G_L e^{−1} ≈ 7.4): BO's penalty level and the recommendation
+    rely on that order."""
+    return SEARCH_TERM_BOUND * math.tanh(x / SEARCH_TERM_BOUND)
+
+
 def found_distance_m(record: TrialRecord) -> float:
     """How far from the insertion's final setpoint the search found the gear on the shaft
     (``summary["search"]``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by
@@ -244,12 +256,15 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
     err = _terms(record, t_fail)
     t_end = float(record.t[-1]) if t_fail is None else t_fail
     t_search = search_time_before(phases, t_end) if verified else 0.0
+    # the verified J#2 reads the errors outside the search's presses, where the setpoint
+    # lies under a surface and the arm is compliant on purpose
+    keep = ~_in_phases(err["t"], phases, SEARCH_PRESSING) if verified \
+        else np.ones(err["t"].shape, dtype=bool)
     terms = {
-        "e_xy_m": _max_finite(err["xy"]),
-        "e_z_m": _max_finite(err["z"][~_in_phases(err["t"], phases, SEARCH_PRESSING)]
-                             if verified else err["z"]),
-        "e_psi_rad": _max_finite(err["psi"]),
-        "e_f_n": _max_finite(err["f_xyz"]),
+        "e_xy_m": _max_finite(err["xy"][keep]),
+        "e_z_m": _max_finite(err["z"][keep]),
+        "e_psi_rad": _max_finite(err["psi"][keep]),
+        "e_f_n": _max_finite(err["f_xyz"][keep]),
         "L": 0.0 if t_fail is None else failure_penalty(t_fail - t_search, cfg.subtask_time_s),
     }
     if verified:
@@ -260,8 +275,8 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
               + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)
               + cfg.gain_f * terms["e_f_n"] / cfg.ref_f_n
               + cfg.gain_penalty * terms["L"]
-              + cfg.gain_search * terms.get("t_search_s", 0.0) / cfg.ref_search_s
-              + cfg.gain_found * terms.get("d_found_m", 0.0) / cfg.ref_found_m)
+              + cfg.gain_search * bounded(terms.get("t_search_s", 0.0) / cfg.ref_search_s)
+              + cfg.gain_found * bounded(terms.get("d_found_m", 0.0) / cfg.ref_found_m))
     return CostResult(value=float(value), terms=terms, failure=failure, failure_time_s=t_fail)
 
 

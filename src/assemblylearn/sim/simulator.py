@@ -410,7 +410,7 @@ class Simulator:
         n_done = k if failure is None else failure[0] + 1
         rec = self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
                                 log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
-        if stopped is not None:
+        if stopped is not None and failure is None:
             rec.summary["stopped_s"] = stopped * self.dt_s
         return rec
 

@@ -94,7 +94,17 @@ class SearchParameters:
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SearchParameters:
-        return cls(**{k: float(v) for k, v in data.items()})
+        """From ``to_dict``'s form; ValueError naming unknown or missing keys."""
+        if not isinstance(data, Mapping):
+            raise ValueError(f"search parameters must be a table, got {data!r}")
+        names = set(cls().to_dict())
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ValueError(f"search parameters: unknown {unknown}, expected {sorted(names)}")
+        try:
+            return cls(**{k: float(v) for k, v in data.items()})
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"search parameters: {exc}") from None
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -134,7 +144,11 @@ class SearchConfig:
         shaft's position estimated from where it fell.
     lift_m: how far above the stop height the gear is lifted to move to a new centre [m].
     probe_free_m: a probe that moves the TCP further than this is free [m]: three times
-        the clearance, well under the 2 mm asked.
+        the clearance, under half of any probe's amplitude (checked).
+    probe_stiffness_n_per_m: K_x = K_y of the probe, whatever stiffness the insertion was
+        optimized to: the controller's default. A free probe then lags its setpoint by the
+        arm's friction (~1 N) / 2500 N/m ≈ 0.4 mm only; at a softer K it could fall under
+        ``probe_free_m`` and read engaged.
     probe_s: duration of one probe move out (and again back) [s].
     lower_depth_m: how far below the expected top a free gear goes on looking for a
         lower surface (the installed gear's top at 15 mm, the housing's at 40 mm) [m].
@@ -157,6 +171,7 @@ class SearchConfig:
     recentres: int = 2
     lift_m: float = 0.003
     probe_free_m: float = 0.001
+    probe_stiffness_n_per_m: float = 2500.0
     probe_s: float = 0.15
     lower_depth_m: float = 0.045
     descent_speed_m_s: float = 0.02
@@ -168,9 +183,14 @@ class SearchConfig:
                 f"search: press_depth_m > drop_m > mouth_m expected, got {self.press_depth_m}, "
                 f"{self.drop_m}, {self.mouth_m}")
         require(self.recentres >= 0, f"search.recentres must be >= 0, got {self.recentres}")
+        require(self.defaults.probe_m >= 2 * self.probe_free_m,
+                f"search: the probe ({self.defaults.probe_m} m) must be at least twice "
+                f"probe_free_m ({self.probe_free_m} m)")
         for name in ("expected_engagement_m", "contact_force_n", "top_band_m", "mouth_m",
                      "sweep_s", "fall_radius_m", "lift_m", "probe_free_m", "probe_s",
-                     "lower_depth_m", "descent_speed_m_s", "spiral_ramp_s"):
+                     "lower_depth_m", "descent_speed_m_s", "spiral_ramp_s", "press_depth_m",
+                     "mouth_stiffness_xy_n_per_m", "mouth_stiffness_psi_nm_per_rad",
+                     "probe_stiffness_n_per_m"):
             v = getattr(self, name)
             require(math.isfinite(v) and v > 0, f"search.{name} must be > 0, got {v}")
 
@@ -179,20 +199,34 @@ class SearchConfig:
 class _Segments:
     """The plans run so far, joined into one record at the end."""
 
+    dt_s: float
     records: list[TrialRecord] = field(default_factory=list)
     phases: list[dict[str, Any]] = field(default_factory=list)
 
+    def starts(self) -> list[float]:
+        """Each segment's start time: one control period after the previous one's last
+        sample (a segment of n samples lasts n periods)."""
+        out, t = [], 0.0
+        for r in self.records:
+            out.append(t)
+            t += float(r.t[-1] - r.t[0]) + self.dt_s if r.t.size else 0.0
+        return out
+
     @property
     def t_end(self) -> float:
-        return sum(r.sim_time_s + (r.t[1] - r.t[0] if r.t.size > 1 else 0.0)
-                   for r in self.records)
+        if not self.records:
+            return 0.0
+        last = self.records[-1]
+        return self.starts()[-1] + (float(last.t[-1] - last.t[0]) + self.dt_s
+                                    if last.t.size else 0.0)
 
     def run(self, backend: Backend, name: str, plan: SubtaskPlan) -> TrialRecord:
         t0 = self.t_end
         rec = backend.run_subtask(plan)
         self.records.append(rec)
         self.phases.append({"phase": name, "t0_s": round(t0, 4),
-                            "t1_s": round(t0 + rec.sim_time_s, 4),
+                            "t1_s": round(t0 + (float(rec.t[-1] - rec.t[0]) if rec.t.size
+                                                else 0.0), 4),
                             "stopped": "stopped_s" in rec.summary})
         return rec
 
@@ -252,7 +286,7 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
     dt = plan.setpoint.dt_s
     z_f = float(plan.setpoint.pos[-1, 2])
     z_top = z_f + cfg.expected_engagement_m
-    seg = _Segments()
+    seg = _Segments(dt_s=dt)
     soft = plan.stiffness.copy()
     soft[2] = p.press_n / cfg.press_depth_m
     pressing = replace(plan, stiffness=soft)
@@ -391,13 +425,13 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
         engaged = _probe(plan, backend, seg, info, cfg, p)
         if engaged is None or engaged:
             return None
-        if recentres >= cfg.recentres:
-            return None
         # it fell off the top's edge: the shaft lies fall_radius − r from the centre, on
         # the side opposite to where it fell
-        recentres += 1
-        info["falls"] = recentres
+        info["falls"] = info["falls"] + 1
         info.setdefault("fell_at_xy_m", []).append([float(fell_at[0]), float(fell_at[1])])
+        if recentres >= cfg.recentres:
+            return None
+        recentres += 1
         away = centre - fell_at
         r = float(np.linalg.norm(away))
         if r < 1e-6:
@@ -431,24 +465,29 @@ def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, 
     """±probe_m in x and y from where the gear is. True: blocked every way (engaged);
     False: free; None: a probe move failed."""
     dt = plan.setpoint.dt_s
+    k = plan.stiffness.copy()
+    k[:2] = cfg.probe_stiffness_n_per_m
+    probing = replace(plan, stiffness=k)
+    amplitude = max(p.probe_m, 2 * cfg.probe_free_m)  # a tuned probe never shrinks below
     pos, _ = _pose(backend)
     centre = np.array([pos[0], pos[1], seg.last.xd_pos[-1, 2]])
     q0 = seg.last.xd_quat[-1]
     moved: list[float] = []
     directions = ((1, 0), (-1, 0), (0, 1), (0, -1))
-    for k, (ux, uy) in enumerate(directions):
-        out = centre + p.probe_m * np.array([ux, uy, 0.0])
-        sp = min_jerk(pos0=seg.last.xd_pos[-1] if k == 0 else centre, quat0=q0, pos1=out,
+    for i, (ux, uy) in enumerate(directions):
+        out = centre + amplitude * np.array([ux, uy, 0.0])
+        sp = min_jerk(pos0=seg.last.xd_pos[-1] if i == 0 else centre, quat0=q0, pos1=out,
                       quat1=q0, duration_s=cfg.probe_s, dt_s=dt, hold_s=0.05).then(
             min_jerk(pos0=out, quat0=q0, pos1=centre, quat1=q0, duration_s=cfg.probe_s,
                      dt_s=dt, hold_s=0.02))
-        rec = seg.run(backend, "probe", _plan(plan, sp))
+        rec = seg.run(backend, "probe", _plan(probing, sp))
         d = (rec.x_pos[:, :2] - centre[:2]) @ np.array([ux, uy], dtype=float)
         moved.append(float(np.max(d)) if d.size else 0.0)
         if not rec.succeeded:
             info["probe_moved_m"] = moved
             return None
     info["probe_moved_m"] = moved
+    info["probe_end_s"] = seg.t_end
     info["engaged"] = max(moved) <= cfg.probe_free_m
     if info["engaged"]:  # on the shaft: its axis is where the gear is, within the clearance
         info["found_xy_m"] = [float(centre[0]), float(centre[1])]
@@ -464,9 +503,8 @@ def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: 
     """One record of the segments; a failed segment's failure, else the search's verdict,
     else the last segment's (the backend's goal check)."""
     recs = seg.records
-    offsets = np.cumsum([0.0] + [r.sim_time_s + (r.t[1] - r.t[0] if r.t.size > 1 else 0.0)
-                                 for r in recs[:-1]])
-    t = np.concatenate([r.t + o for r, o in zip(recs, offsets, strict=True)])
+    offsets = seg.starts()
+    t = np.concatenate([r.t - r.t[0] + o for r, o in zip(recs, offsets, strict=True)])
     cat = {name: np.concatenate([getattr(r, name) for r in recs]) for name in
            ("x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq")}
     last = recs[-1]
@@ -475,9 +513,12 @@ def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: 
     if bad is not None:
         r = recs[bad]
         status, kind, reason = r.status, r.failure_kind, r.reason
-        failure_time = None if r.failure_time_s is None else r.failure_time_s + offsets[bad]
+        failure_time = None if r.failure_time_s is None else \
+            r.failure_time_s - float(r.t[0]) + offsets[bad]
     elif status != "success":
-        failure_time = float(t[-1])
+        # the search's verdict: a free probe at the probe's end, else where it gave up
+        failure_time = float(info.get("probe_end_s", t[-1])) if kind is FailureKind.NOT_ENGAGED \
+            else float(t[-1])
     truth = None
     if all(r.truth is not None for r in recs):
         tr = [r.truth for r in recs]
