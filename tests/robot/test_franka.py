@@ -177,7 +177,9 @@ def test_teaching_records_where_a_hand_guides_the_arm(tmp_path: Path) -> None:
 
 
 def test_demos_record_appends_a_demonstration(robot_ip: str, tmp_path: Path) -> None:
-    out = tmp_path / "subject-03.h5"
+    """Two recordings into RUN/demos/subject-03.h5: both kept, and RUN is a run directory
+    of the scenario given, which learn, optimize and execute take."""
+    out = tmp_path / "cell" / "demos" / "subject-03.h5"
     args = [sys.executable, "-m", "assemblylearn.cli.app", "demos", "record", "--robot-ip",
             robot_ip, "--subject", "03", "--subtask", "insert", "--seconds", "0.5",
             "--countdown", "0", "--out", str(out), "--json"]
@@ -187,6 +189,8 @@ def test_demos_record_appends_a_demonstration(robot_ip: str, tmp_path: Path) -> 
         got = json.loads(res.stdout)
         assert got["n_demonstrations"] == n and got["rate_hz"] == 1000.0
         assert abs(got["n_samples"] - 500) <= 2  # 0.5 s at 1 kHz
+    info = json.loads((tmp_path / "cell" / "run.json").read_text())
+    assert info["scenario"] == "paper" and info["search"] is False and info["seed"] == 0
 
 
 @pytest.mark.slow

@@ -336,3 +336,22 @@ def test_a_run_made_before_the_search_is_not_resumed_with_it(tmp_path) -> None:
         run_campaign(CampaignConfig(scenario="relocated", seed=0, subjects=1, reps=1,
                                     budgets=(1, 1, 1)), run)
     assert (run / "run.json").read_text() == before
+
+
+def test_the_push_follows_the_shaft_the_search_found() -> None:
+    """After a search the push starts where the gear is (x, y, ψ), its shape and heights kept."""
+    from assemblylearn.robot import rotations
+    from assemblylearn.skill.skill import follow_shaft
+
+    q = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, 0.1),
+                                np.array([0.0, 1.0, 0.0, 0.0]))
+    traj = min_jerk(pos0=np.array([0.5, 0.0, 0.2]), quat0=q, pos1=np.array([0.51, 0.0, 0.17]),
+                    quat1=q, duration_s=1.0, dt_s=0.001)
+    here = np.array([0.53, -0.02, 0.2])
+    turned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, 0.05), q)
+    moved = follow_shaft(traj, here, turned)
+    assert np.allclose(moved.pos[0, :2], here[:2]) and np.allclose(moved.pos[:, 2], traj.pos[:, 2])
+    psi = rotations.pose6_from_pos_quat(moved.pos, moved.quat)[:, 5]
+    assert psi[0] == pytest.approx(0.15, abs=1e-9) and psi[-1] == pytest.approx(0.15, abs=1e-9)
+    step = np.linalg.norm(moved.pos[-1] - moved.pos[0])
+    assert step == pytest.approx(np.linalg.norm(traj.pos[-1] - traj.pos[0]))

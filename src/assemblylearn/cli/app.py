@@ -285,10 +285,15 @@ def demos_record(
     seconds: Annotated[float, typer.Option(min=0.1, max=600.0, help="Recording time [s].")],
     countdown: Annotated[int, typer.Option(min=0, max=30,
                                            help="Seconds to get ready before it records.")] = 3,
+    scenario: Annotated[str, typer.Option(
+        help="The scenario the cell's run directory is made for (with --out RUN/demos/...).")]
+    = "paper",
     as_json: JsonOpt = False,
 ) -> None:
     """Kinesthetic teaching on the arm: it floats (gravity compensated, no stiffness), you
-    guide it through the subtask, its TCP pose is recorded at 1 kHz into the subject file."""
+    guide it through the subtask, its TCP pose is recorded at 1 kHz into the subject file.
+    With --out RUN/demos/subject-ID.h5, RUN becomes a run directory (run.json) that learn,
+    optimize and execute take."""
     import time
 
     from rich.progress import Progress
@@ -311,6 +316,17 @@ def demos_record(
         if any(d.subtask == subtask and d.rate_hz != 1000.0 for d in old):
             fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
+    from assemblylearn.evaluation.rundir import ASSUMED_INFO, RunDir
+    from assemblylearn.sim.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
+    info = {"scenario": scenario, "seed": 0, "search": sc.search.enabled, "backend": "franka"}
+    if run_dir is not None:  # refuse a run of another scenario before the person teaches
+        old = run_dir.read_info() if run_dir.info_path.exists() else {}
+        run_dir.write_info({**info, **old, "scenario": scenario, "search": sc.search.enabled},
+                           identity=("scenario", "search"), assumed=ASSUMED_INFO)
+    out.parent.mkdir(parents=True, exist_ok=True)
     robot = FrankaBackend(robot_ip)
     for k in range(countdown, 0, -1):
         err_console.print(f"recording {subtask} in {k} s: take the arm", markup=False)
