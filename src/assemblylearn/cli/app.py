@@ -323,8 +323,8 @@ def demos_record(
     run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
     info = {"scenario": scenario, "seed": 0, "search": sc.search.enabled, "backend": "franka"}
     if run_dir is not None:  # refuse a run of another scenario before the person teaches
-        old = run_dir.read_info() if run_dir.info_path.exists() else {}
-        run_dir.write_info({**info, **old, "scenario": scenario, "search": sc.search.enabled},
+        kept = run_dir.read_info() if run_dir.info_path.exists() else {}
+        run_dir.write_info({**info, **kept, "scenario": scenario, "search": sc.search.enabled},
                            identity=("scenario", "search"), assumed=ASSUMED_INFO)
     out.parent.mkdir(parents=True, exist_ok=True)
     robot = FrankaBackend(robot_ip)

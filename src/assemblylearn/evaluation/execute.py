@@ -29,10 +29,10 @@ def search_account(records: list[TrialRecord]) -> dict[str, Any] | None:
     info = None if rec is None else rec.summary.get("search")
     if not isinstance(info, dict):
         return None
-    path = [xy for p in info.get("paths_xy_m", []) for xy in p.get("xy", [])[::5]]
+    paths = [p.get("xy", [])[::2] for p in info.get("paths_xy_m", [])]
     return {"time_s": float(info.get("search_time_s", 0.0)), "contact": info.get("contact", ""),
             "falls": int(info.get("falls", 0)), "engaged": info.get("engaged"),
-            "path_xy_m": path}
+            "paths_xy_m": paths}
 
 
 def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, reps: int,

@@ -235,14 +235,26 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
             continue
         ex = ExecutionResult.from_json(json.loads(f.read_text()), source=str(f))
         for rep in ex.repetitions[:reps]:
-            if not rep.search or not rep.search.get("path_xy_m"):
+            found = rep.search or {}
+            # one list per spiral; executions written by the first search release kept one path
+            paths = found.get("paths_xy_m") or ([found["path_xy_m"]] if "path_xy_m" in found
+                                                else [])
+            spirals = [np.asarray(p, dtype=float) for p in paths if len(p) >= 2]
+            if not rep.search or not spirals:
                 continue
-            xy = np.asarray(rep.search["path_xy_m"], dtype=float) - \
-                [rep.layout["x_m"], rep.layout["y_m"]]
-            ax.plot(1000 * xy[:, 0], 1000 * xy[:, 1], lw=0.8,
-                    label=f"subject {r.subject} rep {rep.rep}: {rep.search['time_s']:.0f} s, "
-                          f"{'seated' if rep.success else 'failed'}")
-            ax.plot(1000 * xy[-1, 0], 1000 * xy[-1, 1], "k.", ms=4)
+            origin = np.array([rep.layout["x_m"], rep.layout["y_m"]])
+            colour = f"C{drawn % 10}"
+            for k, xy in enumerate(spirals):
+                mm = 1000 * (xy - origin)
+                ax.plot(mm[:, 0], mm[:, 1], lw=0.8, color=colour, label=None if k else (
+                    f"subject {r.subject} rep {rep.rep}: {rep.search['time_s']:.0f} s, "
+                    f"{rep.search.get('falls', 0)} fall(s), "
+                    f"{'assembled' if rep.success else 'not assembled'}"))
+                if k:  # the move to the new centre after a fall off the top
+                    prev = 1000 * (spirals[k - 1][-1] - origin)
+                    ax.plot([prev[0], mm[0, 0]], [prev[1], mm[0, 1]], ":", color=colour, lw=0.8)
+            end = 1000 * (spirals[-1][-1] - origin)
+            ax.plot(end[0], end[1], "k.", ms=4)
             drawn += 1
     if not drawn:
         plt.close(fig)

@@ -35,7 +35,8 @@ class Repetition:
     """One execution of a skill at its own layout; ``reason`` is "" on success.
 
     search: for an insertion that searched by touch, what the search did (``time_s``,
-    ``contact``, ``falls``, ``engaged``, and its path ``path_xy_m`` thinned to 0.1 s), else None.
+    ``contact``, ``falls``, ``engaged``, and each spiral's path in ``paths_xy_m``, thinned to
+    40 ms), else None.
     """
 
     rep: int
