@@ -235,11 +235,8 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
             continue
         ex = ExecutionResult.from_json(json.loads(f.read_text()), source=str(f))
         for rep in ex.repetitions[:reps]:
-            found = rep.search or {}
-            # one list per spiral; executions written by the first search release kept one path
-            paths = found.get("paths_xy_m") or ([found["path_xy_m"]] if "path_xy_m" in found
-                                                else [])
-            spirals = [np.asarray(p, dtype=float) for p in paths if len(p) >= 2]
+            spirals = [np.asarray(p, dtype=float) for p in (rep.search or {}).get("paths_xy_m", [])
+                       if len(p) >= 2]
             if not rep.search or not spirals:
                 continue
             origin = np.array([rep.layout["x_m"], rep.layout["y_m"]])

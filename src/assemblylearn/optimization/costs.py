@@ -53,6 +53,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -126,11 +127,16 @@ def height_error_m(record: TrialRecord) -> FloatArray:
     return np.abs(np.asarray(record.xd_pos)[:, 2] - np.asarray(record.x_pos)[:, 2])
 
 
-def ez_exceedance_time_s(record: TrialRecord, threshold_m: float) -> float | None:
-    """The first time [s] at which e_z(t) > ``threshold_m``, or None if it never is."""
+def ez_exceedance_time_s(record: TrialRecord, threshold_m: float,
+                         skip: NDArray[np.bool_] | None = None) -> float | None:
+    """The first time [s] at which e_z(t) > ``threshold_m`` (among the samples ``skip``
+    does not mark), or None if it never is."""
     ez = height_error_m(record)
-    over = np.flatnonzero(np.isfinite(ez) & (ez > threshold_m))
-    return float(record.t[over[0]]) if over.size else None
+    over = np.isfinite(ez) & (ez > threshold_m)
+    if skip is not None:
+        over &= ~skip
+    first = np.flatnonzero(over)
+    return float(record.t[first[0]]) if first.size else None
 
 
 def _check_shapes(record: TrialRecord) -> int:
@@ -155,10 +161,15 @@ def _max_finite(values: FloatArray) -> float:
 SEARCH_PRESSING = ("spiral", "sweep")  # the search's phases that press on a surface
 
 
+def _search_info(record: TrialRecord) -> dict[str, Any]:
+    """The search's account of an insertion that searched (``summary["search"]``), else {}."""
+    info = record.summary.get("search") if isinstance(record.summary, dict) else None
+    return info if isinstance(info, dict) else {}
+
+
 def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
     """The search's phases (name, t0_s, t1_s) of an insertion that searched, else []."""
-    info = record.summary.get("search") if isinstance(record.summary, dict) else None
-    return list(info.get("phases", [])) if isinstance(info, dict) else []
+    return list(_search_info(record).get("phases", []))
 
 
 SEARCH_TERM_BOUND = 1.5
@@ -177,8 +188,8 @@ def found_distance_m(record: TrialRecord) -> float:
     """How far from the insertion's final setpoint the search found the gear on the shaft
     (``summary["search"]``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by
     the robot) [m]; 0 when it did not find it (the failure's penalty speaks then)."""
-    info = record.summary.get("search") if isinstance(record.summary, dict) else None
-    if not isinstance(info, dict) or "found_xy_m" not in info or "planned_xy_m" not in info:
+    info = _search_info(record)
+    if "found_xy_m" not in info or "planned_xy_m" not in info:
         return 0.0
     d = np.subtract(info["found_xy_m"], info["planned_xy_m"], dtype=float)
     return float(np.hypot(d[0], d[1]))
@@ -210,14 +221,9 @@ def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = Tr
         if t_r is None or not math.isfinite(t_r):
             t_r = record.sim_time_s
         candidates.append((float(t_r), kind))
-    if ez_skip:
-        ez = height_error_m(record)
-        t = np.asarray(record.t, dtype=float)
-        over = np.flatnonzero(np.isfinite(ez) & (ez > threshold_m)
-                              & ~_in_phases(t, search_phases(record), ez_skip))
-        t_e = float(t[over[0]]) if over.size else None
-    else:
-        t_e = ez_exceedance_time_s(record, threshold_m)
+    skip = _in_phases(np.asarray(record.t, dtype=float), search_phases(record), ez_skip) \
+        if ez_skip else None
+    t_e = ez_exceedance_time_s(record, threshold_m, skip)
     if t_e is not None:
         candidates.append((t_e, EZ_FAILURE))
     if not candidates:

@@ -194,40 +194,32 @@ class SearchConfig:
             v = getattr(self, name)
             require(math.isfinite(v) and v > 0, f"search.{name} must be > 0, got {v}")
 
+    @property
+    def contact_stop(self) -> StopCondition:
+        """The guarded moves' stop: the robot pressing down with ``contact_force_n``."""
+        return StopCondition(press_n=self.contact_force_n, after_s=0.05)
+
 
 @dataclass
 class _Segments:
-    """The plans run so far, joined into one record at the end."""
+    """The plans run so far, joined into one record at the end; a segment of n samples
+    lasts n control periods, the next starts one period after its last sample."""
 
     dt_s: float
     records: list[TrialRecord] = field(default_factory=list)
     phases: list[dict[str, Any]] = field(default_factory=list)
-
-    def starts(self) -> list[float]:
-        """Each segment's start time: one control period after the previous one's last
-        sample (a segment of n samples lasts n periods)."""
-        out, t = [], 0.0
-        for r in self.records:
-            out.append(t)
-            t += float(r.t[-1] - r.t[0]) + self.dt_s if r.t.size else 0.0
-        return out
-
-    @property
-    def t_end(self) -> float:
-        if not self.records:
-            return 0.0
-        last = self.records[-1]
-        return self.starts()[-1] + (float(last.t[-1] - last.t[0]) + self.dt_s
-                                    if last.t.size else 0.0)
+    starts: list[float] = field(default_factory=list)
+    t_end: float = 0.0
 
     def run(self, backend: Backend, name: str, plan: SubtaskPlan) -> TrialRecord:
-        t0 = self.t_end
         rec = backend.run_subtask(plan)
+        span = float(rec.t[-1] - rec.t[0]) if rec.t.size else 0.0
         self.records.append(rec)
-        self.phases.append({"phase": name, "t0_s": round(t0, 4),
-                            "t1_s": round(t0 + (float(rec.t[-1] - rec.t[0]) if rec.t.size
-                                                else 0.0), 4),
+        self.starts.append(self.t_end)
+        self.phases.append({"phase": name, "t0_s": round(self.t_end, 4),
+                            "t1_s": round(self.t_end + span, 4),
                             "stopped": "stopped_s" in rec.summary})
+        self.t_end += span + self.dt_s if rec.t.size else 0.0
         return rec
 
     @property
@@ -302,7 +294,7 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
                 goal=plan.goal))
         return _joined(plan, seg, info, status=status, kind=kind, reason=reason)
 
-    contact = StopCondition(press_n=cfg.contact_force_n, after_s=0.05)
+    contact = cfg.contact_stop
     descent = seg.run(backend, "descent", _plan(plan, plan.setpoint, stop=contact))
     if not descent.succeeded:
         return finish()
@@ -419,7 +411,7 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
         fell_at = pos[:2].copy()
         down = seg.run(backend, "finish", _plan(plan, _move(
             seg.last.xd_pos[-1], seg.last.xd_quat[-1], np.array([pos[0], pos[1], z_f]), quat_f,
-            _DESCENT, dt)))
+            cfg.descent_speed_m_s, dt)))
         if not down.succeeded:
             return None
         engaged = _probe(plan, backend, seg, info, cfg, p)
@@ -442,22 +434,19 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
         up = np.array([pos[0], pos[1], z_ref + cfg.lift_m])
         over = np.array([centre[0], centre[1], z_ref + cfg.lift_m])
         lift = seg.run(backend, "re-centre", _plan(plan, _move(
-            seg.last.xd_pos[-1], q0, up, q0, _DESCENT, dt, hold_s=0.0).then(
+            seg.last.xd_pos[-1], q0, up, q0, cfg.descent_speed_m_s, dt, hold_s=0.0).then(
             _move(up, q0, over, sp_quat, 2 * p.speed_m_s, dt))))
         if not lift.succeeded:
             return None
         again = seg.run(backend, "descent", _plan(plan, _move(
-            over, sp_quat, np.array([centre[0], centre[1], z_f]), sp_quat, _DESCENT, dt),
-            stop=StopCondition(press_n=cfg.contact_force_n, after_s=0.05)))
+            over, sp_quat, np.array([centre[0], centre[1], z_f]), sp_quat, cfg.descent_speed_m_s, dt),
+            stop=cfg.contact_stop))
         if not again.succeeded:
             return None
         if "stopped_s" not in again.summary:  # straight onto the shaft
             _probe(plan, backend, seg, info, cfg, p)
             return None
         z_ref = max(z_ref, float(_pose(backend)[0][2]))
-
-
-_DESCENT = 0.02  # m/s: vertical moves of the search (SearchConfig.descent_speed_m_s)
 
 
 def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, Any],
@@ -503,7 +492,7 @@ def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: 
     """One record of the segments; a failed segment's failure, else the search's verdict,
     else the last segment's (the backend's goal check)."""
     recs = seg.records
-    offsets = seg.starts()
+    offsets = seg.starts
     t = np.concatenate([r.t - r.t[0] + o for r, o in zip(recs, offsets, strict=True)])
     cat = {name: np.concatenate([getattr(r, name) for r in recs]) for name in
            ("x_pos", "x_quat", "xd_pos", "xd_quat", "f_hat", "tau", "q", "dq")}
