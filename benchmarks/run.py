@@ -14,6 +14,7 @@ import os
 import sys
 
 from assemblylearn.bench.demos import run_demos_benchmark
+from assemblylearn.bench.franka import run_franka_tick_benchmark
 from assemblylearn.bench.learn import run_learn_benchmark
 from assemblylearn.bench.sim import run_sim_benchmark
 from assemblylearn.sim.scenario import load_scenario
@@ -37,8 +38,11 @@ def main() -> int:
     demos = run_demos_benchmark(subjects=4, workers=2)
     print("  learn: 5 demonstrations × 6 DoF × 10 s", file=sys.stderr)
     learn = run_learn_benchmark()
+    print("  franka: the arm's control tick, compiled and NumPy", file=sys.stderr)
+    franka = run_franka_tick_benchmark(repeats=args.repeats)
     if args.json:
-        print(json.dumps({"sim": res, "demos": demos, "learn": learn}, sort_keys=True))
+        print(json.dumps({"sim": res, "demos": demos, "learn": learn, "franka": franka},
+                         sort_keys=True))
         return 0
     print(f"bench sim (median of {args.repeats} runs of the scripted assembly, layout 0)")
     laws = ("shaped", "franka")
@@ -55,6 +59,10 @@ def main() -> int:
     print()
     print(f"bench learn: {learn['seconds']:.3f} s for 5 demonstrations × 6 DoF × 10 s at 1 kHz "
           f"(target < 0.5 s)")
+    print()
+    print(f"bench franka: the arm's tick {franka['compiled_tick_us']:.1f} µs compiled, "
+          f"{franka['numpy_tick_us']:.1f} µs with the NumPy laws ({franka['speedup']:.1f}× "
+          f"faster; 1000 µs per tick at 1 kHz)")
     return 0
 
 

@@ -388,6 +388,21 @@ def bench_demos(
     _emit(res, as_json, "bench demos")
 
 
+@bench_app.command("franka")
+@guarded
+def bench_franka(
+    ticks: Annotated[int, typer.Option(min=10, help="States per pass.")] = 2000,
+    repeats: Annotated[int, typer.Option(min=1, help="Passes; the median is reported.")] = 5,
+    as_json: JsonOpt = False,
+) -> None:
+    """The real arm's control tick: compiled against the NumPy laws, per tick."""
+    from assemblylearn.bench.franka import run_franka_tick_benchmark
+
+    with err_console.status("timing the arm's control tick"):
+        res = run_franka_tick_benchmark(ticks=ticks, repeats=repeats)
+    _emit(res, as_json, "bench franka")
+
+
 @app.command("optimize")
 @guarded
 def optimize(

@@ -22,6 +22,10 @@ import math
 import numpy as np
 from numba import njit
 
+# what a 1 kHz loop reports after a step: nothing, a reflex (the estimated force, a saturated
+# joint torque, a joint too fast, a non-finite state, a physics jump) or the plan's stop
+OK, FORCE, SATURATION, SPEED, NONFINITE, JUMP, STOP = 0, 1, 2, 3, 4, 5, 6
+
 
 @njit(cache=True, fastmath=False, nogil=True)
 def _mat2quat(m: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover - compiled
@@ -81,6 +85,22 @@ def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: 
                  dn: float, tau: np.ndarray, log_x: np.ndarray, qpos_all: np.ndarray,
                  log_tau: np.ndarray, log_qpos: np.ndarray, log_dq: np.ndarray
                  ) -> None:  # pragma: no cover - compiled
+    control_step_at(i, i, shaped, jj, jbinv, bias, q, dq, xpos, xmat, sp_pos, sp_qinv,
+                    sp_vel, sp_acc, gains, q_post, kn, dn, tau, log_x, qpos_all, log_tau,
+                    log_qpos, log_dq)
+
+
+@njit(cache=True, nogil=True)
+def control_step_at(i: int, j_log: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray,
+                    bias: np.ndarray, q: np.ndarray, dq: np.ndarray, xpos: np.ndarray,
+                    xmat: np.ndarray, sp_pos: np.ndarray, sp_qinv: np.ndarray,
+                    sp_vel: np.ndarray, sp_acc: np.ndarray, gains: np.ndarray,
+                    q_post: np.ndarray, kn: float, dn: float, tau: np.ndarray,
+                    log_x: np.ndarray, qpos_all: np.ndarray, log_tau: np.ndarray,
+                    log_qpos: np.ndarray, log_dq: np.ndarray
+                    ) -> None:  # pragma: no cover - compiled
+    """``control_step`` against setpoint sample ``i``, logged at row ``j_log`` (a real
+    arm's ticks can arrive late, so its log row and its setpoint sample part ways)."""
     quat = np.empty(4)
     _mat2quat(xmat, quat)
     e = np.empty(12)
@@ -150,15 +170,16 @@ def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: 
         for r in range(6):
             s += jj[r, c] * sol[r]
         tau[c] = s + tp[c] + bias[c]
+    j = j_log
     for c in range(7):
-        log_tau[i, c] = tau[c]
-        log_dq[i, c] = dq[c]
+        log_tau[j, c] = tau[c]
+        log_dq[j, c] = dq[c]
     for c in range(qpos_all.shape[0]):
-        log_qpos[i, c] = qpos_all[c]
-    log_x[i, 0] = xpos[0]
-    log_x[i, 1] = xpos[1]
-    log_x[i, 2] = xpos[2]
-    log_x[i, 3] = quat[0]
-    log_x[i, 4] = quat[1]
-    log_x[i, 5] = quat[2]
-    log_x[i, 6] = quat[3]
+        log_qpos[j, c] = qpos_all[c]
+    log_x[j, 0] = xpos[0]
+    log_x[j, 1] = xpos[1]
+    log_x[j, 2] = xpos[2]
+    log_x[j, 3] = quat[0]
+    log_x[j, 4] = quat[1]
+    log_x[j, 5] = quat[2]
+    log_x[j, 6] = quat[3]

@@ -26,9 +26,11 @@ PREEMPT_RT kernel, as Franka's documentation asks for.
 
 from __future__ import annotations
 
+import contextlib
 import gc
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,13 +41,12 @@ from assemblylearn.control.impedance import (
     ImpedanceConfig,
     cartesian_inertia,
     damping_matrix,
-    force_estimate,
-    franka_law,
     gain_matrix,
-    shaped_law,
 )
+from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.robot import rotations
+from assemblylearn.robot.franka_kernel import franka_tick
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import FailureKind, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
@@ -81,6 +82,18 @@ class FrankaConfig:
     def __post_init__(self) -> None:
         if self.realtime not in ("ignore", "enforce"):
             raise ValueError(f"realtime must be 'ignore' or 'enforce', got {self.realtime!r}")
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Garbage collection off for a motion: a collection pause would be a missed tick."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 def _pose(state: Any) -> tuple[FloatArray, FloatArray]:
@@ -183,37 +196,44 @@ class FrankaBackend:
         s, ds, _ = min_jerk_profile(n)
         kq = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
         dq_gain = 2.0 * np.sqrt(kq) * np.array([1.0, 1.0, 1.0, 1.0, 0.6, 0.5, 0.3])
-        ctrl = self.robot.start_torque_control()
         t = 0.0
         ticks = n + 500  # the motion, then half a second to settle
-        try:
-            for j in range(ticks):
-                state, dt = ctrl.readOnce()
-                t += dt.to_sec()
-                k = min(int(round(t * 1000)), n - 1)
-                qd = q0 + s[k] * (q_goal - q0)
-                dqd = ds[k] * (q_goal - q0) / duration_s
-                q, dq = np.asarray(state.q), np.asarray(state.dq)
-                tau = kq * (qd - q) + dq_gain * (dqd - dq) + np.asarray(self.model.coriolis(state))
-                cmd = pf.Torques(tau.tolist())
-                done = t >= duration_s + 0.5 or j == ticks - 1
-                cmd.motion_finished = done
-                ctrl.writeOnce(cmd)
-                if done:
-                    break
-        except pf.ControlException as exc:
-            self.recover()
-            raise RobotConnectionError(f"robot at {self.ip}: joint motion stopped: {exc}") from exc
-        except self._lost as exc:
-            raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
+        with gc_paused():
+            ctrl = self.robot.start_torque_control()
+            try:
+                for j in range(ticks):
+                    state, dt = ctrl.readOnce()
+                    t += dt.to_sec()
+                    k = min(int(round(t * 1000)), n - 1)
+                    qd = q0 + s[k] * (q_goal - q0)
+                    dqd = ds[k] * (q_goal - q0) / duration_s
+                    q, dq = np.asarray(state.q), np.asarray(state.dq)
+                    tau = kq * (qd - q) + dq_gain * (dqd - dq) + np.asarray(self.model.coriolis(state))
+                    cmd = pf.Torques(tau.tolist())
+                    done = t >= duration_s + 0.5 or j == ticks - 1
+                    cmd.motion_finished = done
+                    ctrl.writeOnce(cmd)
+                    if done:
+                        break
+            except pf.ControlException as exc:
+                self.recover()
+                raise RobotConnectionError(f"robot at {self.ip}: joint motion stopped: {exc}") from exc
+            except self._lost as exc:
+                raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
 
     def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
-        """Run ``plan`` from the current state; a reflex is a failed record, never raised."""
+        """Run ``plan`` from the current state; a reflex is a failed record, never raised.
+
+        Each tick copies libfranka's state and model lists into arrays allocated here and
+        hands them to the compiled tick (``franka_kernel.franka_tick``); garbage collection
+        is paused for the motion.
+        """
         pf = self._pf
         sp = plan.setpoint
         n = sp.n_samples
         law = plan.law or self.control.law
-        stiff = np.asarray(plan.stiffness, dtype=float)
+        shaped = law == "shaped"
+        stiff = np.ascontiguousarray(plan.stiffness, dtype=float)
         state = self.read_state()
         jac0 = self._jacobian(state)
         jbinv0 = self._jbinv(state, jac0)
@@ -221,79 +241,80 @@ class FrankaBackend:
                 else self.control.mass())
         damp = (damping_matrix(mass, stiff, self.control.damping_ratio) if plan.damping is None
                 else np.diag(plan.damping))
-        gains = gain_matrix(stiff, damp, mass) if law == "shaped" else gain_matrix(stiff, damp)
+        gains = np.ascontiguousarray(gain_matrix(stiff, damp, mass) if shaped
+                                     else gain_matrix(stiff, damp))
         kn, dn = self.cfg.posture_stiffness_nm_per_rad, self.cfg.posture_damping_nms_per_rad
-        # logs, preallocated: the loop only fills them
+        stop_at = (plan.stop.as_array(sp.dt_s) if plan.stop is not None
+                   else np.array([math.inf, -math.inf, float(n)]))
+        sp_pos, sp_vel, sp_acc = (np.ascontiguousarray(a, dtype=float)
+                                  for a in (sp.pos, sp.vel, sp.acc))
+        sp_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))
+        q_post = np.ascontiguousarray(self.q_posture, dtype=float)
+        # everything the loop touches, allocated before it starts
         log_t = np.zeros(n)
         log_x = np.zeros((n, 7))
         log_q = np.zeros((n, N_JOINTS))
         log_dq = np.zeros((n, N_JOINTS))
         log_tau = np.zeros((n, N_JOINTS))
-        err12 = np.zeros(12)
-        jac_prev = jac0
-        reason, fail_t = "", None
-        stop = plan.stop
-        stopped: float | None = None
+        o_t_ee, jac_cm, mass_cm = np.zeros(16), np.zeros(42), np.zeros(49)
+        cor, q, dq, tau = (np.zeros(N_JOINTS) for _ in range(4))
+        jj, jbinv, chol = np.zeros((12, N_JOINTS)), np.zeros((6, N_JOINTS)), np.zeros((7, 7))
+        jac_prev = np.ascontiguousarray(jac0)
+        xpos, xmat = np.zeros(3), np.zeros(9)
+        limit = float(self.cfg.safety_force_n)
+        model = self.model
+        code = OK
         t = 0.0
-        k_done = 0
+        j = 0
         ticks = 0
         wall0 = time.perf_counter()
-        gc_was = gc.isenabled()
-        gc.disable()  # a collection pause would be a missed tick
-        ctrl = self.robot.start_torque_control()
-        try:
-            while True:
-                state, dt = ctrl.readOnce()
-                step = dt.to_sec()
-                t += step
-                ticks += 1
-                k = min(int(round(t / sp.dt_s)), n - 1)
-                q = np.asarray(state.q, dtype=float)
-                dq = np.asarray(state.dq, dtype=float)
-                pos, quat = _pose(state)
-                jac = self._jacobian(state)
-                jbinv = self._jbinv(state, jac)
-                djdq = ((jac - jac_prev) / step) @ dq if step > 0 else np.zeros(6)
-                jac_prev = jac
-                err12[:3] = pos - sp.pos[k]
-                err12[3:6] = rotations.rotvec_error(quat[None], sp.quat[k][None])[0]
-                err12[6:] = jac @ dq - sp.vel[k]
-                tau_post = kn * (self.q_posture - q) - dn * dq
-                bias = np.asarray(self.model.coriolis(state), dtype=float)
-                if law == "shaped":
-                    tau = shaped_law(jac, jbinv, bias, djdq, err12, sp.acc[k], gains, tau_post)
-                else:
-                    tau = franka_law(jac, jbinv, bias, err12, gains, tau_post)
-                i = min(k_done, n - 1)
-                log_t[i], log_x[i, :3], log_x[i, 3:] = t, pos, quat
-                log_q[i], log_dq[i], log_tau[i] = q, dq, tau
-                k_done = i + 1
-                f_hat = force_estimate(stiff, err12[:6])
-                if not reason and float(np.linalg.norm(f_hat[:3])) > self.cfg.safety_force_n:
-                    reason, fail_t = (f"safety stop: |f̂| {np.linalg.norm(f_hat[:3]):.1f} N over "
-                                      f"{self.cfg.safety_force_n:g} N"), t
-                if (stop is not None and not reason and t >= stop.after_s
-                        and (-f_hat[2] >= stop.press_n or pos[2] < stop.below_z_m)):
-                    stopped = t  # the plan's stop condition (SubtaskPlan.stop): a success
-                done = bool(reason) or stopped is not None or k_done >= n
-                cmd = pf.Torques(np.asarray(tau, dtype=float).tolist())
-                cmd.motion_finished = done
-                ctrl.writeOnce(cmd)
-                if done:
-                    break
-            success_rate = float(state.control_command_success_rate)
-        except pf.ControlException as exc:
-            reason, fail_t = f"safety stop: libfranka reflex: {exc}", t
-            success_rate = math.nan
-            self.recover()
-        except self._lost as exc:  # not a trial's failure: the robot is gone
-            raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
-        finally:
-            if gc_was:
-                gc.enable()
+        fail: str = ""
+        with gc_paused():
+            ctrl = self.robot.start_torque_control()
+            try:
+                while True:
+                    state, dt = ctrl.readOnce()
+                    step = dt.to_sec()
+                    t += step
+                    ticks += 1
+                    k = min(int(round(t / sp.dt_s)), n - 1)
+                    o_t_ee[:] = state.O_T_EE
+                    q[:] = state.q
+                    dq[:] = state.dq
+                    jac_cm[:] = model.zero_jacobian(state)
+                    mass_cm[:] = model.mass(state)
+                    cor[:] = model.coriolis(state)
+                    code = franka_tick(k, j, step, shaped, o_t_ee, jac_cm, mass_cm, cor, q, dq,
+                                       jj, jac_prev, jbinv, chol, xpos, xmat, sp_pos, sp_qinv,
+                                       sp_vel, sp_acc, gains, q_post, kn, dn, tau, log_x,
+                                       log_tau, log_q, log_dq, stiff, limit, stop_at)
+                    log_t[j] = t
+                    j += 1
+                    done = code != OK or j >= n
+                    cmd = pf.Torques(tau)
+                    cmd.motion_finished = done
+                    ctrl.writeOnce(cmd)
+                    if done:
+                        break
+                success_rate = float(state.control_command_success_rate)
+            except pf.ControlException as exc:
+                code, fail = FORCE, f"safety stop: libfranka reflex: {exc}"
+                success_rate = math.nan
+                self.recover()
+            except self._lost as exc:  # not a trial's failure: the robot is gone
+                raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
         wall = time.perf_counter() - wall0
-        m = max(k_done, 1)
-        extra = {} if stopped is None else {"stopped_s": stopped}
+        m = max(j, 1)
+        t_end = float(log_t[m - 1])
+        reason, kind = "", None
+        if code == FORCE:
+            f = float(np.linalg.norm(stiff[:3] * (sp_pos[min(int(round(t_end / sp.dt_s)), n - 1)]
+                                                  - log_x[m - 1, :3])))
+            reason = fail or (f"safety stop: |f̂| {f:.1f} N over {limit:g} N")
+            kind = FailureKind.SAFETY_STOP
+        elif code == NONFINITE:
+            reason, kind = "instability: non-finite joint state or torque", FailureKind.INSTABILITY
+        extra = {"stopped_s": t_end} if code == STOP else {}
         # setpoint samples at the recorded times
         idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
         x_pos, x_quat = log_x[:m, :3], log_x[:m, 3:]
@@ -304,9 +325,8 @@ class FrankaBackend:
             subtask=plan.subtask, t=log_t[:m].copy(), x_pos=x_pos.copy(), x_quat=x_quat.copy(),
             xd_pos=sp.pos[idx].copy(), xd_quat=sp.quat[idx].copy(),
             f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
-            status="failed" if reason else "success", reason=reason,
-            failure_kind=FailureKind.SAFETY_STOP if reason else None,
-            failure_time_s=fail_t,
+            status="failed" if reason else "success", reason=reason, failure_kind=kind,
+            failure_time_s=t_end if reason else None,
             summary={"backend": "franka", "robot_ip": self.ip, "law": law,
                      "control_rate_hz": ticks / wall if wall > 0 else 0.0,
                      "control_command_success_rate": success_rate,

@@ -10,7 +10,6 @@ resampled onto an exact 1 kHz grid like any imported recording.
 
 from __future__ import annotations
 
-import gc
 from collections.abc import Callable
 from typing import Any
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from assemblylearn.demos.importers import resample
 from assemblylearn.demos.record import Demonstration
-from assemblylearn.robot.franka import FrankaBackend, RobotConnectionError
+from assemblylearn.robot.franka import FrankaBackend, RobotConnectionError, gc_paused
 
 RATE_HZ = 1000.0
 
@@ -37,33 +36,29 @@ def record_demonstration(robot: FrankaBackend, *, subject: str, subtask: str, se
     stamps = np.zeros(n_max)
     poses = np.zeros((n_max, 16))
     t, k = 0.0, 0
-    gc_was = gc.isenabled()
-    gc.disable()
-    ctrl = robot.robot.start_torque_control()
-    try:
-        while True:
-            state, dt = ctrl.readOnce()
-            t += dt.to_sec()
-            if k < n_max:
-                stamps[k] = t
-                poses[k] = state.O_T_EE
-                k += 1
-            tau = (-damping_nms_per_rad * np.asarray(state.dq, dtype=float)
-                   + np.asarray(robot.model.coriolis(state), dtype=float))
-            cmd = pf.Torques(tau.tolist())
-            done = t >= seconds
-            cmd.motion_finished = done
-            ctrl.writeOnce(cmd)
-            if progress is not None and k % 100 == 0:
-                progress(t)
-            if done:
-                break
-    except pf.ControlException as exc:
-        robot.recover()
-        raise RobotConnectionError(f"robot at {robot.ip}: teaching stopped by a reflex: {exc}") from exc
-    finally:
-        if gc_was:
-            gc.enable()
+    with gc_paused():
+        ctrl = robot.robot.start_torque_control()
+        try:
+            while True:
+                state, dt = ctrl.readOnce()
+                t += dt.to_sec()
+                if k < n_max:
+                    stamps[k] = t
+                    poses[k] = state.O_T_EE
+                    k += 1
+                tau = (-damping_nms_per_rad * np.asarray(state.dq, dtype=float)
+                       + np.asarray(robot.model.coriolis(state), dtype=float))
+                cmd = pf.Torques(tau.tolist())
+                done = t >= seconds
+                cmd.motion_finished = done
+                ctrl.writeOnce(cmd)
+                if progress is not None and k % 100 == 0:
+                    progress(t)
+                if done:
+                    break
+        except pf.ControlException as exc:
+            robot.recover()
+            raise RobotConnectionError(f"robot at {robot.ip}: teaching stopped by a reflex: {exc}") from exc
     stamps, poses = stamps[:k], poses[:k]
     keep = np.concatenate([[True], np.diff(stamps) > 0])  # a tick libfranka repeated
     m = poses[keep].reshape(-1, 4, 4).swapaxes(-1, -2)

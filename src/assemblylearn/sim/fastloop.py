@@ -27,7 +27,18 @@ import mujoco
 import numpy as np
 from numba import njit
 
-from assemblylearn.control.kernel import _mat2quat, control_step, rotvec_of_product
+from assemblylearn.control.kernel import (
+    FORCE,
+    JUMP,
+    NONFINITE,
+    OK,
+    SATURATION,
+    SPEED,
+    STOP,
+    _mat2quat,
+    control_step,
+    rotvec_of_product,
+)
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -61,9 +72,6 @@ _mj_rne = _fn("mj_rne", _P, _P, _I, _P)
 _mj_jac_site = _fn("mj_jacSite", _P, _P, _P, _P, _I)
 _mj_solve_m = _fn("mj_solveM", _P, _P, _P, _P, _I)
 _mj_jac_dot = _fn("mj_jacDot", _P, _P, _P, _P, _P, _I)
-
-
-OK, FORCE, SATURATION, SPEED, NONFINITE, JUMP, STOP = 0, 1, 2, 3, 4, 5, 6
 
 
 @njit(cache=True, nogil=True)
