@@ -37,7 +37,7 @@ def _libfranka_states(ticks: int) -> list[tuple[list[float], ...]]:
     m, d = sim.ctrl_model, sim.ctrl_data
     site = sim._ctcp
     q0 = d.qpos[:7].copy()
-    out = []
+    out: list[tuple[list[float], ...]] = []
     jp, jr, mass = np.zeros((3, m.nv)), np.zeros((3, m.nv)), np.zeros((m.nv, m.nv))
     for i in range(ticks):
         d.qpos[:7] = q0 + 0.05 * np.sin(np.arange(7) + i * 1e-3)
@@ -81,13 +81,14 @@ def run_franka_tick_benchmark(*, ticks: int = 2000, repeats: int = 5) -> dict[st
         jj, jbinv, chol = np.zeros((12, 7)), np.zeros((6, 7)), np.zeros((7, 7))
         jac_prev = np.asarray(states[0][1]).reshape(7, 6).T.copy()
         xpos, xmat = np.zeros(3), np.zeros(9)
-        logs = [np.zeros((n, 7)) for _ in range(4)]
+        log_x, log_tau, log_q, log_dq = (np.zeros((n, 7)) for _ in range(4))
         t0 = time.perf_counter()
         for k, s in enumerate(states):
             o_t_ee[:], jac_cm[:], mass_cm[:], cor[:], q[:], dq[:] = s
             franka_tick(min(k, n - 1), k, 1e-3, True, o_t_ee, jac_cm, mass_cm, cor, q, dq, jj,
                         jac_prev, jbinv, chol, xpos, xmat, sp_pos, sp_qinv, sp_vel, sp_acc,
-                        gains, q_post, 10.0, 2.0, tau, *logs, stiff, 1e9, stop)
+                        gains, q_post, 10.0, 2.0, tau, log_x, log_tau, log_q, log_dq, stiff, 1e9,
+                        stop)
             tau.tolist()
         return (time.perf_counter() - t0) / len(states)
 
