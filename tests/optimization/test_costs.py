@@ -276,17 +276,15 @@ def test_costs_read_only_what_the_robot_measured() -> None:
 
 
 def test_failure_kinds_tell_the_robots_failures_from_the_simulators() -> None:
-    from assemblylearn.sim.simulator import _failure_kind
+    from assemblylearn.control import kernel
+    from assemblylearn.sim.simulator import reflex_kind
     from assemblylearn.skill.record import FailureKind
 
-    assert _failure_kind("safety stop: estimated force 41.0 N above 40 N at t=0.1 s") \
-        is FailureKind.SAFETY_STOP
-    assert _failure_kind("instability: joint 3 speed 2.80 rad/s beyond the Panda's 2.17 rad/s") \
-        is FailureKind.INSTABILITY
-    for sim_only in ("instability: physics diverged (MuJoCo warning BADQACC) by t=0.2 s",
-                     "instability: the physics state jumped (the installed gear) at t=1.0 s",
-                     "instability: non-finite joint state or torque at t=0.3 s"):
-        assert _failure_kind(sim_only) is FailureKind.SIMULATION
+    assert reflex_kind(kernel.FORCE) is reflex_kind(kernel.SATURATION) is FailureKind.SAFETY_STOP
+    assert reflex_kind(kernel.SPEED) is reflex_kind(kernel.JUMP) is FailureKind.INSTABILITY
+    for code, scene, warned in ((kernel.NONFINITE, False, False), (kernel.JUMP, True, False),
+                                (kernel.JUMP, False, True)):
+        assert reflex_kind(code, scene_joint=scene, warned=warned) is FailureKind.SIMULATION
     diverged = dataclasses.replace(record(reason="instability: physics diverged", status="failed",
                                           failure_time_s=2.0), failure_kind=FailureKind.SIMULATION)
     res = insertion_cost(diverged)

@@ -14,6 +14,7 @@ from assemblylearn.sim.scenario import Scenario
 from assemblylearn.sim.scripted import run_scripted_trial
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.record import FailureKind
 from assemblylearn.skill.trajectory import hold
 
 STEP_M = 0.01
@@ -177,6 +178,7 @@ def test_blocked_push_triggers_the_safety_stop(paper) -> None:
                                                         dt_s=sim.dt_s)))
     assert rec.status == "failed"
     assert rec.reason.startswith("safety stop: estimated force")
+    assert rec.failure_kind is FailureKind.SAFETY_STOP  # the loop's code, not the text
     assert rec.failure_time_s is not None and rec.t[-1] == pytest.approx(rec.failure_time_s)
     assert np.linalg.norm(rec.f_hat[-1, :3]) > paper.monitors.safety_force_n
 
@@ -196,6 +198,7 @@ def test_torque_saturation_is_a_safety_stop(paper) -> None:
     rec = sim.run_subtask(_hold(sim, p, tilted, 0.5, paper.control.stiffness()))
     assert rec.status == "failed"
     assert "joint 6 torque saturated" in rec.reason and "50 ms" in rec.reason
+    assert rec.failure_kind is FailureKind.SAFETY_STOP
 
 
 def test_diverging_physics_is_a_failed_trial_not_an_exception(paper) -> None:
@@ -205,6 +208,7 @@ def test_diverging_physics_is_a_failed_trial_not_an_exception(paper) -> None:
     rec = sim.run_subtask(_hold(sim, p, q, 0.2, paper.control.stiffness()))
     assert rec.status == "failed"
     assert rec.reason.startswith("instability")
+    assert rec.failure_kind in (FailureKind.INSTABILITY, FailureKind.SIMULATION)
 
 
 def test_nan_state_is_instability(paper) -> None:
@@ -213,6 +217,7 @@ def test_nan_state_is_instability(paper) -> None:
     sim.data.qpos[3] = float("nan")
     rec = sim.run_subtask(_hold(sim, p, q, 0.1, paper.control.stiffness()))
     assert rec.status == "failed" and rec.reason.startswith("instability")
+    assert rec.failure_kind is FailureKind.SIMULATION  # no real arm's state is NaN
 
 
 @pytest.mark.slow

@@ -46,6 +46,7 @@ from assemblylearn.skill.record import FailureKind, SimTruth, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, hold
 
 FloatArray = NDArray[np.float64]
+Failure = tuple[int, str, FailureKind]  # (step, reason, kind) of a trial that failed
 
 # the orientation the tool keeps over the gearbox: TCP z axis pointing down
 TOOL_DOWN_QUAT = rotations.euler_to_quat_wxyz(math.pi, 0.0, 0.0)
@@ -338,7 +339,7 @@ class Simulator:
         wall0 = time.perf_counter()
         if not (np.all(np.isfinite(self.data.qpos)) and np.all(np.isfinite(self.data.qvel))):
             return self._make_record(plan, 1, (0, "instability: non-finite state (NaN) at "
-                                               "the subtask's start"),
+                                               "the subtask's start", FailureKind.SIMULATION),
                                      np.nan_to_num(self.data.qpos[None].copy()),
                                      np.zeros((1, N_JOINTS)), np.zeros((1, N_JOINTS)),
                                      np.full((1, 3), np.nan), np.tile([1.0, 0, 0, 0], (1, 1)),
@@ -391,7 +392,7 @@ class Simulator:
         check = mon.check_interval_steps
         stop = (plan.stop.as_array(self.dt_s) if plan.stop is not None
                 else np.array([math.inf, -math.inf, float(n)]))
-        failure: tuple[int, str] | None = None
+        failure: Failure | None = None
         stopped: int | None = None
         k = 0
         while k < n and failure is None and stopped is None:
@@ -402,8 +403,8 @@ class Simulator:
                 stopped, k_end = at, at + 1
                 failure = self._warnings_since(warn0, at)
             elif code != fastloop.OK:
-                failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
-                                                   sp, stiff, sat_limit))
+                failure = (at, *self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
+                                                    sp, stiff, sat_limit))
             else:
                 failure = self._warnings_since(warn0, k_end - 1)
             k = k_end
@@ -437,7 +438,7 @@ class Simulator:
         tremor = plan.tremor_array()
         max_jump = self._max_jump
         warn0 = self._warn_at_start = [w.number for w in d.warning]
-        failure: tuple[int, str] | None = None
+        failure: Failure | None = None
         k = 0
         try:
             while k < n and failure is None:
@@ -450,8 +451,8 @@ class Simulator:
                     d.xfrc_applied[gear], d.xipos[gear], log_x, d.qpos, log_tau, log_qpos,
                     log_dq, self._arm.dq_max_rad_s, max_jump)
                 if code != fastloop.OK:
-                    failure = (at, self._reflex_reason(code, at, joint, log_tau, log_dq, log_x,
-                                                       sp, np.zeros(6), 1))
+                    failure = (at, *self._reflex_reason(code, at, joint, log_tau, log_dq,
+                                                        log_x, sp, np.zeros(6), 1))
                 else:
                     failure = self._warnings_since(warn0, k_end - 1)
                 k = k_end
@@ -464,38 +465,42 @@ class Simulator:
 
     def _reflex_reason(self, code: int, i: int, joint: int, log_tau: FloatArray,
                        log_dq: FloatArray, log_x: FloatArray, sp: SetpointTrajectory,
-                       stiff: FloatArray, sat_limit: int) -> str:
-        """The failure reason of a reflex that fired after step ``i``'s command."""
+                       stiff: FloatArray, sat_limit: int) -> tuple[str, FailureKind]:
+        """The failure reason of a reflex that fired after step ``i``'s command, and its kind
+        (``reflex_kind`` of the loop's code)."""
         t = i * self.dt_s
         if code == fastloop.FORCE:
             f = float(np.linalg.norm(stiff[:3] * (sp.pos[i] - log_x[i, :3])))
             return (f"safety stop: estimated force {f:.1f} N above "
-                    f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s")
+                    f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s"), reflex_kind(code)
         if code == fastloop.SATURATION:
             return (f"safety stop: joint {joint + 1} torque saturated at "
                     f"{self._arm.tau_max_nm[joint]:.0f} N·m for {sat_limit * self.dt_s * 1000:.0f} ms "
-                    f"at t={t:.3f} s")
+                    f"at t={t:.3f} s"), reflex_kind(code)
         if code == fastloop.JUMP:
             warn = self._warnings_since(self._warn_at_start, i)
-            which = f"joint {joint + 1}" if joint < N_JOINTS else (
+            scene = joint >= N_JOINTS
+            which = f"joint {joint + 1}" if not scene else (
                 "the shaft" if joint == self._bearing_qadr else "the installed gear")
             return (f"instability: the physics state jumped ({which}) at t={t:.3f} s"
-                    + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"))
+                    + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"),
+                    reflex_kind(code, scene_joint=scene, warned=warn is not None))
         if code == fastloop.SPEED:
             return (f"instability: joint {joint + 1} speed {abs(log_dq[i, joint]):.2f} rad/s "
                     f"beyond the {self._arm.name.upper() if self._arm.name == 'fr3' else 'Panda'}'s "
-                    f"{self._arm.dq_max_rad_s[joint]:.2f} rad/s at t={t:.3f} s")
-        return f"instability: non-finite joint state or torque at t={t:.3f} s"
+                    f"{self._arm.dq_max_rad_s[joint]:.2f} rad/s at t={t:.3f} s"), reflex_kind(code)
+        return f"instability: non-finite joint state or torque at t={t:.3f} s", reflex_kind(code)
 
-    def _warnings_since(self, warn0: list[int], i: int) -> tuple[int, str] | None:
-        """MuJoCo's warnings (bad accelerations reset the state) as an instability."""
+    def _warnings_since(self, warn0: list[int], i: int) -> Failure | None:
+        """MuJoCo's warnings (bad accelerations reset the state): the simulation's trouble."""
         new = [k for k, w in enumerate(self.data.warning) if w.number > warn0[k]]
         if not new:
             return None
         names = ", ".join(_WARNING_NAMES.get(k, str(k)) for k in new)
-        return i, f"instability: physics diverged (MuJoCo warning {names}) by t={i * self.dt_s:.3f} s"
+        return (i, f"instability: physics diverged (MuJoCo warning {names}) by "
+                   f"t={i * self.dt_s:.3f} s", FailureKind.SIMULATION)
 
-    def _make_record(self, plan: SubtaskPlan | HandPlan, n_done: int, failure: tuple[int, str] | None,
+    def _make_record(self, plan: SubtaskPlan | HandPlan, n_done: int, failure: Failure | None,
                      log_qpos: FloatArray, log_dq: FloatArray, log_tau: FloatArray,
                      log_xpos: FloatArray, log_xquat: FloatArray,
                      stiff: FloatArray, wall_s: float) -> TrialRecord:
@@ -510,7 +515,7 @@ class Simulator:
         kind: FailureKind | None = None
         if failure is not None:
             status, reason, t_fail = "failed", failure[1], failure[0] * self.dt_s
-            kind = _failure_kind(reason)
+            kind = failure[2]
         else:
             goal_met, why = self._goal_met(plan, final)
             if not goal_met:
@@ -550,17 +555,16 @@ class Simulator:
         return False, monitors.why_not_assembled(geo, final)
 
 
-# the simulator's own trouble, which a real arm would not have had (its state cannot be
-# NaN, MuJoCo's solver cannot diverge on it, the gearbox's joints do not jump)
-_SIMULATION_MARKERS = ("MuJoCo warning", "non-finite", "(the shaft)", "(the installed gear)")
+def reflex_kind(code: int, *, scene_joint: bool = False, warned: bool = False) -> FailureKind:
+    """The kind of a failure the 1 kHz loop reported by its code (``control.kernel``).
 
-
-def _failure_kind(reason: str) -> FailureKind:
-    """The kind of a failure the 1 kHz loop reported (its reason's prefix, and whether it
-    was the simulation's own trouble rather than something the robot saw)."""
-    if any(m in reason for m in _SIMULATION_MARKERS):
-        return FailureKind.SIMULATION
-    for kind in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT):
-        if reason.startswith(kind.value):
-            return kind
+    A force or torque reflex is the robot's safety stop, a joint beyond its speed limit or
+    jumping the robot's instability; a non-finite state, a jump of a scene joint (the shaft,
+    the installed gear) or one that came with MuJoCo's warnings is the simulation's own
+    trouble, which a real arm would not have had.
+    """
+    if code in (fastloop.FORCE, fastloop.SATURATION):
+        return FailureKind.SAFETY_STOP
+    if code == fastloop.SPEED or (code == fastloop.JUMP and not (scene_joint or warned)):
+        return FailureKind.INSTABILITY
     return FailureKind.SIMULATION
