@@ -9,6 +9,7 @@ import pytest
 
 from assemblylearn.demos.synth import synthesize_subject
 from assemblylearn.demos.teacher import TeacherConfig
+from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.curve import anytime_parameters, checkpoints, load_stores
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
@@ -68,6 +69,12 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     assert set(mid) == {"insert"} and mid["insert"] != early["insert"]
     assert anytime_parameters(opt, stores, 45, cfg.recommend) == res.parameters
     assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res.parameters
+    # the confirmation's candidates are the optimization's own ranking: stores that do not
+    # fit it (here: read as if one candidate had been re-run) are refused by name
+    one = dataclasses.replace(cfg, push=dataclasses.replace(cfg.push, confirm_candidates=1))
+    with pytest.raises(OptimizationError, match="confirm: a re-run of a push"):
+        anytime_parameters(SubjectOptimization(paper, nominal, seed=SEED, subject=SUBJECT,
+                                               cfg=one), stores, 45, cfg.recommend)
     assert checkpoints((25, 10, 10)) == [0, 8, 17, 25, 28, 32, 35, 38, 42, 45]
 
 

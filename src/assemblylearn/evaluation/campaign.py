@@ -25,8 +25,13 @@ from assemblylearn.demos.storage import read_demonstrations, write_demonstration
 from assemblylearn.demos.synth import subject_id, synthesize_subject
 from assemblylearn.demos.teacher import TeacherConfig
 from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.cell import SimCell, SimTrialCell
 from assemblylearn.evaluation.execute import execute_skill
-from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+from assemblylearn.evaluation.optimize_skill import (
+    optimization_layout,
+    optimize_subject,
+    stage_figure,
+)
 from assemblylearn.evaluation.results import (
     CampaignSummary,
     ExecutionResult,
@@ -155,6 +160,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
 
     sid = subject_id(index)
     sc = load_scenario(cfg.scenario)
+    cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
     demos_path = rd.demos(sid)
     try:
         demos = read_demonstrations(demos_path)
@@ -174,7 +180,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     lap("learning")
     hmm = _execution(rd.execution(sid) / "nominal.json", cfg.reps,
                      lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
-                                           subject=index, reps=cfg.reps))
+                                           subject=index, reps=cfg.reps, cell=cell))
     lap("hmm_execution")
     search = sc.search if sc.search.enabled else None
     hmm_search = None
@@ -182,11 +188,12 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         hmm_search = _execution(
             rd.execution(sid) / "nominal-search.json", cfg.reps,
             lambda: execute_skill(sc, Skill(nominal=nominal, search=search), seed=cfg.seed,
-                                  subject=index, reps=cfg.reps))
+                                  subject=index, reps=cfg.reps, cell=cell))
         lap("hmm_search_execution")
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
-                           directory=rd.optimization(sid), resume=True)
+                           directory=rd.optimization(sid), resume=True,
+                           cell=trial_cell(sc, cfg.seed, index))
     save_optimized_parameters(rd.skill(sid), opt.parameters,
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
@@ -194,7 +201,8 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     bo = _execution(rd.execution(sid) / "optimized.json", cfg.reps,
                     lambda: execute_skill(sc, Skill(nominal=nominal, parameters=opt.parameters,
                                                     search=search),
-                                          seed=cfg.seed, subject=index, reps=cfg.reps))
+                                          seed=cfg.seed, subject=index, reps=cfg.reps,
+                                          cell=cell))
     lap("hmm_bo_execution")
     times = {} if hmm_search is None else {"hmm_search": hmm_search.search_times_s,
                                            "hmm_bo": bo.search_times_s}
@@ -211,6 +219,12 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         hmm_search_successes=None if hmm_search is None else hmm_search.successes,
         hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
         search_time_s=times)
+
+
+def trial_cell(sc: Scenario, seed: int, index: int) -> SimTrialCell:
+    """The simulated cell subject ``index`` optimizes in (its optimization layout): a
+    campaign draws its subjects' cells, which only a simulation can."""
+    return SimTrialCell(sc, optimization_layout(sc, seed, index))
 
 
 def _execution(path: Path, reps: int, run: Callable[[], ExecutionResult]) -> ExecutionResult:
@@ -248,9 +262,11 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     else:
         directory = rd.root / f"optimization-{optimizer}" / sid
         optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
-                         directory=directory, resume=True)
+                         directory=directory, resume=True, cell=trial_cell(sc, cfg.seed, index))
     curve = success_curve(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
-                          directory=directory, reps=cfg.reps, points=points, known=known)
+                          directory=directory, reps=cfg.reps, points=points, known=known,
+                          cell=SimCell(sc, seed=cfg.seed, subject=index),
+                          trial_cell=trial_cell(sc, cfg.seed, index))
     curve = dataclasses.replace(curve, subject=sid, wall_time_s=time.perf_counter() - wall0)
     _json_dump(path, curve.to_json())
     return curve

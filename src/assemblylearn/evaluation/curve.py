@@ -17,12 +17,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.cell import Cell, TrialCell
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     CONFIRM,
     REPEAT,
     STAGES,
     SubjectOptimization,
+    push_candidates,
     search_values,
 )
 from assemblylearn.evaluation.results import SuccessCurve
@@ -62,7 +64,7 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         if n <= 0:
             break
         if stage == CONFIRM:
-            entry = _confirmed_after(stores["push"].trials, snap.trials, n)
+            entry = _confirmed_after(opt, stores["push"], snap, n, rule)
         else:
             entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
         if entry is None:  # pragma: no cover - n >= 1 finished trials
@@ -81,16 +83,20 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     return params
 
 
-def _confirmed_after(push: list[TrialEntry], confirm: list[TrialEntry], n: int) -> TrialEntry | None:
-    """The push the confirmation returns after its first ``n`` re-runs: its candidates are
-    the pushes it re-runs, in the order it runs them."""
-    candidates: list[TrialEntry] = []
-    for t in confirm:
-        base = {k: v for k, v in t.params.items() if k != REPEAT}
-        match = next((e for e in push if e.params == base), None)
-        if match is not None and match not in candidates:
-            candidates.append(match)
-    return confirmed(candidates, confirm[:n], label=REPEAT)
+def _confirmed_after(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSnapshot,
+                     n: int, rule: str) -> TrialEntry | None:
+    """The push the confirmation returns after its first ``n`` re-runs, of the candidates
+    the optimization chose to re-run (``push_candidates``, the same ranking)."""
+    _, n_cand, _ = opt.cfg.push.confirm_plan()
+    candidates = push_candidates(push.trials, push.header.space, rule, seed=push.header.seed,
+                                 n=n_cand)
+    chosen = [c.params for c in candidates]
+    for t in confirm.trials:
+        if {k: v for k, v in t.params.items() if k != REPEAT} not in chosen:
+            raise OptimizationError(f"{confirm.directory}: a re-run of a push that is not one "
+                                    f"of the push store's {n_cand} best successes: the two "
+                                    "stores are not of one optimization")
+    return confirmed(candidates, confirm.trials[:n], label=REPEAT)
 
 
 def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
@@ -105,15 +111,21 @@ def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
 
 def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                   cfg: OptimizationConfig, directory: str | Path, reps: int,
-                  points: list[int], known: dict[int, int] | None = None) -> SuccessCurve:
+                  points: list[int], known: dict[int, int] | None = None,
+                  cell: Cell | None = None, trial_cell: TrialCell | None = None
+                  ) -> SuccessCurve:
     """Successes out of ``reps`` of the skill after each of ``points`` trials.
 
     known: successes already measured at some points (the HMM and HMM+BO executions, which
     run at the same layouts), not executed again.
+    cell: where the executions run (``execute_skill``'s; by default the scenario's
+        simulated cell of this subject); trial_cell: the optimization's (``optimize_subject``'s),
+        which turns the stores' trials into the skill's parameters.
     """
     stores = load_stores(directory)
     total = sum(len(s.trials) for s in stores.values())
-    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg)
+    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg,
+                              cell=trial_cell)
     known = dict(known or {})
     trials, successes = [], []
     for k in points:
@@ -124,7 +136,7 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
             params = anytime_parameters(opt, stores, k_eff, cfg.recommend)
             ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params,
                                                search=scenario.search), seed=seed,
-                               subject=subject, reps=reps)
+                               subject=subject, reps=reps, cell=cell)
             n_ok = ex.successes
             known[k_eff] = n_ok
         trials.append(k)
