@@ -91,6 +91,20 @@ def test_sim_scene_refuses_a_directory_and_a_negative_seed(tmp_path: Path) -> No
     assert not (tmp_path / "s.xml").exists()
 
 
+def test_sim_serve_refuses_what_it_cannot_serve(tmp_path: Path) -> None:
+    """Loopback addresses only; an FR3 scenario only (the protocol simulator's arm); nothing
+    written on refusal."""
+    res = run_cli("sim", "serve", "--hostname", "192.168.1.7", "--truth", str(tmp_path / "t.json"))
+    assert res.returncode == 2 and "loopback address only" in res.stderr
+    res = run_cli("sim", "serve", "--hostname", "localhost")
+    assert res.returncode == 2 and "'localhost'" in res.stderr
+    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--scenario", "paper")
+    assert res.returncode == 2 and "is for a panda" in res.stderr and 'robot = "fr3"' in res.stderr
+    res = run_cli("sim", "serve", "--truth", str(tmp_path), "--hostname", "127.0.0.5")
+    assert res.returncode == 2 and "is a directory" in res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_missing_gl_backend_is_a_clear_message(tmp_path: Path) -> None:
     env = {"MUJOCO_GL": "glfw", "DISPLAY": ""}
     res = run_cli("sim", "trial", "--video", str(tmp_path / "v.mp4"), "--json", env=env)

@@ -249,3 +249,125 @@ def test_an_optimization_runs_its_trials_on_the_arm(robot_ip: str, tmp_path: Pat
     assert res.layout == {}  # the real cell does not know where its parts are
     assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
     assert res.trials >= 4 and "insert" in res.parameters
+
+
+def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
+    """franky-sim's world with this project's cell in it: the gear and its TCP inside the
+    hand, the gearbox at the layout, the same solids as the Simulator's scene, and the
+    cell's truth reading the gear where the arm holds it."""
+    import mujoco
+    from franky_sim.mujoco_simulator import MujocoSimulator
+
+    from assemblylearn.sim.franky_cell import HAND, TCP_SITE, add_cell, cell_truth
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.simulator import Simulator
+
+    sc = load_scenario("paper-fr3")
+    layout = sc.layout.nominal()
+    ours = Simulator(sc.sim_config(), layout).model
+    with MujocoSimulator() as sim:
+        sim.add_robot()
+        add_cell(sim, sc, layout)
+        sim.start()
+        m, d = sim.model, sim.data
+        hand = m.body(HAND).id
+        assert m.body_parentid[m.body("gear").id] == hand
+        assert m.site_bodyid[m.site(TCP_SITE).id] == hand
+        for name in ("gearbox", "shaft", "installed_gear", "gear_teeth", "installed_teeth"):
+            b = m.body(name).id
+            assert (np.count_nonzero(m.geom_bodyid == b)
+                    == np.count_nonzero(ours.geom_bodyid == ours.body(name).id)), name
+        np.testing.assert_allclose(d.xpos[m.body("gearbox").id], [layout.x_m, layout.y_m,
+                                                                  sc.scene.housing.height_m])
+        gear_geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in
+                      (m.body("gear").id, m.body("gear_teeth").id) and m.geom_contype[g]]
+        robot_geoms = [g for g in range(m.ngeom) if m.geom_contype[g] and
+                       m.body_rootid[m.geom_bodyid[g]] == m.body_rootid[hand]
+                       and g not in gear_geoms]
+        shaft_tip = m.geom("shaft_tip").id
+        # the gear meets the shaft; the arm's own geoms meet neither gear nor gearbox
+        assert all(m.geom_contype[g] & m.geom_conaffinity[shaft_tip] for g in gear_geoms)
+        for g in robot_geoms:
+            assert not (m.geom_contype[g] & m.geom_conaffinity[shaft_tip]
+                        or m.geom_contype[shaft_tip] & m.geom_conaffinity[g])
+            assert all(not (m.geom_contype[g] & m.geom_conaffinity[h]
+                            or m.geom_contype[h] & m.geom_conaffinity[g]) for h in gear_geoms)
+        mujoco.mj_forward(m, d)
+        seen = cell_truth(sc, layout, m).read(m, d)
+        assert not seen["seated"] and seen["engagement_m"] < -0.05  # held high above it
+
+
+def _serve_cell(ip: str, truth: Path) -> subprocess.Popen[str]:
+    proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve",
+                             "--hostname", ip, "--scenario", "paper-fr3", "--truth", str(truth)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    assert proc.stdout is not None
+    deadline = time.monotonic() + 120
+    lines = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        lines.append(line)
+        if "Connect to the server" in line:
+            return proc
+        if proc.poll() is not None:
+            break
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    pytest.fail("the cell's protocol simulator did not start: " + "".join(lines))
+
+
+@pytest.mark.slow
+def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_path: Path
+                                                                           ) -> None:
+    """The whole real-robot path on a cell that assembles: `sim serve` (franky-sim with the
+    gear in its hand and the gearbox in its world), FrankaBackend set up for the scenario's
+    gear (payload, end effector) through pylibfranka, FrankaCell with an operator whose eyes
+    are the cell's truth file. The robot's records hold no simulator truth."""
+    from assemblylearn.evaluation.cell import FrankaCell, franka_backend
+    from assemblylearn.evaluation.execute import execute_skill
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.record import load_trial_record
+    from assemblylearn.skill.skill import Skill
+
+    sc = load_scenario("paper-fr3")
+    skill = Skill(nominal=scripted_nominal_skill(Simulator(sc.sim_config(),
+                                                           sc.layout.nominal()), sc.trial))
+    truth, ip = tmp_path / "truth.json", _loopback()
+    seen: list[dict] = []
+
+    def operator(question: str) -> str:
+        if "[y/n]" not in question:
+            return ""
+        time.sleep(0.3)  # the truth file is rewritten every 0.1 s
+        seen.append(json.loads(truth.read_text()))
+        return "y" if seen[-1]["seated"] and seen[-1]["meshed"] else "n"
+
+    proc = _serve_cell(ip, truth)
+    try:
+        robot = franka_backend(ip, sc)
+        # the end effector is the gear's bottom face: libfranka's O_T_EE and the cell agree
+        held = json.loads(truth.read_text())
+        assert abs(held["height_above_seat_m"]
+                   - (robot.tcp_pose()[0][2] - (sc.scene.housing.height_m
+                                                + sc.scene.seat_z_m))) < 1e-3
+        res = execute_skill(sc, skill, seed=0, subject=0, reps=1, out_dir=tmp_path / "recs",
+                            cell=FrankaCell(robot, ask=operator, move_s=3.0))
+    finally:
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+    assert res.repetitions[0].success, (res.repetitions[0].reason, seen)
+    assert seen[-1]["seated"] and seen[-1]["meshed"] and seen[-1]["axis_error_m"] < 1e-3
+    for sub in ("approach", "insert", "push"):
+        rec = load_trial_record(tmp_path / "recs" / f"rep-00-{sub}.h5")
+        assert rec.status == "success" and rec.truth is None, (sub, rec.reason)
+        assert rec.summary["control_rate_hz"] > 200
+        assert rec.summary["control_command_success_rate"] > 0.9
+    assert insertion_cost(load_trial_record(tmp_path / "recs" / "rep-00-insert.h5")).value < 0

@@ -373,6 +373,48 @@ def demos_show(
     _emit(res, as_json, "demos show")
 
 
+@sim_app.command("serve")
+@guarded
+def sim_serve(
+    hostname: Annotated[str, typer.Option(help="Loopback address to serve on (127.x.y.z).")
+                        ] = "127.0.0.1",
+    scenario: ScenarioOpt = "paper-fr3",
+    layout_seed: Annotated[int | None, typer.Option(
+        help="Which layout of the scenario to draw; default: the nominal one.")] = None,
+    truth: Annotated[Path | None, typer.Option(
+        help="JSON file rewritten ten times a second with what an operator would see "
+             "(seated, on axis, meshed, the gear's height above the seat).")] = None,
+) -> None:
+    """Serve the simulated cell on libfranka's protocol (franky-sim's FR3 holding the gear,
+    the gearbox in its world) for the real-robot path: robot check, demos record,
+    optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C stops it."""
+    import ipaddress
+
+    from assemblylearn.sim.franky_cell import serve
+    from assemblylearn.sim.scenario import load_scenario
+
+    try:
+        loopback = ipaddress.ip_address(hostname).is_loopback
+    except ValueError:
+        loopback = False
+    if not loopback:
+        raise AssemblyLearnError(f"--hostname {hostname!r}: the protocol simulator serves on "
+                                 "a loopback address only (127.x.y.z)")
+    if layout_seed is not None and layout_seed < 0:
+        raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
+    if truth is not None:
+        if truth.is_dir():
+            raise AssemblyLearnError(f"--truth {truth} is a directory; expected a file such "
+                                     "as truth.json")
+        truth.parent.mkdir(parents=True, exist_ok=True)
+    sc = load_scenario(scenario)
+    layout = sc.layout.nominal() if layout_seed is None else sc.sample_layout(layout_seed)
+    err_console.print(f"cell: {sc.name}, gearbox at x {layout.x_m * 1000:.1f} mm, "
+                      f"y {layout.y_m * 1000:.1f} mm, ψ {math.degrees(layout.psi_rad):.2f}°")
+    serve(sc, layout, hostname, truth_path=truth,
+          ready=lambda msg: print(msg, flush=True))
+
+
 @bench_app.command("demos")
 @guarded
 def bench_demos(
@@ -473,10 +515,9 @@ def optimize(
     total = b1 + b2 + b3
     trial_cell = None
     if backend == "franka":  # before the progress bar, which would redraw over the prompt
-        from assemblylearn.evaluation.cell import FrankaTrialCell
-        from assemblylearn.robot.franka import FrankaBackend
+        from assemblylearn.evaluation.cell import FrankaTrialCell, franka_backend
 
-        robot = FrankaBackend(str(robot_ip), control=sc.control)
+        robot = franka_backend(str(robot_ip), sc)
         _ask_operator("place the parts for autonomous work, keep clear of the arm, "
                       "then press Enter")
         trial_cell = FrankaTrialCell(robot)
@@ -661,10 +702,9 @@ def execute(
     try:
         cell = None
         if backend == "franka":
-            from assemblylearn.evaluation.cell import FrankaCell
-            from assemblylearn.robot.franka import FrankaBackend
+            from assemblylearn.evaluation.cell import FrankaCell, franka_backend
 
-            cell = FrankaCell(FrankaBackend(str(robot_ip), control=sc.control), ask=_ask_operator)
+            cell = FrankaCell(franka_backend(str(robot_ip), sc), ask=_ask_operator)
             ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
                                reps=reps, out_dir=staging, cell=cell)
         else:

@@ -195,3 +195,24 @@ class FrankaCell:
                 return True, ""
             if answer in ("n", "no"):
                 return False, "the operator saw it not assembled"
+
+
+def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore") -> object:
+    """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, the gear as
+    the payload libfranka compensates (its mass, centre of mass and inertia, held as the
+    scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
+    gear's bottom face as the end effector, with a Franka Hand's nominal end effector
+    (Desk's default) beneath it."""
+    from assemblylearn.robot.franka import NOMINAL_EE_M, FrankaBackend, FrankaConfig
+    from assemblylearn.sim.scenario import Scenario
+
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"franka_backend needs a Scenario, got {type(scenario).__name__}")
+    g = scenario.scene.gear
+    m, r, h = g.mass_kg, g.tip_radius_m, g.thickness_m
+    ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2  # a solid disc
+    return FrankaBackend(ip, control=scenario.control,
+                         cfg=FrankaConfig(realtime=realtime,
+                                          ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M),
+                         load_kg=m, load_com_m=(0.0, 0.0, scenario.tcp_offset_m - h / 2),
+                         load_inertia_kg_m2=(ixx, ixx, izz))

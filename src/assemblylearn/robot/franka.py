@@ -53,6 +53,7 @@ from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jer
 
 FloatArray = NDArray[np.float64]
 N_JOINTS = 7
+NOMINAL_EE_M = 0.1034  # a Franka Hand's end effector beyond the flange (Desk's default)
 
 
 class RobotConnectionError(AssemblyLearnError):
@@ -69,6 +70,10 @@ class FrankaConfig:
         reflex), per joint [N·m] and per Cartesian axis [N, N·m].
     posture_stiffness_nm_per_rad, posture_damping_nms_per_rad: the null-space spring.
     q_posture: its rest posture [rad], shape (7,); None: the posture at connection.
+    ee_offset_m: the TCP this far beyond the nominal end effector along its z axis
+        (libfranka's ``set_EE``; Desk's nominal end effector of a Franka Hand is 0.1034 m
+        beyond the flange, turned −45°: ``NOMINAL_EE_M``); None: the robot's end effector
+        as configured.
     """
 
     realtime: str = "ignore"
@@ -78,10 +83,13 @@ class FrankaConfig:
     posture_stiffness_nm_per_rad: float = 10.0
     posture_damping_nms_per_rad: float = 2.0
     q_posture: tuple[float, ...] | None = None
+    ee_offset_m: float | None = None
 
     def __post_init__(self) -> None:
         if self.realtime not in ("ignore", "enforce"):
             raise ValueError(f"realtime must be 'ignore' or 'enforce', got {self.realtime!r}")
+        if self.ee_offset_m is not None and not abs(self.ee_offset_m) <= 0.2:
+            raise ValueError(f"ee_offset_m must lie within ±0.2 m, got {self.ee_offset_m!r}")
 
 
 @contextlib.contextmanager
@@ -106,7 +114,11 @@ class FrankaBackend:
     """The arm at ``ip`` under the project's impedance control (see the module docstring)."""
 
     def __init__(self, ip: str, *, control: ImpedanceConfig | None = None,
-                 cfg: FrankaConfig | None = None, load_kg: float | None = None) -> None:
+                 cfg: FrankaConfig | None = None, load_kg: float | None = None,
+                 load_com_m: tuple[float, float, float] = (0.0, 0.0, 0.05),
+                 load_inertia_kg_m2: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)) -> None:
+        """load_kg, load_com_m (flange frame), load_inertia_kg_m2 (principal, about the
+        centre of mass): the payload libfranka compensates (``set_load``); None: none set."""
         try:
             import pylibfranka as pf
         except ImportError as exc:  # pragma: no cover - the [franka] extra
@@ -125,9 +137,12 @@ class FrankaBackend:
             self.robot.set_collision_behavior([c.collision_torque_nm] * 7, [c.collision_torque_nm] * 7,
                                               [c.collision_force_n] * 6, [c.collision_force_n] * 6)
             if load_kg is not None:
-                # the gear, a point mass at the flange's axis (what the robot compensates)
-                self.robot.set_load(float(load_kg), [0.0, 0.0, 0.05],
-                                    [1e-4, 0, 0, 0, 1e-4, 0, 0, 0, 1e-4])
+                ix, iy, iz = load_inertia_kg_m2
+                self.robot.set_load(float(load_kg), [float(v) for v in load_com_m],
+                                    [ix, 0.0, 0.0, 0.0, iy, 0.0, 0.0, 0.0, iz])
+            if c.ee_offset_m is not None:
+                self.robot.set_EE([1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
+                                   0.0, 0.0, float(c.ee_offset_m), 1.0])
             state = self.robot.read_once()
         except (pf.FrankaException, pf.NetworkException, pf.RealtimeException,
                 pf.CommandException) as exc:  # libfranka's exceptions share no base here

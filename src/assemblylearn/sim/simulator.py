@@ -112,6 +112,27 @@ def truth_scene_xml(cfg: SimConfig, layout: Layout) -> str:
     return scene_xml(cfg.scene, layout, _truth_panda(cfg))
 
 
+def gearbox_geometry(sc: GearboxConfig, lay: Layout) -> GearboxGeometry:
+    """What the monitors need to know of the gearbox at layout ``lay``, in the world frame."""
+    base_z = sc.housing.height_m
+    g, s = sc.gear, sc.shaft
+    capture = sc.gear.hole_clearance_m + g.hole_chamfer_m + s.tip_chamfer_m
+    return GearboxGeometry(
+        shaft_xy_m=(lay.x_m, lay.y_m),
+        shaft_top_z_m=base_z + sc.shaft_top_z_m,
+        seat_z_m=base_z + sc.seat_z_m,
+        teeth_top_z_m=base_z + sc.seat_z_m + g.thickness_m,
+        hole_half_m=sc.hole_half_m,
+        capture_radius_m=capture,
+        shaft_half_diag_m=s.side_m / math.sqrt(2),
+        gear_tip_radius_m=g.tip_radius_m,
+        pitch_rad=g.pitch_angle_rad,
+        line_of_centres_rad=lay.psi_rad + math.pi / 2,
+        installed_offset_rad=lay.psi_rad
+        + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
+    )
+
+
 class Simulator:
     """The truth and the controller's model of one layout; steps physics at 1 kHz.
 
@@ -137,7 +158,7 @@ class Simulator:
         self._cbody = self.ctrl_model.site_bodyid[self._ctcp]
         self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
         self._bearing_qadr = self.model.joint("bearing").qposadr[0]
-        self.geometry = self._geometry()
+        self.geometry = gearbox_geometry(cfg.scene, layout)
         self._gear_bodies, self._support_of_geom = self._support_labels()
         self._gear_geoms = np.array([i for i in range(self.model.ngeom)
                                      if self.model.geom_bodyid[i] in self._gear_bodies
@@ -171,26 +192,6 @@ class Simulator:
         self.reset()
 
     # ----------------------------------------------------------------- set-up
-    def _geometry(self) -> GearboxGeometry:
-        sc, lay = self.cfg.scene, self.layout
-        base_z = sc.housing.height_m
-        g, s = sc.gear, sc.shaft
-        capture = sc.gear.hole_clearance_m + g.hole_chamfer_m + s.tip_chamfer_m
-        return GearboxGeometry(
-            shaft_xy_m=(lay.x_m, lay.y_m),
-            shaft_top_z_m=base_z + sc.shaft_top_z_m,
-            seat_z_m=base_z + sc.seat_z_m,
-            teeth_top_z_m=base_z + sc.seat_z_m + g.thickness_m,
-            hole_half_m=sc.hole_half_m,
-            capture_radius_m=capture,
-            shaft_half_diag_m=s.side_m / math.sqrt(2),
-            gear_tip_radius_m=g.tip_radius_m,
-            pitch_rad=g.pitch_angle_rad,
-            line_of_centres_rad=lay.psi_rad + math.pi / 2,
-            installed_offset_rad=lay.psi_rad
-            + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
-        )
-
     def _support_labels(self) -> tuple[frozenset[int], list[str | None]]:
         """The gear's bodies, and per geom which of monitors.SUPPORTS it belongs to."""
         m = self.model

@@ -1,0 +1,178 @@
+"""The simulated cell behind libfranka's protocol: ``franky-sim``'s FR3 holding this
+project's gear, with this project's gearbox in its world.
+
+Everything the real-robot path does (``FrankaBackend`` through Franka's ``pylibfranka``,
+``FrankaCell`` / ``FrankaTrialCell`` and their operator) can then run on a cell that
+assembles, not only in free space. The gear and the gearbox are the very MJCF the
+``Simulator`` steps (``truth_scene_xml``): its default classes (renamed under
+``CLASS_PREFIX``, since the two models share class names), meshes, physics options, the
+gearbox body, and the gear body with a TCP site inside franky-sim's hand, whose frame is
+the flange turned −45° about z, as in this project's arm. The robot's own geoms keep
+franky-sim's collision bits, which do not meet the gear's and the gearbox's (``scene``):
+the arm itself does not touch the gearbox, as in the ``Simulator``.
+
+The cell's truth is what an operator looking at it would see: ``CellTruth`` reads the
+gear's TCP and the installed gear's angle from the server's MuJoCo data and judges them
+with the simulator's own monitors (seated, on axis, meshed).
+
+What differs from the ``Simulator``: franky-sim's arm (its FR3 model, joint friction and
+armature, its hand), libfranka's model on the client side (pinocchio's, with the payload
+``set_load`` gives) instead of the controller model of this project, and a loop at the
+pace the two processes manage on the machine. It is a protocol-level rehearsal of the real
+cell, not the simulator the figures are measured on.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+import xml.etree.ElementTree as ET
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from assemblylearn.errors import AssemblyLearnError
+from assemblylearn.sim import monitors
+from assemblylearn.sim.layout import Layout
+from assemblylearn.sim.scenario import Scenario
+
+CLASS_PREFIX = "gearbox_"
+HAND = "robot0_hand"  # franky-sim's first robot's hand body
+TCP_SITE = "gear_tcp"
+
+
+@dataclass(frozen=True)
+class CellTruth:
+    """What the cell's operator sees (see the module docstring)."""
+
+    geometry: monitors.GearboxGeometry
+    monitors: monitors.MonitorConfig
+    tcp_site: int
+    installed_qadr: int
+
+    def read(self, model: Any, data: Any) -> dict[str, float | bool]:
+        pos = np.array(data.site_xpos[self.tcp_site])
+        quat = np.zeros(4)
+        import mujoco
+
+        mujoco.mju_mat2Quat(quat, data.site_xmat[self.tcp_site])
+        phase = float(monitors.phase_error(self.geometry, quat[None],
+                                           np.array([data.qpos[self.installed_qadr]]))[0])
+        return monitors.assess_final(self.geometry, self.monitors, tcp_pos=pos, phase_rad=phase)
+
+
+def _rename_classes(elem: ET.Element) -> None:
+    for e in elem.iter():
+        for attr in ("class", "childclass"):
+            if attr in e.attrib:
+                e.attrib[attr] = CLASS_PREFIX + e.attrib[attr]
+
+
+def add_cell(sim: Any, scenario: Scenario, layout: Layout) -> None:
+    """Put the gearbox at ``layout`` into franky-sim's world and the gear into its hand
+    (``sim``: a ``franky_sim.mujoco_simulator.MujocoSimulator`` with one robot added, not
+    yet started)."""
+    from assemblylearn.sim.simulator import truth_scene_xml
+
+    ours = ET.fromstring(truth_scene_xml(scenario.sim_config(), layout))
+    scene: ET.Element = sim.scene
+    # physics options: the gearbox's contacts were tuned with them
+    opt_ours, opt = ours.find("option"), scene.find("option")
+    if opt is None:
+        opt = ET.SubElement(scene, "option")
+    assert opt_ours is not None
+    opt.attrib.update({k: v for k, v in opt_ours.attrib.items() if k != "timestep"})
+    for child in opt_ours:
+        opt.append(child)
+    # default classes (not the arm's), renamed
+    default = scene.find("default")
+    if default is None:  # pragma: no cover - franky-sim's scene has one
+        default = ET.SubElement(scene, "default")
+    ours_default = ours.find("default")
+    assert ours_default is not None
+    for cls in list(ours_default):
+        if cls.get("class", "").startswith("panda"):
+            continue
+        _rename_classes(cls)
+        default.append(cls)
+    asset = scene.find("asset")
+    assert asset is not None
+    ours_asset = ours.find("asset")
+    assert ours_asset is not None
+    for mesh in list(ours_asset):
+        if mesh.tag == "mesh":
+            asset.append(mesh)
+    world = ours.find("worldbody")
+    assert world is not None
+    gearbox = world.find("body[@name='gearbox']")
+    gear = next((b for b in world.iter("body") if b.get("name") == "gear"), None)
+    hand_ours = next((b for b in world.iter("body") if b.get("name") == "hand"), None)
+    if gearbox is None or gear is None or hand_ours is None:
+        raise AssemblyLearnError("the scene has no gearbox, gear or hand body")  # pragma: no cover
+    tcp = hand_ours.find("site[@name='tcp']")
+    assert tcp is not None
+    hand = next((b for b in scene.iter("body") if b.get("name") == HAND), None)
+    if hand is None:
+        raise AssemblyLearnError(f"franky-sim's world has no body {HAND!r}: add the robot first")
+    _rename_classes(gearbox)
+    _rename_classes(gear)
+    hand.append(gear)
+    ET.SubElement(hand, "site", name=TCP_SITE, pos=tcp.get("pos", "0 0 0"), size="0.004")
+    sim.worldbody.append(gearbox)
+
+
+def cell_truth(scenario: Scenario, layout: Layout, model: Any) -> CellTruth:
+    """The operator's view of the started cell (``model``: franky-sim's MjModel)."""
+    from assemblylearn.sim.simulator import gearbox_geometry
+
+    return CellTruth(geometry=gearbox_geometry(scenario.scene, layout),
+                     monitors=scenario.monitors, tcp_site=model.site(TCP_SITE).id,
+                     installed_qadr=int(model.joint("installed_hinge").qposadr[0]))
+
+
+def _write_json(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data))
+    os.replace(tmp, path)
+
+
+def serve(scenario: Scenario, layout: Layout, hostname: str, *,
+          truth_path: Path | None = None, initial_q: tuple[float, ...] | None = None,
+          ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False
+          ) -> None:
+    """Serve the cell on ``hostname`` (libfranka's protocol, 1 kHz of wall-clock time) until
+    ``should_stop()`` or an interrupt; ``truth_path`` (JSON, rewritten ten times a second):
+    the operator's view (``CellTruth``) and the simulated time."""
+    if scenario.robot != "fr3":
+        raise AssemblyLearnError(f"scenario {scenario.name!r} is for a {scenario.robot}: the "
+                                 "protocol simulator serves an FR3 (robot = \"fr3\")")
+    try:
+        from franky_sim import SimulationServer
+        from franky_sim.mujoco_simulator import MujocoSimulator
+    except ImportError as exc:  # pragma: no cover - the [franka] extra
+        raise AssemblyLearnError("serving a cell needs franky-sim: "
+                                 "pip install 'assemblylearn[franka]'") from exc
+    kwargs = {} if initial_q is None else {"initial_q": initial_q}
+    with MujocoSimulator() as sim:
+        sim.add_robot(**kwargs)
+        add_cell(sim, scenario, layout)
+        with SimulationServer(sim, hostname_candidates=[hostname]) as server:
+            truth = cell_truth(scenario, layout, sim.model)
+            ready(f"Connect to the server using '{hostname}' as the robot IP address")
+            step, last = 0, -math.inf
+            try:
+                while not should_stop():
+                    server.run_once()
+                    step += 1
+                    now = time.monotonic()
+                    if truth_path is not None and now - last >= 0.1:
+                        _write_json(truth_path, {"t_s": step * 1e-3,
+                                                 **truth.read(sim.model, sim.data)})
+                        last = now
+            except KeyboardInterrupt:
+                pass
