@@ -222,35 +222,6 @@ def test_a_skill_executes_on_the_arm_with_its_operator(robot_ip: str) -> None:
     assert res.repetitions[0].layout == {}  # a real cell does not know where the parts are
 
 
-@pytest.mark.slow
-def test_an_optimization_runs_its_trials_on_the_arm(robot_ip: str, tmp_path: Path) -> None:
-    """The chained optimization on the real-robot path: each trial on the arm, the arm
-    moved back to the subtask's start in between (a tiny budget; free space, no gearbox)."""
-    import dataclasses
-
-    from assemblylearn.evaluation.cell import FrankaTrialCell
-    from assemblylearn.evaluation.optimize_skill import optimize_subject
-    from assemblylearn.optimization.config import OptimizationConfig
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
-    from assemblylearn.sim.simulator import Simulator
-
-    paper = load_scenario("paper")
-    nominal = scripted_nominal_skill(Simulator(paper.sim_config(), paper.layout.nominal()),
-                                     paper.trial)
-    robot = FrankaBackend(robot_ip, control=paper.control)
-    robot.move_to_joints(robot.q_posture, 2.0)
-    base = OptimizationConfig(optimizer="random", seed=0)
-    cfg = dataclasses.replace(base.with_budgets(2, 2, 3),
-                              push=dataclasses.replace(base.push, budget=3, confirm_candidates=1,
-                                                       confirm_runs=1))
-    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "opt",
-                           cell=FrankaTrialCell(robot, move_s=2.0))
-    assert res.layout == {}  # the real cell does not know where its parts are
-    assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
-    assert res.trials >= 4 and "insert" in res.parameters
-
-
 def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
     """franky-sim's world with this project's cell in it: the gear and its TCP inside the
     hand, the gearbox at the layout, the same solids as the Simulator's scene, and the
@@ -371,3 +342,48 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
         assert rec.summary["control_rate_hz"] > 200
         assert rec.summary["control_command_success_rate"] > 0.9
     assert insertion_cost(load_trial_record(tmp_path / "recs" / "rep-00-insert.h5")).value < 0
+
+
+@pytest.mark.slow
+def test_an_optimization_runs_its_trials_on_the_arm_in_a_simulated_cell(tmp_path: Path) -> None:
+    """The chained optimization on the real-robot path, against the served cell: each trial
+    on the arm through pylibfranka, the arm lifting the gear straight off the shaft and
+    moving back to the subtask's start in between (a tiny budget). The costs come from the
+    robot's records alone, and the nominal insertion, the first trial, seats."""
+    import dataclasses
+
+    from assemblylearn.evaluation.cell import FrankaTrialCell, franka_backend
+    from assemblylearn.evaluation.optimize_skill import optimize_subject
+    from assemblylearn.optimization.config import OptimizationConfig
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.sim.simulator import Simulator
+
+    sc = load_scenario("paper-fr3")
+    nominal = scripted_nominal_skill(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial)
+    base = OptimizationConfig(optimizer="random", seed=0)
+    cfg = dataclasses.replace(base.with_budgets(2, 2, 3),
+                              push=dataclasses.replace(base.push, budget=3, confirm_candidates=1,
+                                                       confirm_runs=1))
+    truth, ip = tmp_path / "truth.json", _loopback()
+    proc = _serve_cell(ip, truth)
+    try:
+        res = optimize_subject(sc, nominal, seed=0, subject=0, cfg=cfg,
+                               directory=tmp_path / "opt",
+                               cell=FrankaTrialCell(franka_backend(ip, sc), move_s=2.0))
+        after = json.loads(truth.read_text())
+    finally:
+        os.kill(proc.pid, signal.SIGTERM)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.kill(proc.pid, signal.SIGKILL)
+            proc.wait()
+        if proc.stdout is not None:
+            proc.stdout.close()
+    assert res.layout == {}  # the real cell does not know where its parts are
+    assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
+    assert res.trials >= 4 and "insert" in res.parameters
+    s1 = res.stages["stage1"]
+    assert not s1.penalized[0] and all(np.isfinite(s1.values)), (s1.values, s1.statuses)
+    assert after["engagement_m"] > 0.0  # the last trial left the gear on the shaft

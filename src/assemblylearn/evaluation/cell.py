@@ -97,10 +97,24 @@ class SimTrialCell:
         self.sim.set_tooth_phase(phase_of(params, self.pitch_rad))
 
 
+LIFT_M = 0.045  # above a 30 mm shaft with margin: the held gear is clear of it
+
+
+def lift(robot: object, lift_m: float = LIFT_M) -> None:
+    """Raise the TCP straight up by ``lift_m`` at its orientation (so that a gear on the
+    shaft comes off along the shaft's axis before any other motion), ~30 mm/s."""
+    from assemblylearn.robot.franka import FrankaBackend
+
+    assert isinstance(robot, FrankaBackend)
+    pos, quat = robot.tcp_pose()
+    robot.move_to_pose(pos + np.array([0.0, 0.0, lift_m]), quat,
+                       duration_s=max(1.0, lift_m / 0.03))
+
+
 class FrankaTrialCell:
     """A real arm: a trial's start is its joint configuration, which the arm moves back to
-    between trials (lifting the held gear off the shaft); the installed gear stays where
-    the last push left it."""
+    between trials, first lifting the held gear straight off the shaft (``lift``); the
+    installed gear stays where the last push left it."""
 
     def __init__(self, backend: object, *, move_s: float = 4.0) -> None:
         from assemblylearn.robot.franka import FrankaBackend
@@ -119,6 +133,7 @@ class FrankaTrialCell:
         return self.robot.joint_positions()
 
     def restore(self, token: object) -> None:
+        lift(self.robot)
         self.robot.move_to_joints(np.asarray(token, dtype=float), self.move_s)
 
     def before_push(self, params: dict[str, float]) -> None:
@@ -182,6 +197,7 @@ class FrankaCell:
                          ) -> tuple[Backend, dict[str, float]]:
         self.ask(f"repetition {rep}: re-place the parts as for autonomous work, keep clear of "
                  "the arm, then press Enter")
+        lift(self.backend)  # the gear may still be on the shaft: off it along its axis first
         self.backend.move_to_pose(start_pos, start_quat, duration_s=self.move_s)
         return self.backend, {}
 
