@@ -102,6 +102,11 @@ def test_sim_serve_refuses_what_it_cannot_serve(tmp_path: Path) -> None:
     assert res.returncode == 2 and "is for a panda" in res.stderr and 'robot = "fr3"' in res.stderr
     res = run_cli("sim", "serve", "--truth", str(tmp_path), "--hostname", "127.0.0.5")
     assert res.returncode == 2 and "is a directory" in res.stderr
+    res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--hostname", "127.0.0.5")
+    assert res.returncode == 2 and "--run and --subject go together" in res.stderr
+    res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--subject", "00",
+                  "--hostname", "127.0.0.5")
+    assert res.returncode == 2 and "run.json: missing" in res.stderr
     assert list(tmp_path.iterdir()) == []
 
 

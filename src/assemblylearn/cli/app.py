@@ -384,12 +384,17 @@ def sim_serve(
     truth: Annotated[Path | None, typer.Option(
         help="JSON file rewritten ten times a second with what an operator would see "
              "(seated, on axis, meshed, the gear's height above the seat).")] = None,
+    run: Annotated[Path | None, typer.Option(
+        help="A run directory: serve its scenario at a subject's execution layout.")] = None,
+    subject: Annotated[str | None, typer.Option(help="Subject ID, e.g. 00 (with --run).")] = None,
+    rep: Annotated[int, typer.Option(min=0, help="Which repetition's layout (with --run).")] = 0,
 ) -> None:
     """Serve the simulated cell on libfranka's protocol (franky-sim's FR3 holding the gear,
     the gearbox in its world) for the real-robot path: robot check, demos record,
     optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C stops it."""
     import ipaddress
 
+    from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.sim.franky_cell import serve
     from assemblylearn.sim.scenario import load_scenario
 
@@ -406,9 +411,21 @@ def sim_serve(
         if truth.is_dir():
             raise AssemblyLearnError(f"--truth {truth} is a directory; expected a file such "
                                      "as truth.json")
+    if (run is None) != (subject is None):
+        raise AssemblyLearnError("--run and --subject go together: a subject's execution "
+                                 "layout in that run")
+    if run is not None and subject is not None:
+        if layout_seed is not None:
+            raise AssemblyLearnError("--layout-seed or --run/--subject, not both")
+        rd = RunDir(run)
+        sc = run_scenario(rd)
+        check_subject(subject)
+        layout = sc.execution_layout(int(rd.read_info()["seed"]), int(subject), rep)
+    else:
+        sc = load_scenario(scenario)
+        layout = sc.layout.nominal() if layout_seed is None else sc.sample_layout(layout_seed)
+    if truth is not None:
         truth.parent.mkdir(parents=True, exist_ok=True)
-    sc = load_scenario(scenario)
-    layout = sc.layout.nominal() if layout_seed is None else sc.sample_layout(layout_seed)
     err_console.print(f"cell: {sc.name}, gearbox at x {layout.x_m * 1000:.1f} mm, "
                       f"y {layout.y_m * 1000:.1f} mm, ψ {math.degrees(layout.psi_rad):.2f}°")
     serve(sc, layout, hostname, truth_path=truth,
