@@ -27,6 +27,18 @@ from assemblylearn.skill.trajectory import min_jerk
 FRANKY_SIM = Path(sys.executable).with_name("franky-sim")
 
 
+def _stop(proc: subprocess.Popen[str]) -> None:
+    """Stop a server by its PID: SIGTERM, then SIGKILL after 10 s."""
+    os.kill(proc.pid, signal.SIGTERM)
+    try:
+        proc.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+    if proc.stdout is not None:
+        proc.stdout.close()
+
+
 def _loopback() -> str:
     """A fresh 127.a.b.c address: no clash with another server on this machine."""
     return f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
@@ -54,14 +66,7 @@ def robot_ip() -> Iterator[str]:
             pytest.fail("franky-sim did not start: " + "".join(lines))
         yield ip
     finally:
-        os.kill(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait()
-        if proc.stdout is not None:
-            proc.stdout.close()
+        _stop(proc)
 
 
 def test_robot_check_connects_reads_and_holds(robot_ip: str) -> None:
@@ -326,14 +331,7 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
         res = execute_skill(sc, skill, seed=0, subject=0, reps=1, out_dir=tmp_path / "recs",
                             cell=FrankaCell(robot, ask=operator, move_s=3.0))
     finally:
-        os.kill(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait()
-        if proc.stdout is not None:
-            proc.stdout.close()
+        _stop(proc)
     assert res.repetitions[0].success, (res.repetitions[0].reason, seen)
     assert seen[-1]["seated"] and seen[-1]["meshed"] and seen[-1]["axis_error_m"] < 1e-3
     for sub in ("approach", "insert", "push"):
@@ -373,14 +371,7 @@ def test_an_optimization_runs_its_trials_on_the_arm_in_a_simulated_cell(tmp_path
                                cell=FrankaTrialCell(franka_backend(ip, sc), move_s=2.0))
         after = json.loads(truth.read_text())
     finally:
-        os.kill(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.kill(proc.pid, signal.SIGKILL)
-            proc.wait()
-        if proc.stdout is not None:
-            proc.stdout.close()
+        _stop(proc)
     assert res.layout == {}  # the real cell does not know where its parts are
     assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
     assert res.trials >= 4 and "insert" in res.parameters

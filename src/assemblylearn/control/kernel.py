@@ -78,6 +78,22 @@ def rotvec_of_product(a: np.ndarray, b: np.ndarray, out: np.ndarray
 
 
 @njit(cache=True, nogil=True)
+def cholesky_in_place(a: np.ndarray, n: int) -> None:  # pragma: no cover - compiled
+    """The lower Cholesky factor L of the symmetric positive definite ``a[:n, :n]`` (its
+    lower triangle read), written over that lower triangle (a non-positive pivot is
+    clamped to 1e-300 rather than failing inside a 1 kHz loop)."""
+    for r in range(n):
+        for c in range(r + 1):
+            s = a[r, c]
+            for j in range(c):
+                s -= a[r, j] * a[c, j]
+            if r == c:
+                a[r, r] = math.sqrt(s if s > 1e-300 else 1e-300)
+            else:
+                a[r, c] = s / a[c, c]
+
+
+@njit(cache=True, nogil=True)
 def control_step(i: int, shaped: bool, jj: np.ndarray, jbinv: np.ndarray, bias: np.ndarray,
                  q: np.ndarray, dq: np.ndarray, xpos: np.ndarray, xmat: np.ndarray,
                  sp_pos: np.ndarray, sp_qinv: np.ndarray, sp_vel: np.ndarray,
@@ -142,15 +158,7 @@ def control_step_at(i: int, j_log: int, shaped: bool, jj: np.ndarray, jbinv: np.
             for j in range(7):
                 s += jbinv[r, j] * jj[c, j]
             a[r, c] = s
-    for r in range(6):
-        for c in range(r + 1):
-            s = a[r, c]
-            for j in range(c):
-                s -= a[r, j] * a[c, j]
-            if r == c:
-                a[r, r] = math.sqrt(s if s > 1e-300 else 1e-300)
-            else:
-                a[r, c] = s / a[c, c]
+    cholesky_in_place(a, 6)
     sol = np.empty(6)
     for r in range(6):
         s = v[r]

@@ -22,7 +22,14 @@ from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from assemblylearn.control.impedance import franka_law, shaped_law
-from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP, control_step_at
+from assemblylearn.control.kernel import (
+    FORCE,
+    NONFINITE,
+    OK,
+    STOP,
+    cholesky_in_place,
+    control_step_at,
+)
 from assemblylearn.robot import rotations
 
 FloatArray = NDArray[np.float64]
@@ -58,13 +65,8 @@ def franka_tick(k: int, j: int, dt: float, shaped: bool, o_t_ee: np.ndarray,
     # B = L Lᵀ (B symmetric positive definite), then J B⁻¹ row by row: B⁻¹ Jᵀ's columns
     for r in range(N_JOINTS):
         for c in range(r + 1):
-            s = mass_cm[c * N_JOINTS + r]
-            for m in range(c):
-                s -= chol[r, m] * chol[c, m]
-            if r == c:
-                chol[r, r] = math.sqrt(s if s > 1e-300 else 1e-300)
-            else:
-                chol[r, c] = s / chol[c, c]
+            chol[r, c] = mass_cm[c * N_JOINTS + r]
+    cholesky_in_place(chol, N_JOINTS)
     for row in range(6):
         for r in range(N_JOINTS):
             s = jj[row, r]
