@@ -7,6 +7,7 @@ is deterministic) so that every contact of every step can be read.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import mujoco
@@ -194,8 +195,9 @@ def _insertion(sim: Simulator, paper, dx_m: float, dy_m: float) -> TrialRecord:
     return sim.run_subtask(plans[1])
 
 
-# The geometry's capture region is 3.3 mm along a side; under the arm's compliance the gear
-# is guided in from 2.8 mm in all eight directions (3.0-3.2 mm: 5 to 7 of 8, by layout).
+# The geometry's capture region is 3.3 mm along a side. With the arm's unknown joint
+# friction the gear is guided in from 2.8 mm commanded in all eight directions (3.0-3.2 mm:
+# every side, 2 of 3 diagonals, over 3 layouts); without it, the geometry's region (below).
 CAPTURED_MM = (0.0, 1.0, 2.0, 2.8)
 DIRECTIONS = [(math.cos(a), math.sin(a)) for a in np.arange(8) * math.pi / 4]
 
@@ -216,6 +218,38 @@ def test_the_chamfers_guide_the_gear_in_from_2_8_mm(paper, layout_seed: int | No
     for ux, uy in DIRECTIONS[::2]:  # along the sides, beyond the capture region (3.5 mm: 3 of 4)
         rec = _insertion(sim, paper, 0.0038 * ux, 0.0038 * uy)
         assert rec.status == "failed" and "rests on the shaft top" in rec.reason, rec.reason
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout_seed", [11, 12])
+def test_without_the_arms_unknown_friction_the_capture_is_the_geometrys(paper,
+                                                                        layout_seed: int) -> None:
+    """The capture region is the geometry's once the arm's unknown joint friction is taken
+    away (the rest of the mismatch, the payload error, stays): the gear touches down where it
+    is sent, every touchdown from 0 to 3.2 mm in all eight directions is guided onto the
+    shaft, and from 3.5 mm along a side (beyond the 3.3 mm the chamfers reach) it rests on
+    the top, while 3.5 mm along a diagonal (2.5 mm per side) is still captured. With the
+    friction, what is left (the 2.8 mm test above) is the friction's: it moves the touchdown
+    by up to 0.3 mm and holds a gear whose chamfer faces share the press on a diagonal."""
+    sc = dataclasses.replace(paper, mismatch=dataclasses.replace(paper.mismatch,
+                                                                 joint_frictionloss_nm=0.0))
+    sim = Simulator(sc.sim_config(), sc.sample_layout(layout_seed))
+    geo = sim.geometry
+    missed = []
+    for r_mm in (1.0, 2.0, 3.0, 3.2):
+        for ux, uy in DIRECTIONS:
+            rec = _insertion(sim, sc, r_mm * ux / 1000, r_mm * uy / 1000)
+            touch = rec.x_pos[int(np.argmax(rec.x_pos[:, 2] <= geo.shaft_top_z_m)), :2]
+            assert abs(np.linalg.norm(touch - geo.shaft_xy_m) - r_mm / 1000) < 0.05e-3
+            if rec.status != "success":
+                missed.append((r_mm, round(ux, 2), round(uy, 2), rec.reason))
+    assert not missed, missed
+    for k, (ux, uy) in enumerate(DIRECTIONS):
+        rec = _insertion(sim, sc, 0.0035 * ux, 0.0035 * uy)
+        if k % 2 == 0:
+            assert rec.status == "failed" and "rests on the shaft top" in rec.reason, rec.reason
+        else:
+            assert rec.status == "success", rec.reason
 
 
 # ---------------------------------------------------------------- the geometry itself
