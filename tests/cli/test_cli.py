@@ -98,8 +98,13 @@ def test_sim_serve_refuses_what_it_cannot_serve(tmp_path: Path) -> None:
     assert res.returncode == 2 and "loopback address only" in res.stderr
     res = run_cli("sim", "serve", "--hostname", "localhost")
     assert res.returncode == 2 and "'localhost'" in res.stderr
-    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--scenario", "paper")
+    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--scenario", "paper",
+                  "--truth", str(tmp_path / "a" / "b" / "t.json"))
     assert res.returncode == 2 and "is for a panda" in res.stderr and 'robot = "fr3"' in res.stderr
+    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--truth", str(tmp_path / "t.txt"))
+    assert res.returncode == 2 and "--truth" in res.stderr and ".json" in res.stderr
+    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--rep", "3")
+    assert res.returncode == 2 and "--rep needs --run" in res.stderr
     res = run_cli("sim", "serve", "--truth", str(tmp_path), "--hostname", "127.0.0.5")
     assert res.returncode == 2 and "is a directory" in res.stderr
     res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--hostname", "127.0.0.5")
@@ -107,6 +112,9 @@ def test_sim_serve_refuses_what_it_cannot_serve(tmp_path: Path) -> None:
     res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--subject", "00",
                   "--hostname", "127.0.0.5")
     assert res.returncode == 2 and "run.json: missing" in res.stderr
+    res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--subject", "00",
+                  "--scenario", "paper-fr3", "--hostname", "127.0.0.5")
+    assert res.returncode == 2 and "--scenario or --run/--subject" in res.stderr
     assert list(tmp_path.iterdir()) == []
 
 

@@ -35,8 +35,6 @@ def _stop(proc: subprocess.Popen[str]) -> None:
     except subprocess.TimeoutExpired:
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-    if proc.stdout is not None:
-        proc.stdout.close()
 
 
 def _loopback() -> str:
@@ -44,26 +42,31 @@ def _loopback() -> str:
     return f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
 
 
+def _start(args: list[str], log: Path) -> subprocess.Popen[str]:
+    """A server started with ``args``, its output into ``log`` (a pipe nobody reads could
+    fill and stall it), once it says clients may connect; killed if it does not in 120 s."""
+    out = log.open("w")
+    proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, text=True)
+    out.close()
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if "Connect to the server" in log.read_text():
+            return proc
+        if proc.poll() is not None:
+            break
+        time.sleep(0.1)
+    _stop(proc)
+    pytest.fail("the protocol simulator did not start: " + log.read_text())
+
+
 @pytest.fixture(scope="module")
-def robot_ip() -> Iterator[str]:
+def robot_ip(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A franky-sim server on 127.a.b.c (a fresh loopback address: no clash with another
-    server), ready when it says so; killed by its PID afterwards."""
+    server), ready when it says so; stopped by its PID afterwards."""
     ip = _loopback()
-    proc = subprocess.Popen([str(FRANKY_SIM), "-s", "mujoco", "--hostname", ip],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = _start([str(FRANKY_SIM), "-s", "mujoco", "--hostname", ip],
+                  tmp_path_factory.mktemp("franky") / "server.log")
     try:
-        assert proc.stdout is not None
-        deadline = time.monotonic() + 60
-        lines = []
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            lines.append(line)
-            if "Connect to the server" in line:
-                break
-            if proc.poll() is not None:
-                pytest.fail("franky-sim exited: " + "".join(lines))
-        else:
-            pytest.fail("franky-sim did not start: " + "".join(lines))
         yield ip
     finally:
         _stop(proc)
@@ -82,7 +85,10 @@ def test_robot_check_connects_reads_and_holds(robot_ip: str) -> None:
 
 
 def test_a_free_space_approach_tracks_its_setpoint_and_returns(robot_ip: str) -> None:
+    from assemblylearn.robot.franka_kernel import franka_tick
+
     robot = FrankaBackend(robot_ip)
+    compiled = len(franka_tick.signatures)  # the backend compiled its tick when it connected
     p0, q0 = robot.tcp_pose()
     sp = min_jerk(pos0=p0, quat0=q0, pos1=p0 + np.array([0.0, 0.03, -0.05]), quat1=q0,
                   duration_s=2.0, dt_s=0.001, hold_s=0.5)
@@ -98,6 +104,7 @@ def test_a_free_space_approach_tracks_its_setpoint_and_returns(robot_ip: str) ->
         assert np.isfinite(insertion_cost(rec).value)
         robot.move_to_joints(robot.q_posture, 2.0)
         assert np.linalg.norm(robot.tcp_pose()[0] - p0) < 0.003
+    assert len(franka_tick.signatures) == compiled  # nothing compiled inside a motion
 
 
 def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) -> None:
@@ -274,22 +281,9 @@ def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
 
 
 def _serve_cell(ip: str, truth: Path) -> subprocess.Popen[str]:
-    proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve",
-                             "--hostname", ip, "--scenario", "paper-fr3", "--truth", str(truth)],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    assert proc.stdout is not None
-    deadline = time.monotonic() + 120
-    lines = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        lines.append(line)
-        if "Connect to the server" in line:
-            return proc
-        if proc.poll() is not None:
-            break
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    pytest.fail("the cell's protocol simulator did not start: " + "".join(lines))
+    return _start([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve", "--hostname",
+                   ip, "--scenario", "paper-fr3", "--truth", str(truth)],
+                  truth.with_name("server.log"))
 
 
 @pytest.mark.slow

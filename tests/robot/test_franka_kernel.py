@@ -92,3 +92,18 @@ def test_the_tick_reports_force_stop_and_non_finite_states() -> None:
     c["dq"][4] = math.nan
     code, out = _compiled(c, True, 0.001)
     assert code == NONFINITE and np.allclose(out["tau"], c["cor"])  # nothing non-finite sent
+
+
+def test_the_first_tick_has_no_jdot_and_the_warm_up_compiles_every_signature() -> None:
+    """dt = 0 (libfranka's first tick, or a repeated one): J̇ is zero, not a division by
+    zero; and ``warm_tick`` leaves nothing to compile for the loop's own argument types."""
+    from assemblylearn.robot.franka_kernel import warm_tick
+
+    c = _case(np.random.default_rng(1), True)
+    code, out = _compiled(c, True, 0.0)
+    assert code == OK and not out["jj"][6:].any() and np.all(np.isfinite(out["tau"]))
+    warm_tick()
+    before = len(franka_tick.signatures)
+    warm_tick()
+    _compiled(c, True, 0.001)
+    assert len(franka_tick.signatures) == before

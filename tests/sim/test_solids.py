@@ -236,10 +236,12 @@ def test_without_the_arms_unknown_friction_the_capture_is_the_geometrys(paper,
     sim = Simulator(sc.sim_config(), sc.sample_layout(layout_seed))
     geo = sim.geometry
     missed = []
-    for r_mm in (1.0, 2.0, 3.0, 3.2):
-        for ux, uy in DIRECTIONS:
+    for r_mm in (0.0, 1.0, 2.0, 3.0, 3.2):
+        for ux, uy in DIRECTIONS[: 1 if r_mm == 0 else None]:
             rec = _insertion(sim, sc, r_mm * ux / 1000, r_mm * uy / 1000)
-            touch = rec.x_pos[int(np.argmax(rec.x_pos[:, 2] <= geo.shaft_top_z_m)), :2]
+            down = rec.x_pos[:, 2] <= geo.shaft_top_z_m  # its bottom face at the top's height
+            assert down.any() and not down[0]
+            touch = rec.x_pos[int(np.argmax(down)), :2]
             assert abs(np.linalg.norm(touch - geo.shaft_xy_m) - r_mm / 1000) < 0.05e-3
             if rec.status != "success":
                 missed.append((r_mm, round(ux, 2), round(uy, 2), rec.reason))

@@ -378,7 +378,8 @@ def demos_show(
 def sim_serve(
     hostname: Annotated[str, typer.Option(help="Loopback address to serve on (127.x.y.z).")
                         ] = "127.0.0.1",
-    scenario: ScenarioOpt = "paper-fr3",
+    scenario: Annotated[str | None, typer.Option(
+        help="Scenario name or TOML path, for an FR3 (default: paper-fr3).")] = None,
     layout_seed: Annotated[int | None, typer.Option(
         help="Which layout of the scenario to draw; default: the nominal one.")] = None,
     truth: Annotated[Path | None, typer.Option(
@@ -387,15 +388,17 @@ def sim_serve(
     run: Annotated[Path | None, typer.Option(
         help="A run directory: serve its scenario at a subject's execution layout.")] = None,
     subject: Annotated[str | None, typer.Option(help="Subject ID, e.g. 00 (with --run).")] = None,
-    rep: Annotated[int, typer.Option(min=0, help="Which repetition's layout (with --run).")] = 0,
+    rep: Annotated[int | None, typer.Option(
+        help="Which repetition's layout (with --run; default 0).")] = None,
 ) -> None:
     """Serve the simulated cell on libfranka's protocol (franky-sim's FR3 holding the gear,
     the gearbox in its world) for the real-robot path: robot check, demos record,
-    optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C stops it."""
+    optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C or SIGTERM
+    stops it."""
     import ipaddress
 
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
-    from assemblylearn.sim.franky_cell import serve
+    from assemblylearn.sim.franky_cell import check_servable, serve
     from assemblylearn.sim.scenario import load_scenario
 
     try:
@@ -407,24 +410,35 @@ def sim_serve(
                                  "a loopback address only (127.x.y.z)")
     if layout_seed is not None and layout_seed < 0:
         raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
-    if truth is not None:
-        if truth.is_dir():
-            raise AssemblyLearnError(f"--truth {truth} is a directory; expected a file such "
-                                     "as truth.json")
+    if rep is not None and rep < 0:
+        raise AssemblyLearnError(f"--rep must be >= 0, got {rep}")
     if (run is None) != (subject is None):
         raise AssemblyLearnError("--run and --subject go together: a subject's execution "
                                  "layout in that run")
+    if run is None and rep is not None:
+        raise AssemblyLearnError("--rep needs --run and --subject: it picks a repetition's "
+                                 "layout of that run")
     if run is not None and subject is not None:
-        if layout_seed is not None:
-            raise AssemblyLearnError("--layout-seed or --run/--subject, not both")
+        for given, option in ((layout_seed, "--layout-seed"), (scenario, "--scenario")):
+            if given is not None:
+                raise AssemblyLearnError(f"{option} or --run/--subject, not both: the run "
+                                         "says its scenario and where its subject works")
         rd = RunDir(run)
         sc = run_scenario(rd)
         check_subject(subject)
-        layout = sc.execution_layout(int(rd.read_info()["seed"]), int(subject), rep)
+        if not (rd.skill(subject).exists() or rd.demos(subject).exists()):
+            raise AssemblyLearnError(f"--subject {subject}: {run} has neither "
+                                     f"{rd.skill(subject).name} nor demos/"
+                                     f"{rd.demos(subject).name}")
+        inputs = [rd.info_path, rd.skill(subject), rd.demos(subject)]
+        layout = sc.execution_layout(int(rd.read_info()["seed"]), int(subject), rep or 0)
     else:
-        sc = load_scenario(scenario)
+        sc = load_scenario(scenario or "paper-fr3")
+        inputs = []
         layout = sc.layout.nominal() if layout_seed is None else sc.sample_layout(layout_seed)
+    check_servable(sc)
     if truth is not None:
+        check_output(truth, "--truth", inputs=inputs, suffixes=(".json",))
         truth.parent.mkdir(parents=True, exist_ok=True)
     err_console.print(f"cell: {sc.name}, gearbox at x {layout.x_m * 1000:.1f} mm, "
                       f"y {layout.y_m * 1000:.1f} mm, ψ {math.degrees(layout.psi_rad):.2f}°")

@@ -195,9 +195,9 @@ class FrankaCell:
 
     def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
                          ) -> tuple[Backend, dict[str, float]]:
+        lift(self.backend)  # the gear may still be on the shaft: off it along its axis first
         self.ask(f"repetition {rep}: re-place the parts as for autonomous work, keep clear of "
                  "the arm, then press Enter")
-        lift(self.backend)  # the gear may still be on the shaft: off it along its axis first
         self.backend.move_to_pose(start_pos, start_quat, duration_s=self.move_s)
         return self.backend, {}
 

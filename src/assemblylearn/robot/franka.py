@@ -46,7 +46,7 @@ from assemblylearn.control.impedance import (
 from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.robot import rotations
-from assemblylearn.robot.franka_kernel import franka_tick
+from assemblylearn.robot.franka_kernel import franka_tick, warm_tick
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import FailureKind, TrialRecord
 from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
@@ -150,6 +150,7 @@ class FrankaBackend:
         self.q_posture = (np.asarray(self.cfg.q_posture, dtype=float) if self.cfg.q_posture
                           else np.asarray(state.q, dtype=float))
         self._last_state = state
+        warm_tick()  # compiled (or loaded from Numba's cache) now, not in a motion's first tick
 
     # ------------------------------------------------------------------ state
     @property
@@ -214,8 +215,8 @@ class FrankaBackend:
         t = 0.0
         ticks = n + 500  # the motion, then half a second to settle
         with gc_paused():
-            ctrl = self.robot.start_torque_control()
             try:
+                ctrl = self.robot.start_torque_control()
                 for j in range(ticks):
                     state, dt = ctrl.readOnce()
                     t += dt.to_sec()
@@ -258,19 +259,26 @@ class FrankaBackend:
                 else np.diag(plan.damping))
         gains = np.ascontiguousarray(gain_matrix(stiff, damp, mass) if shaped
                                      else gain_matrix(stiff, damp))
-        kn, dn = self.cfg.posture_stiffness_nm_per_rad, self.cfg.posture_damping_nms_per_rad
+        kn = float(self.cfg.posture_stiffness_nm_per_rad)
+        dn = float(self.cfg.posture_damping_nms_per_rad)
         stop_at = (plan.stop.as_array(sp.dt_s) if plan.stop is not None
                    else np.array([math.inf, -math.inf, float(n)]))
         sp_pos, sp_vel, sp_acc = (np.ascontiguousarray(a, dtype=float)
                                   for a in (sp.pos, sp.vel, sp.acc))
         sp_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))
         q_post = np.ascontiguousarray(self.q_posture, dtype=float)
-        # everything the loop touches, allocated before it starts
-        log_t = np.zeros(n)
-        log_x = np.zeros((n, 7))
-        log_q = np.zeros((n, N_JOINTS))
-        log_dq = np.zeros((n, N_JOINTS))
-        log_tau = np.zeros((n, N_JOINTS))
+        # everything the loop touches, allocated before it starts; a row per tick, with room
+        # for ticks libfranka repeats (zero duration) beyond the plan's samples
+        rows = n + n // 4 + 100
+        log_t = np.zeros(rows)
+        log_x = np.zeros((rows, 7))
+        log_q = np.zeros((rows, N_JOINTS))
+        log_dq = np.zeros((rows, N_JOINTS))
+        log_tau = np.zeros((rows, N_JOINTS))
+        # row 0 is the state the plan starts from until the first tick overwrites it (a
+        # motion refused at its first tick still leaves a record of where the arm was)
+        log_x[0, :3], log_x[0, 3:] = _pose(state)
+        log_q[0], log_dq[0] = state.q, state.dq
         o_t_ee, jac_cm, mass_cm = np.zeros(16), np.zeros(42), np.zeros(49)
         cor, q, dq, tau = (np.zeros(N_JOINTS) for _ in range(4))
         jj, jbinv, chol = np.zeros((12, N_JOINTS)), np.zeros((6, N_JOINTS)), np.zeros((7, 7))
@@ -285,8 +293,8 @@ class FrankaBackend:
         wall0 = time.perf_counter()
         fail: str = ""
         with gc_paused():
-            ctrl = self.robot.start_torque_control()
             try:
+                ctrl = self.robot.start_torque_control()
                 while True:
                     state, dt = ctrl.readOnce()
                     step = dt.to_sec()
@@ -305,7 +313,7 @@ class FrankaBackend:
                                        log_tau, log_q, log_dq, stiff, limit, stop_at)
                     log_t[j] = t
                     j += 1
-                    done = code != OK or j >= n
+                    done = code != OK or k >= n - 1 or j >= rows
                     cmd = pf.Torques(tau)
                     cmd.motion_finished = done
                     ctrl.writeOnce(cmd)
@@ -325,10 +333,12 @@ class FrankaBackend:
         if code == FORCE:
             f = float(np.linalg.norm(stiff[:3] * (sp_pos[min(int(round(t_end / sp.dt_s)), n - 1)]
                                                   - log_x[m - 1, :3])))
-            reason = fail or (f"safety stop: |f̂| {f:.1f} N over {limit:g} N")
+            reason = fail or (f"safety stop: |f̂| {f:.1f} N over {limit:g} N at t={t_end:.3f} s")
             kind = FailureKind.SAFETY_STOP
         elif code == NONFINITE:
-            reason, kind = "instability: non-finite joint state or torque", FailureKind.INSTABILITY
+            # on an arm it is the controller's own computation (the robot's state is finite)
+            reason = f"instability: non-finite joint state or torque at t={t_end:.3f} s"
+            kind = FailureKind.INSTABILITY
         extra = {"stopped_s": t_end} if code == STOP else {}
         # setpoint samples at the recorded times
         idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
@@ -342,6 +352,7 @@ class FrankaBackend:
             f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
             status="failed" if reason else "success", reason=reason, failure_kind=kind,
             failure_time_s=t_end if reason else None,
+            wall_time_s=wall,
             summary={"backend": "franka", "robot_ip": self.ip, "law": law,
                      "control_rate_hz": ticks / wall if wall > 0 else 0.0,
                      "control_command_success_rate": success_rate,

@@ -3,7 +3,8 @@ torque command, the log row and the reflex/stop verdict out, in one call.
 
 libfranka's bindings hand every quantity over as a Python list (``O_T_EE`` and the
 Jacobian column-major, the mass matrix column-major). The loop copies them into arrays it
-allocated before the motion, and ``franka_tick`` does the rest without allocating: the
+allocated before the motion, and ``franka_tick`` does the rest in one compiled call (no
+Python object is made; the law's few small scratch arrays live in Numba's heap): the
 Jacobian and its finite-difference derivative (libfranka gives no J̇), J B⁻¹ by a 7 × 7
 Cholesky solve, the TCP pose, the project's impedance law (``control.kernel``, the kernel
 the simulator runs), the force reflex on f̂ = K (x_d − x), a non-finite check and the plan's
@@ -102,13 +103,28 @@ def franka_tick(k: int, j: int, dt: float, shaped: bool, o_t_ee: np.ndarray,
     return OK
 
 
+def warm_tick() -> None:
+    """Run ``franka_tick`` once on dummy arrays of the loop's types, both laws, so that
+    compiling it (or loading it from Numba's cache, ~0.2 s) never falls into a motion."""
+    f7, z = np.zeros(7), np.zeros
+    eye = np.eye(7).T.ravel().copy()
+    tee = np.eye(4).T.ravel().copy()
+    for shaped in (True, False):
+        franka_tick(0, 0, 0.001, shaped, tee, z(42), eye, f7.copy(), f7.copy(), f7.copy(),
+                    z((12, 7)), z((6, 7)), z((6, 7)), z((7, 7)), z(3), z(9), z((2, 3)),
+                    np.tile([1.0, 0.0, 0.0, 0.0], (2, 1)), z((2, 6)), z((2, 6)), z((6, 12)),
+                    f7.copy(), 0.0, 0.0, f7.copy(), z((2, 7)), z((2, 7)), z((2, 7)), z((2, 7)),
+                    z(6), 40.0, np.array([math.inf, -math.inf, 2.0]))
+
+
 def numpy_tick(k: int, dt: float, shaped: bool, o_t_ee: ArrayLike, jac_cm: ArrayLike,
                mass_cm: ArrayLike, coriolis: ArrayLike, q: FloatArray, dq: FloatArray,
                jac_prev: FloatArray, sp_pos: FloatArray, sp_quat: FloatArray,
                sp_vel: FloatArray, sp_acc: FloatArray, gains: FloatArray, q_post: FloatArray,
                kn: float, dn: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """The same tick with ``control.impedance``'s NumPy laws (allocating, ~10× slower):
-    (τ, TCP position, TCP quaternion wxyz, J) for the next tick's ``jac_prev``."""
+    """The law's part of the tick with ``control.impedance``'s NumPy laws (allocating,
+    ~10× slower; no reflex or stop checks): (τ, TCP position, TCP quaternion wxyz, J) for
+    the next tick's ``jac_prev``."""
     jac = np.asarray(jac_cm, dtype=float).reshape(N_JOINTS, 6).T
     b = np.asarray(mass_cm, dtype=float).reshape(N_JOINTS, N_JOINTS)
     jbinv = np.linalg.solve(b, jac.T).T

@@ -27,6 +27,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import threading
 import time
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
@@ -135,6 +137,18 @@ def cell_truth(scenario: Scenario, layout: Layout, model: Any) -> CellTruth:
                      installed_qadr=int(model.joint("installed_hinge").qposadr[0]))
 
 
+def check_servable(scenario: Scenario) -> None:
+    """The protocol simulator can serve ``scenario``'s cell: an FR3, franky-sim installed."""
+    if scenario.robot != "fr3":
+        raise AssemblyLearnError(f"scenario {scenario.name!r} is for a {scenario.robot}: the "
+                                 "protocol simulator serves an FR3 (robot = \"fr3\")")
+    try:
+        import franky_sim  # noqa: F401
+    except ImportError as exc:  # pragma: no cover - the [franka] extra
+        raise AssemblyLearnError("serving a cell needs franky-sim: "
+                                 "pip install 'assemblylearn[franka]'") from exc
+
+
 def _write_json(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(data))
@@ -146,18 +160,19 @@ def serve(scenario: Scenario, layout: Layout, hostname: str, *,
           ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False
           ) -> None:
     """Serve the cell on ``hostname`` (libfranka's protocol, 1 kHz of wall-clock time) until
-    ``should_stop()`` or an interrupt; ``truth_path`` (JSON, rewritten ten times a second):
+    ``should_stop()``, an interrupt or SIGTERM (from the main thread); ``truth_path`` (JSON, rewritten ten times a second):
     the operator's view (``CellTruth``) and the simulated time."""
-    if scenario.robot != "fr3":
-        raise AssemblyLearnError(f"scenario {scenario.name!r} is for a {scenario.robot}: the "
-                                 "protocol simulator serves an FR3 (robot = \"fr3\")")
-    try:
-        from franky_sim import SimulationServer
-        from franky_sim.mujoco_simulator import MujocoSimulator
-    except ImportError as exc:  # pragma: no cover - the [franka] extra
-        raise AssemblyLearnError("serving a cell needs franky-sim: "
-                                 "pip install 'assemblylearn[franka]'") from exc
+    check_servable(scenario)
+    from franky_sim import SimulationServer
+    from franky_sim.mujoco_simulator import MujocoSimulator
+
     kwargs = {} if initial_q is None else {"initial_q": initial_q}
+    stop = [False]
+    if threading.current_thread() is threading.main_thread():
+        def on_term(signum: int, frame: object) -> None:  # leave through the with blocks
+            stop[0] = True
+
+        signal.signal(signal.SIGTERM, on_term)
     with MujocoSimulator() as sim:
         sim.add_robot(**kwargs)
         add_cell(sim, scenario, layout)
@@ -166,7 +181,7 @@ def serve(scenario: Scenario, layout: Layout, hostname: str, *,
             ready(f"Connect to the server using '{hostname}' as the robot IP address")
             step, last = 0, -math.inf
             try:
-                while not should_stop():
+                while not (stop[0] or should_stop()):
                     server.run_once()
                     step += 1
                     now = time.monotonic()

@@ -401,7 +401,8 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
                 return ("failed", FailureKind.SEARCH,
                         f"search: no hole within {1000 * p.radius_m:.0f} mm of where the "
                         f"descent stopped ({seg.t_end:.1f} s into the insertion)")
-            k0 += max(0, rec.t.size - n_lead)
+            # samples of the path it ran (a real arm's rows are ticks, which may repeat)
+            k0 += max(0, int(round(float(rec.t[-1]) / dt)) + 1 - n_lead)
             # the tip in the hole's mouth (or the gear tipping off the edge): sweep there
             dropped = sweep_here()
             if dropped is None:
