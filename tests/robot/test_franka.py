@@ -74,14 +74,19 @@ def robot_ip(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
 
 def test_robot_check_connects_reads_and_holds(robot_ip: str) -> None:
     res = subprocess.run([sys.executable, "-m", "assemblylearn.cli.app", "robot", "check",
-                          "--robot-ip", robot_ip, "--json"], capture_output=True, text=True,
-                         timeout=120)
+                          "--robot-ip", robot_ip, "--descent-mm", "20", "--json"],
+                         capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["connected"] and out["robot"] == robot_ip and out["reflex"] is None
     assert len(out["tcp_pose"]["position_m"]) == 3
     assert out["tracking_error_mm"] < 5.0
     assert out["control_rate_hz"] > 200  # 1 kHz asked; a loaded 2-core machine gives less
+    # the free descent: franky-sim's arm lags its setpoint (joint friction the model lacks)
+    assert 0.0 < out["free_descent_press_n"] < 20.0
+    assert out["suggested_contact_force_n"] >= max(3.0, 2 * out["free_descent_press_n"])
+    robot = FrankaBackend(robot_ip)  # and it came back up to where it started
+    assert np.linalg.norm(robot.tcp_pose()[0] - out["tcp_pose"]["position_m"]) < 0.003
 
 
 def test_a_free_space_approach_tracks_its_setpoint_and_returns(robot_ip: str) -> None:

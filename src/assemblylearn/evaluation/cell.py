@@ -16,13 +16,16 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.skill.backend import Backend
 from assemblylearn.skill.record import TrialRecord
+
+if TYPE_CHECKING:
+    from assemblylearn.robot.franka import FrankaBackend
 
 FloatArray = NDArray[np.float64]
 
@@ -213,7 +216,7 @@ class FrankaCell:
                 return False, "the operator saw it not assembled"
 
 
-def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore") -> object:
+def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore") -> FrankaBackend:
     """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, the gear as
     the payload libfranka compensates (its mass, centre of mass and inertia, held as the
     scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the

@@ -49,6 +49,7 @@ from assemblylearn.robot import rotations
 from assemblylearn.robot.franka_kernel import franka_tick, warm_tick
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import FailureKind, TrialRecord
+from assemblylearn.skill.search import SearchConfig
 from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
 
 FloatArray = NDArray[np.float64]
@@ -371,17 +372,46 @@ class FrankaBackend:
         return result
 
 
-def robot_check(ip: str, *, hold_s: float = 2.0, control: ImpedanceConfig | None = None
-                ) -> dict[str, Any]:
-    """Connect, read the state, hold the TCP pose ``hold_s`` in impedance; what it saw."""
-    backend = FrankaBackend(ip, control=control)
+def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,
+                descent_speed_m_s: float = 0.02, control: ImpedanceConfig | None = None,
+                backend: FrankaBackend | None = None) -> dict[str, Any]:
+    """Connect, read the state, hold the TCP pose ``hold_s`` in impedance; what it saw.
+
+    descent_m > 0: then a free descent of that depth at ``descent_speed_m_s`` (the search by
+    touch's guarded descent, in the air) and back up. ``free_descent_press_n``, the largest
+    press it reads there (−f̂_z: tracking lag from the arm's unmodelled friction), is what a
+    contact threshold must stand clear of: ``suggested_contact_force_n`` is twice it (at
+    least the 3 N default), for ``[search] contact_force_n``.
+    backend: the arm already set up (payload, end effector: ``evaluation.cell.franka_backend``
+        for a scenario's gear); None: connect to ``ip`` as configured.
+    """
+    if not 0.0 <= descent_m <= 0.1:
+        raise ValueError(f"descent_m must lie in [0, 0.1] m, got {descent_m!r}")
+    backend = backend or FrankaBackend(ip, control=control)
     pos, quat = backend.tcp_pose()
     rec = backend.hold(hold_s)
-    return {"connected": True, "robot": ip,
-            "tcp_pose": {"position_m": [float(v) for v in pos],
-                         "quaternion_wxyz": [float(v) for v in quat]},
-            "control_rate_hz": rec.summary["control_rate_hz"],
-            "control_command_success_rate": (None if math.isnan(rec.summary["control_command_success_rate"])
-                                             else rec.summary["control_command_success_rate"]),
-            "tracking_error_mm": rec.summary["tracking_error_mm"],
-            "reflex": rec.reason or None, "hold_s": hold_s}
+    out: dict[str, Any] = {
+        "connected": True, "robot": ip,
+        "tcp_pose": {"position_m": [float(v) for v in pos],
+                     "quaternion_wxyz": [float(v) for v in quat]},
+        "control_rate_hz": rec.summary["control_rate_hz"],
+        "control_command_success_rate": (None if math.isnan(rec.summary["control_command_success_rate"])
+                                         else rec.summary["control_command_success_rate"]),
+        "tracking_error_mm": rec.summary["tracking_error_mm"],
+        "reflex": rec.reason or None, "hold_s": hold_s}
+    if descent_m > 0 and rec.succeeded:
+        start = backend.tcp_pose()
+        low = start[0] - np.array([0.0, 0.0, descent_m])
+        sp = min_jerk(pos0=start[0], quat0=start[1], pos1=low, quat1=start[1],
+                      duration_s=max(0.2, 1.875 * descent_m / descent_speed_m_s), dt_s=0.001,
+                      hold_s=0.3)
+        down = backend.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                                               stiffness=backend.control.stiffness()))
+        backend.move_to_pose(start[0], start[1], duration_s=2.0)
+        press = float(np.max(-down.f_hat[:, 2]))
+        out.update({"free_descent_mm": 1000 * descent_m,
+                    "free_descent_press_n": press,
+                    "suggested_contact_force_n": max(SearchConfig().contact_force_n,
+                                                     math.ceil(4.0 * press) / 2.0),
+                    "reflex": rec.reason or down.reason or None})
+    return out

@@ -160,8 +160,9 @@ def serve(scenario: Scenario, layout: Layout, hostname: str, *,
           ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False
           ) -> None:
     """Serve the cell on ``hostname`` (libfranka's protocol, 1 kHz of wall-clock time) until
-    ``should_stop()``, an interrupt or SIGTERM (from the main thread); ``truth_path`` (JSON, rewritten ten times a second):
-    the operator's view (``CellTruth``) and the simulated time."""
+    ``should_stop()``, an interrupt or SIGTERM (from the main thread); ``truth_path`` (JSON,
+    rewritten ten times a second): the operator's view (``CellTruth``) and the simulated
+    time."""
     check_servable(scenario)
     from franky_sim import SimulationServer
     from franky_sim.mujoco_simulator import MujocoSimulator
