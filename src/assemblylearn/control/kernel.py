@@ -78,6 +78,32 @@ def rotvec_of_product(a: np.ndarray, b: np.ndarray, out: np.ndarray
 
 
 @njit(cache=True, nogil=True)
+def force_exceeds(k: int, j: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
+                  limit: float) -> bool:  # pragma: no cover - compiled
+    """The force reflex: ‖K (x_d − x)‖ over the translations above ``limit``, with x_d
+    setpoint sample ``k`` and x log row ``j``."""
+    f2 = 0.0
+    for r in range(3):
+        f = stiff[r] * (sp_pos[k, r] - log_x[j, r])
+        f2 += f * f
+    return f2 > limit * limit
+
+
+@njit(cache=True, nogil=True)
+def stop_condition(k: int, j: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
+                   stop: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """The plan's stop condition (``SubtaskPlan.stop``, as an array [press_n, below_z_m,
+    from_sample]) at setpoint sample ``k``, log row ``j``: from sample ``from_sample`` on,
+    the robot presses down with at least ``press_n`` (−f̂_z = K_z (x_z − x_z^d)), or its TCP
+    is below ``below_z_m``."""
+    if k < stop[2]:
+        return False
+    if stiff[2] * (log_x[j, 2] - sp_pos[k, 2]) >= stop[0]:
+        return True
+    return log_x[j, 2] < stop[1]
+
+
+@njit(cache=True, nogil=True)
 def cholesky_in_place(a: np.ndarray, n: int) -> None:  # pragma: no cover - compiled
     """The lower Cholesky factor L of the symmetric positive definite ``a[:n, :n]`` (its
     lower triangle read), written over that lower triangle (a non-positive pivot is

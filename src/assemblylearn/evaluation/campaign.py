@@ -25,11 +25,11 @@ from assemblylearn.demos.storage import read_demonstrations, write_demonstration
 from assemblylearn.demos.synth import subject_id, synthesize_subject
 from assemblylearn.demos.teacher import TeacherConfig
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.cell import SimCell, SimTrialCell
+from assemblylearn.evaluation.cell import SimCell
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
-    optimization_layout,
     optimize_subject,
+    sim_trial_cell,
     stage_figure,
 )
 from assemblylearn.evaluation.results import (
@@ -193,7 +193,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True,
-                           cell=trial_cell(sc, cfg.seed, index))
+                           cell=sim_trial_cell(sc, cfg.seed, index))
     save_optimized_parameters(rd.skill(sid), opt.parameters,
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
@@ -219,12 +219,6 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         hmm_search_successes=None if hmm_search is None else hmm_search.successes,
         hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
         search_time_s=times)
-
-
-def trial_cell(sc: Scenario, seed: int, index: int) -> SimTrialCell:
-    """The simulated cell subject ``index`` optimizes in (its optimization layout): a
-    campaign draws its subjects' cells, which only a simulation can."""
-    return SimTrialCell(sc, optimization_layout(sc, seed, index))
 
 
 def _execution(path: Path, reps: int, run: Callable[[], ExecutionResult]) -> ExecutionResult:
@@ -262,11 +256,11 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     else:
         directory = rd.root / f"optimization-{optimizer}" / sid
         optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
-                         directory=directory, resume=True, cell=trial_cell(sc, cfg.seed, index))
+                         directory=directory, resume=True, cell=sim_trial_cell(sc, cfg.seed, index))
     curve = success_curve(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                           directory=directory, reps=cfg.reps, points=points, known=known,
                           cell=SimCell(sc, seed=cfg.seed, subject=index),
-                          trial_cell=trial_cell(sc, cfg.seed, index))
+                          trial_cell=sim_trial_cell(sc, cfg.seed, index))
     curve = dataclasses.replace(curve, subject=sid, wall_time_s=time.perf_counter() - wall0)
     _json_dump(path, curve.to_json())
     return curve

@@ -103,12 +103,9 @@ class SimTrialCell:
 LIFT_M = 0.045  # above a 30 mm shaft with margin: the held gear is clear of it
 
 
-def lift(robot: object, lift_m: float = LIFT_M) -> None:
+def lift(robot: FrankaBackend, lift_m: float = LIFT_M) -> None:
     """Raise the TCP straight up by ``lift_m`` at its orientation (so that a gear on the
     shaft comes off along the shaft's axis before any other motion), ~30 mm/s."""
-    from assemblylearn.robot.franka import FrankaBackend
-
-    assert isinstance(robot, FrankaBackend)
     pos, quat = robot.tcp_pose()
     robot.move_to_pose(pos + np.array([0.0, 0.0, lift_m]), quat,
                        duration_s=max(1.0, lift_m / 0.03))

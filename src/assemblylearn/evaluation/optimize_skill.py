@@ -81,6 +81,11 @@ def optimization_layout(scenario: Scenario, seed: int, subject: int) -> Layout:
     return scenario.execution_layout(seed, subject, OPTIMIZATION_REPETITION)
 
 
+def sim_trial_cell(scenario: Scenario, seed: int, subject: int) -> SimTrialCell:
+    """The simulated cell a subject optimizes in: its optimization layout."""
+    return SimTrialCell(scenario, optimization_layout(scenario, seed, subject))
+
+
 class SubjectOptimization:
     """One subject's cell (by default the simulated one at its optimization layout) and
     the objectives, which run on the cell's backend and never name a simulator."""
@@ -88,8 +93,7 @@ class SubjectOptimization:
     def __init__(self, scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                  cfg: OptimizationConfig, cell: TrialCell | None = None) -> None:
         self.scenario, self.nominal, self.cfg = scenario, nominal, cfg
-        self.cell: TrialCell = cell or SimTrialCell(scenario,
-                                                    optimization_layout(scenario, seed, subject))
+        self.cell: TrialCell = cell or sim_trial_cell(scenario, seed, subject)
         self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
         self.skill = Skill(nominal=nominal, search=scenario.search)

@@ -41,12 +41,19 @@ from assemblylearn.control.impedance import (
     ImpedanceConfig,
     cartesian_inertia,
     damping_matrix,
+    force_estimate,
     gain_matrix,
 )
 from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.robot import rotations
-from assemblylearn.robot.franka_kernel import franka_tick, warm_tick
+from assemblylearn.robot.franka_kernel import (
+    franka_tick,
+    jacobian_of,
+    jbinv_of,
+    pose_of,
+    warm_tick,
+)
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import FailureKind, TrialRecord
 from assemblylearn.skill.search import SearchConfig
@@ -106,9 +113,8 @@ def gc_paused() -> Iterator[None]:
 
 
 def _pose(state: Any) -> tuple[FloatArray, FloatArray]:
-    """TCP position [m] and quaternion wxyz from ``O_T_EE`` (column-major 4×4)."""
-    m = np.asarray(state.O_T_EE, dtype=float).reshape(4, 4).T
-    return m[:3, 3].copy(), rotations.matrix_to_quat_wxyz(m[:3, :3])
+    """TCP position [m] and quaternion wxyz of a robot state."""
+    return pose_of(state.O_T_EE)
 
 
 class FrankaBackend:
@@ -344,13 +350,12 @@ class FrankaBackend:
         # setpoint samples at the recorded times
         idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
         x_pos, x_quat = log_x[:m, :3], log_x[:m, 3:]
-        err = np.zeros((m, 6))
-        err[:, :3] = x_pos - sp.pos[idx]
-        err[:, 3:] = rotations.rotvec_error(x_quat, sp.quat[idx])
+        err = rotations.pose_error(x_pos, x_quat, sp.pos[idx], sp.quat[idx])
         return TrialRecord(
             subtask=plan.subtask, t=log_t[:m].copy(), x_pos=x_pos.copy(), x_quat=x_quat.copy(),
             xd_pos=sp.pos[idx].copy(), xd_quat=sp.quat[idx].copy(),
-            f_hat=-stiff * err, tau=log_tau[:m].copy(), q=log_q[:m].copy(), dq=log_dq[:m].copy(),
+            f_hat=force_estimate(stiff, err), tau=log_tau[:m].copy(), q=log_q[:m].copy(),
+            dq=log_dq[:m].copy(),
             status="failed" if reason else "success", reason=reason, failure_kind=kind,
             failure_time_s=t_end if reason else None,
             wall_time_s=wall,
@@ -362,14 +367,12 @@ class FrankaBackend:
 
     # ------------------------------------------------------------------ model
     def _jacobian(self, state: Any) -> FloatArray:
-        """Zero Jacobian of the end effector, shape (6, 7) (libfranka: column-major)."""
-        return np.asarray(self.model.zero_jacobian(state), dtype=float).reshape(N_JOINTS, 6).T
+        """Zero Jacobian of the end effector, shape (6, 7)."""
+        return jacobian_of(self.model.zero_jacobian(state))
 
     def _jbinv(self, state: Any, jac: FloatArray) -> FloatArray:
-        """J B⁻¹, shape (6, 7): B is symmetric, so (B⁻¹ Jᵀ)ᵀ."""
-        b = np.asarray(self.model.mass(state), dtype=float).reshape(N_JOINTS, N_JOINTS)
-        result: FloatArray = np.linalg.solve(b, jac.T).T
-        return result
+        """J B⁻¹, shape (6, 7)."""
+        return jbinv_of(self.model.mass(state), jac)
 
 
 def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,

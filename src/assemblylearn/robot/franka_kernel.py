@@ -30,6 +30,8 @@ from assemblylearn.control.kernel import (
     STOP,
     cholesky_in_place,
     control_step_at,
+    force_exceeds,
+    stop_condition,
 )
 from assemblylearn.robot import rotations
 
@@ -91,16 +93,29 @@ def franka_tick(k: int, j: int, dt: float, shaped: bool, o_t_ee: np.ndarray,
             for m in range(N_JOINTS):
                 tau[m] = coriolis[m] if math.isfinite(coriolis[m]) else 0.0
             return NONFINITE
-    f2 = 0.0
-    for r in range(3):
-        f = stiff[r] * (sp_pos[k, r] - log_x[j, r])
-        f2 += f * f
-    if f2 > force_limit * force_limit:
+    if force_exceeds(k, j, stiff, sp_pos, log_x, force_limit):
         return FORCE
-    if k >= stop[2] and (stiff[2] * (log_x[j, 2] - sp_pos[k, 2]) >= stop[0]
-                         or log_x[j, 2] < stop[1]):
+    if stop_condition(k, j, stiff, sp_pos, log_x, stop):
         return STOP
     return OK
+
+
+def pose_of(o_t_ee: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """TCP position [m] and quaternion wxyz from libfranka's ``O_T_EE`` (column-major 4×4)."""
+    m = np.asarray(o_t_ee, dtype=float).reshape(4, 4).T
+    return m[:3, 3].copy(), rotations.matrix_to_quat_wxyz(m[:3, :3])
+
+
+def jacobian_of(jac_cm: ArrayLike) -> FloatArray:
+    """libfranka's zero Jacobian (column-major) as shape (6, 7)."""
+    return np.asarray(jac_cm, dtype=float).reshape(N_JOINTS, 6).T
+
+
+def jbinv_of(mass_cm: ArrayLike, jac: FloatArray) -> FloatArray:
+    """J B⁻¹, shape (6, 7), from libfranka's mass matrix B: B is symmetric, so (B⁻¹ Jᵀ)ᵀ."""
+    b = np.asarray(mass_cm, dtype=float).reshape(N_JOINTS, N_JOINTS)
+    result: FloatArray = np.linalg.solve(b, jac.T).T
+    return result
 
 
 def warm_tick() -> None:
@@ -125,14 +140,11 @@ def numpy_tick(k: int, dt: float, shaped: bool, o_t_ee: ArrayLike, jac_cm: Array
     """The law's part of the tick with ``control.impedance``'s NumPy laws (allocating,
     ~10× slower; no reflex or stop checks): (τ, TCP position, TCP quaternion wxyz, J) for
     the next tick's ``jac_prev``."""
-    jac = np.asarray(jac_cm, dtype=float).reshape(N_JOINTS, 6).T
-    b = np.asarray(mass_cm, dtype=float).reshape(N_JOINTS, N_JOINTS)
-    jbinv = np.linalg.solve(b, jac.T).T
-    m = np.asarray(o_t_ee, dtype=float).reshape(4, 4).T
-    pos, quat = m[:3, 3].copy(), rotations.matrix_to_quat_wxyz(m[:3, :3])
+    jac = jacobian_of(jac_cm)
+    jbinv = jbinv_of(mass_cm, jac)
+    pos, quat = pose_of(o_t_ee)
     djdq = ((jac - jac_prev) / dt) @ dq if dt > 0 else np.zeros(6)
-    err12 = np.concatenate([pos - sp_pos[k],
-                            rotations.rotvec_error(quat[None], sp_quat[k][None])[0],
+    err12 = np.concatenate([rotations.pose_error(pos, quat, sp_pos[k], sp_quat[k]),
                             jac @ dq - sp_vel[k]])
     tau_post = kn * (q_post - q) - dn * dq
     bias = np.asarray(coriolis, dtype=float)

@@ -162,6 +162,12 @@ def rotvec_error(q_wxyz: FloatArray, q_ref_wxyz: FloatArray) -> FloatArray:
     return vec * k
 
 
+def pose_error(pos: FloatArray, quat: FloatArray, pos_d: FloatArray, quat_d: FloatArray
+               ) -> FloatArray:
+    """``Δx = x − x_d`` with a world-frame rotation vector for orientation, shape (..., 6)."""
+    return np.concatenate([pos - pos_d, rotvec_error(quat, quat_d)], axis=-1)
+
+
 def pose6_from_pos_quat(pos: FloatArray, quat_wxyz: FloatArray, *, unwrap: bool = True) -> FloatArray:
     """Positions, shape (n, 3) [m] and quaternions ``wxyz``, shape (n, 4) → poses, shape (n, 6).
 

@@ -37,7 +37,9 @@ from assemblylearn.control.kernel import (
     STOP,
     _mat2quat,
     control_step,
+    force_exceeds,
     rotvec_of_product,
+    stop_condition,
 )
 
 
@@ -75,19 +77,6 @@ _mj_jac_dot = _fn("mj_jacDot", _P, _P, _P, _P, _P, _I)
 
 
 @njit(cache=True, nogil=True)
-def stop_condition(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
-                   stop: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """The plan's stop condition after step i (``SubtaskPlan.stop``, as an array
-    [press_n, below_z_m, from_step]): from step ``from_step`` on, the robot presses down
-    with at least ``press_n`` (−f̂_z = K_z (x_z − x_z^d)), or its TCP is below ``below_z_m``."""
-    if i < stop[2]:
-        return False
-    if stiff[2] * (log_x[i, 2] - sp_pos[i, 2]) >= stop[0]:
-        return True
-    return log_x[i, 2] < stop[1]
-
-
-@njit(cache=True, nogil=True)
 def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
              tau: np.ndarray, dq: np.ndarray, force_limit: float, tau_max: np.ndarray,
              dq_max: np.ndarray, sat_run: np.ndarray, sat_limit: int, log_qpos: np.ndarray,
@@ -100,10 +89,6 @@ def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
     ``max_jump`` allows (MuJoCo resets the state when its integration diverges, and a
     part spinning up from a contact impulse is a diverging simulation too).
     """
-    f2 = 0.0
-    for r in range(3):
-        f = stiff[r] * (sp_pos[i, r] - log_x[i, r])
-        f2 += f * f
     for c in range(dq.shape[0]):
         if not (math.isfinite(dq[c]) and math.isfinite(tau[c])):
             return NONFINITE, c
@@ -111,7 +96,7 @@ def reflexes(i: int, stiff: np.ndarray, sp_pos: np.ndarray, log_x: np.ndarray,
         for c in range(max_jump.shape[0]):
             if abs(log_qpos[i, c] - log_qpos[i - 1, c]) > max_jump[c]:
                 return JUMP, c
-    if f2 > force_limit * force_limit:
+    if force_exceeds(i, i, stiff, sp_pos, log_x, force_limit):
         return FORCE, -1
     for c in range(dq.shape[0]):
         if abs(dq[c]) > dq_max[c]:
@@ -178,7 +163,7 @@ def run_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, dc_addr:
                                dq_max, sat_run, sat_limit, log_qpos, max_jump)
         if code != OK:
             return code, i, joint
-        if stop_condition(i, stiff, sp_pos, log_x, stop):
+        if stop_condition(i, i, stiff, sp_pos, log_x, stop):
             return STOP, i, -1
         _mj_step(m_addr, d_addr)
     return OK, k1, -1
@@ -213,7 +198,7 @@ def run_steps_reference(k0: int, k1: int, m: mujoco.MjModel, d: mujoco.MjData,
                                log_qpos, reflex_args[6])
         if code != OK:
             return code, i, joint
-        if stop_condition(i, reflex_args[0], sp_pos, log_x, stop):
+        if stop_condition(i, i, reflex_args[0], sp_pos, log_x, stop):
             return STOP, i, -1
         mujoco.mj_step(m, d)
     return OK, k1, -1

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from assemblylearn.errors import AssemblyLearnError
@@ -60,8 +61,6 @@ class CellTruth:
     def read(self, model: Any, data: Any) -> dict[str, float | bool]:
         pos = np.array(data.site_xpos[self.tcp_site])
         quat = np.zeros(4)
-        import mujoco
-
         mujoco.mju_mat2Quat(quat, data.site_xmat[self.tcp_site])
         phase = float(monitors.phase_error(self.geometry, quat[None],
                                            np.array([data.qpos[self.installed_qadr]]))[0])

@@ -93,12 +93,6 @@ TOUCH_GAP_M = 1e-4  # a gear this close to a surface at a trial's end rests on i
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
 
 
-def pose_error(pos: FloatArray, quat: FloatArray, pos_d: FloatArray, quat_d: FloatArray
-               ) -> FloatArray:
-    """``Δx = x − x_d`` with a world-frame rotation vector for orientation, shape (n, 6)."""
-    return np.concatenate([pos - pos_d, rotations.rotvec_error(quat, quat_d)], axis=-1)
-
-
 def _truth_panda(cfg: SimConfig) -> PandaConfig:
     """The simulated arm (Panda or FR3) with the joint friction the controller does not know."""
     mm = cfg.mismatch
@@ -528,7 +522,7 @@ class Simulator:
             t=np.arange(n_done, dtype=np.float64) * self.dt_s,
             x_pos=xpos.copy(), x_quat=xquat.copy(),
             xd_pos=plan.setpoint.pos[sl].copy(), xd_quat=plan.setpoint.quat[sl].copy(),
-            f_hat=force_estimate(stiff, pose_error(xpos, xquat, plan.setpoint.pos[sl],
+            f_hat=force_estimate(stiff, rotations.pose_error(xpos, xquat, plan.setpoint.pos[sl],
                                                    plan.setpoint.quat[sl])),
             tau=log_tau[sl].copy(), q=log_qpos[sl, :N_JOINTS].copy(), dq=log_dq[sl].copy(),
             status=status, reason=reason, failure_time_s=t_fail, failure_kind=kind,
