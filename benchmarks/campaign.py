@@ -66,7 +66,11 @@ def main() -> int:
             cfg = (CampaignConfig.quick(seed=seed, scenario=sc, **extra) if args.quick
                    else CampaignConfig(seed=seed, scenario=sc, **extra))
             out = None if args.out is None else args.out / folder(sc, seed)
-            res = _run_one(cfg, out, args.workers).to_json()
+            summary = _run_one(cfg, out, args.workers)
+            worst = summary.worst_subject
+            res = {**summary.to_json(), "worse_than_nominal": summary.worse_than_nominal,
+                   "worst": {"subject": worst.subject, "hmm_bo": worst.hmm_bo_successes,
+                             "before": worst.before_optimization}}
             rows.append(res)
             if not args.json:
                 _print_one(res, args.workers, args.quick)
@@ -84,19 +88,13 @@ def main() -> int:
           f"{'search median/p90':>18} {'worst (BO / before)':>22} {'worse':>8} {'wall':>7} "
           f"{'ratio':>6}")
     for r in rows:
-        per = r["per_subject"]
-        worst = min(per, key=lambda p: (p["hmm_bo_successes"], p["subject"]))
-
-        def before(p: dict[str, Any]) -> int:
-            return max(p["hmm_successes"], p.get("hmm_search_successes") or 0)
-
-        worse = [p["subject"] for p in per if p["hmm_bo_successes"] < before(p)]
+        worst, worse = r["worst"], r["worse_than_nominal"]
         st = r.get("search_time_s", {}).get("hmm_bo")
         times = "—" if not st else f"{st['median']:.1f} / {st['p90']:.1f} s"
         print(f"{r['scenario']:>14} {r['seed']:>5} {_rate(r, 'hmm'):>16} "
               f"{_rate(r, 'hmm_search'):>16} {_rate(r, 'hmm_bo'):>16} {times:>18} "
-              f"{worst['subject']:>10}: {worst['hmm_bo_successes']}/{r['reps']} vs "
-              f"{before(worst)}/{r['reps']:<3} {', '.join(worse) or 'none':>8} "
+              f"{worst['subject']:>10}: {worst['hmm_bo']}/{r['reps']} vs "
+              f"{worst['before']}/{r['reps']:<3} {', '.join(worse) or 'none':>8} "
               f"{r['wall_time_s']:>6.0f}s {r['wall_ratio_to_first']:>6.2f}")
     return 0
 

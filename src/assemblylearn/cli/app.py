@@ -316,7 +316,7 @@ def demos_record(
         if any(d.subtask == subtask and d.rate_hz != 1000.0 for d in old):
             fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
-    from assemblylearn.evaluation.rundir import ASSUMED_INFO, RunDir
+    from assemblylearn.evaluation.rundir import RunDir
     from assemblylearn.sim.scenario import load_scenario
 
     sc = load_scenario(scenario)
@@ -325,7 +325,7 @@ def demos_record(
     if run_dir is not None:  # refuse a run of another scenario before the person teaches
         kept = run_dir.read_info() if run_dir.info_path.exists() else {}
         run_dir.write_info({**info, **kept, "scenario": scenario, "search": sc.search.enabled},
-                           identity=("scenario", "search"), assumed=ASSUMED_INFO)
+                           identity=("scenario", "search"))
     out.parent.mkdir(parents=True, exist_ok=True)
     robot = FrankaBackend(robot_ip)
     for k in range(countdown, 0, -1):

@@ -23,7 +23,7 @@ from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.demos.teacher import TeacherConfig, demonstrate, sample_style
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.rundir import ASSUMED_INFO, run_of_demos_dir
+from assemblylearn.evaluation.rundir import run_of_demos_dir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.workers import die_with_parent
@@ -125,8 +125,7 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
     run_of_demos_dir(out).write_info({"scenario": scenario_ref, "seed": seed,
                                       "subjects": subjects, "per_subtask": per_subtask,
                                       "search": sc.search.enabled},
-                                     identity=("scenario", "seed", "per_subtask", "search"),
-                                     assumed=ASSUMED_INFO)
+                                     identity=("scenario", "seed", "per_subtask", "search"))
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []

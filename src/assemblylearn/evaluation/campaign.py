@@ -38,7 +38,7 @@ from assemblylearn.evaluation.results import (
     SubjectResult,
     SuccessCurve,
 )
-from assemblylearn.evaluation.rundir import ASSUMED_INFO, RunDir
+from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.sim.scenario import Scenario, load_scenario
 from assemblylearn.workers import die_with_parent
 
@@ -314,7 +314,7 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                    "budgets": list(cfg.budgets), "optimizer": cfg.optimizer,
                    "recommend": recommend, "search": sc.search.enabled},
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
-                            "recommend", "search"), assumed=ASSUMED_INFO)
+                            "recommend", "search"))
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):

@@ -14,6 +14,7 @@ and the last point the optimized one.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from assemblylearn.errors import OptimizationError
@@ -49,11 +50,26 @@ def checkpoints(budgets: tuple[int, int, int], per_stage: int = 3) -> list[int]:
     return sorted(set(points))
 
 
+@dataclass
+class Rankings:
+    """What ``anytime_parameters`` ranked already, for the next checkpoint of the same
+    stores: each stage prefix's pick (a GP fit under the ``model`` rule) and the
+    confirmation's candidates are computed once per curve, not once per checkpoint."""
+
+    picks: dict[tuple[str, int], TrialEntry | None] = field(default_factory=dict)
+    candidates: list[TrialEntry] | None = None
+
+
 def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot], k: int,
-                       rule: str) -> dict[str, SubtaskParameters]:
-    """The optimized parameters after the chain's first ``k`` trials (``{}``: nominal)."""
+                       rule: str, rankings: Rankings | None = None
+                       ) -> dict[str, SubtaskParameters]:
+    """The optimized parameters after the chain's first ``k`` trials (``{}``: nominal).
+
+    rankings: what earlier calls on the same stores and rule ranked (``success_curve``).
+    """
     if k <= 0:
         return {}
+    rankings = rankings if rankings is not None else Rankings()
     spent = 0
     picked: dict[str, dict[str, float]] = {}
     for stage in (*STAGES, CONFIRM):
@@ -64,9 +80,14 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         if n <= 0:
             break
         if stage == CONFIRM:
-            entry = _confirmed_after(opt, stores["push"], snap, n, rule)
+            if rankings.candidates is None:
+                rankings.candidates = _candidates(opt, stores["push"], snap, rule)
+            entry = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT)
+        elif (stage, n) in rankings.picks:
+            entry = rankings.picks[stage, n]
         else:
             entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
+            rankings.picks[stage, n] = entry
         if entry is None:  # pragma: no cover - n >= 1 finished trials
             raise OptimizationError(f"{snap.directory}: no finished trial")
         picked["push" if stage == CONFIRM else stage] = dict(entry.params)
@@ -83,10 +104,10 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     return params
 
 
-def _confirmed_after(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSnapshot,
-                     n: int, rule: str) -> TrialEntry | None:
-    """The push the confirmation returns after its first ``n`` re-runs, of the candidates
-    the optimization chose to re-run (``push_candidates``, the same ranking)."""
+def _candidates(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSnapshot,
+                rule: str) -> list[TrialEntry]:
+    """The pushes the optimization chose to re-run (``push_candidates``, the same ranking);
+    OptimizationError if the confirmation store re-ran others."""
     _, n_cand, _ = opt.cfg.push.confirm_plan()
     candidates = push_candidates(push.trials, push.header.space, rule, seed=push.header.seed,
                                  n=n_cand)
@@ -96,7 +117,7 @@ def _confirmed_after(opt: SubjectOptimization, push: StoreSnapshot, confirm: Sto
             raise OptimizationError(f"{confirm.directory}: a re-run of a push that is not one "
                                     f"of the push store's {n_cand} best successes: the two "
                                     "stores are not of one optimization")
-    return confirmed(candidates, confirm.trials[:n], label=REPEAT)
+    return candidates
 
 
 def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
@@ -124,8 +145,8 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
     """
     stores = load_stores(directory)
     total = sum(len(s.trials) for s in stores.values())
-    opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg,
-                              cell=trial_cell)
+    opt: SubjectOptimization | None = None  # built (its approach run) only if needed
+    rankings = Rankings()
     known = dict(known or {})
     trials, successes = [], []
     for k in points:
@@ -133,7 +154,10 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
         if k_eff in known:
             n_ok = known[k_eff]
         else:
-            params = anytime_parameters(opt, stores, k_eff, cfg.recommend)
+            if opt is None:
+                opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject,
+                                          cfg=cfg, cell=trial_cell)
+            params = anytime_parameters(opt, stores, k_eff, cfg.recommend, rankings)
             ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params,
                                                search=scenario.search), seed=seed,
                                subject=subject, reps=reps, cell=cell)

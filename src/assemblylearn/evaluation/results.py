@@ -125,12 +125,6 @@ class SubjectResult:
     hmm_search_failure_reasons: dict[str, int] = field(default_factory=dict)
     search_time_s: dict[str, list[float]] = field(default_factory=dict)
 
-    @property
-    def before_optimization(self) -> int:
-        """Successes of the skill the optimization started from: the better of HMM and
-        HMM+search (a method that makes either worse is a bug)."""
-        return max(self.hmm_successes, self.hmm_search_successes or 0)
-
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
@@ -162,6 +156,12 @@ class SubjectLine:
     trials: int
     skipped: dict[str, str]
     hmm_search_successes: int | None = None
+
+    @property
+    def before_optimization(self) -> int:
+        """Successes of the skill the optimization started from: the better of HMM and
+        HMM+search (a method that makes either worse is a bug)."""
+        return max(self.hmm_successes, self.hmm_search_successes or 0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -211,7 +211,7 @@ class CampaignSummary:
         """Subjects whose optimized skill succeeded less often than their nominal one (with
         a search: than the better of HMM and HMM+search)."""
         return [p.subject for p in self.per_subject
-                if p.hmm_bo_successes < max(p.hmm_successes, p.hmm_search_successes or 0)]
+                if p.hmm_bo_successes < p.before_optimization]
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

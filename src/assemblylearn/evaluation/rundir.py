@@ -16,6 +16,9 @@ from typing import Any
 from assemblylearn.errors import RecordError
 from assemblylearn.storage import temp_beside
 
+# run.json files written before the search by touch existed ran without it
+ASSUMED_INFO = {"search": False}
+
 
 @dataclass(frozen=True)
 class RunDir:
@@ -41,6 +44,8 @@ class RunDir:
         return self.root / "report"
 
     def read_info(self) -> dict[str, Any]:
+        """run.json, checked, with what a file written before a key existed meant by its
+        absence (``ASSUMED_INFO``)."""
         if not self.info_path.exists():
             raise RecordError(f"{self.info_path}: missing; a run directory is made by "
                               f"'assemblylearn demos synth --out {self.root}/demos'")
@@ -60,15 +65,14 @@ class RunDir:
         if not isinstance(info["scenario"], str):
             raise RecordError(f"{self.info_path}: field 'scenario' must be a scenario name or "
                               f"TOML path, got {info['scenario']!r}")
-        return info
+        return {**ASSUMED_INFO, **info}
 
-    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed"),
-                   *, assumed: dict[str, Any] | None = None) -> None:
+    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed")
+                   ) -> None:
         """Write run.json atomically; an existing one must agree on the ``identity`` keys
-        it holds (what the stored results depend on). ``assumed``: what a run.json written
-        before a key existed meant by its absence (``search``: False)."""
+        it holds (what the stored results depend on; absent keys read as ``ASSUMED_INFO``)."""
         if self.info_path.exists():
-            old = {**(assumed or {}), **self.read_info()}
+            old = self.read_info()
             clash = {k: (old.get(k), v) for k, v in info.items()
                      if k in identity and k in old and old.get(k) != v}
             if clash:
@@ -81,16 +85,12 @@ class RunDir:
         os.replace(tmp, self.info_path)
 
 
-# run.json files written before the search by touch existed ran without it
-ASSUMED_INFO = {"search": False}
-
-
 def run_scenario(rd: RunDir) -> Any:
     """The scenario the run in ``rd`` was made with; RecordError if its file now searches
     by touch and the run did not (or the reverse): its results would mix both."""
     from assemblylearn.sim.scenario import load_scenario
 
-    info = {**ASSUMED_INFO, **rd.read_info()}
+    info = rd.read_info()
     sc = load_scenario(info["scenario"])
     if bool(info["search"]) != sc.search.enabled:
         raise RecordError(

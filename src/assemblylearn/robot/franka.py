@@ -268,8 +268,7 @@ class FrankaBackend:
                                      else gain_matrix(stiff, damp))
         kn = float(self.cfg.posture_stiffness_nm_per_rad)
         dn = float(self.cfg.posture_damping_nms_per_rad)
-        stop_at = (plan.stop.as_array(sp.dt_s) if plan.stop is not None
-                   else np.array([math.inf, -math.inf, float(n)]))
+        stop_at = plan.stop_array()
         sp_pos, sp_vel, sp_acc = (np.ascontiguousarray(a, dtype=float)
                                   for a in (sp.pos, sp.vel, sp.acc))
         sp_qinv = np.ascontiguousarray(rotations.quat_conjugate(sp.quat))

@@ -385,8 +385,7 @@ class Simulator:
                        self._arm.tau_max_nm, self._arm.dq_max_rad_s, sat_run, sat_limit, self._max_jump)
         warn0 = self._warn_at_start = [w.number for w in d.warning]
         check = mon.check_interval_steps
-        stop = (plan.stop.as_array(self.dt_s) if plan.stop is not None
-                else np.array([math.inf, -math.inf, float(n)]))
+        stop = plan.stop_array()
         failure: Failure | None = None
         stopped: int | None = None
         k = 0

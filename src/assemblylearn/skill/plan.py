@@ -88,3 +88,10 @@ class SubtaskPlan:
     @property
     def duration_s(self) -> float:
         return self.setpoint.duration_s
+
+    def stop_array(self) -> NDArray[np.float64]:
+        """The stop condition in the form the 1 kHz loops read (``StopCondition.as_array``);
+        without one, a condition that never holds."""
+        if self.stop is not None:
+            return self.stop.as_array(self.setpoint.dt_s)
+        return np.array([math.inf, -math.inf, float(self.setpoint.n_samples)])
