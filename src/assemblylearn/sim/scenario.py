@@ -169,7 +169,9 @@ def _raw_scenario(name_or_path: str | Path, seen: tuple[str, ...] = ()) -> tuple
         return data, source
     if not isinstance(base, str) or not base:
         raise ConfigError(f"{source}: 'base' must be a scenario name or a path, got {base!r}")
-    key = str(Path(here or ".", base)) if _scenario_path(Path(here or ".", base)) else base
+    # a file's base may be a file beside it; a packaged scenario's base is a packaged name
+    key = (str(Path(here, base)) if here is not None and _scenario_path(Path(here, base))
+           else base)
     if key in seen:
         raise ConfigError(f"{source}: 'base' {base!r} leads back to itself")
     parent, _ = _raw_scenario(key, (*seen, key))
