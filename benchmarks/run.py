@@ -51,6 +51,12 @@ def main() -> int:
         target = TARGETS.get(key)
         row = "".join(f"{res[law].get(key, float('nan')):12.3g}" for law in laws)
         print(f"{key:28s}{row}{'' if target is None else f'{target:>10.0f}'}")
+    own = res["tooth_model"]
+    for other, speedup in res["teeth_speedup"].items():
+        print(f"teeth: {own} {res['teeth'][own]['rtf_contact']:.3g}× vs {other} "
+              f"{res['teeth'][other]['rtf_contact']:.3g}× in contact (push "
+              f"{res['teeth'][own]['rtf_push']:.3g}× vs {res['teeth'][other]['rtf_push']:.3g}×),"
+              f" {own} {speedup:.2f}× faster (paired runs, shaped law)")
     print()
     print("bench demos (simulated teacher, 4 subjects × 3 subtasks × 5, 2 workers)")
     print(f"  {demos['demonstrations_per_minute']:.0f} demonstrations/min; the paper's set "

@@ -9,13 +9,14 @@ import mujoco
 import numpy as np
 import pytest
 
+from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.sim.scripted import run_scripted_trial
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.plan import SubtaskPlan
 from assemblylearn.skill.record import FailureKind
-from assemblylearn.skill.trajectory import hold
+from assemblylearn.skill.trajectory import hold, min_jerk
 
 STEP_M = 0.01
 OVERSHOOT_TOL = 0.005  # of the step
@@ -263,3 +264,36 @@ def test_controller_model_matches_mujoco_forward(paper) -> None:
     jbinv = np.zeros((6, 7))
     mujoco.mj_solveM(mc, dc, jbinv, jac)
     assert np.allclose(jbinv, np.linalg.solve(m_full, jac.T).T, atol=1e-10)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tooth_model", ["pin", "prism"])
+def test_meshed_gears_turn_together_without_jamming(paper, tooth_model: str) -> None:
+    """Turned by one and a half pitches and back, a meshed gear drives the installed one."""
+    sc = dataclasses.replace(paper, scene=dataclasses.replace(
+        paper.scene, gear=dataclasses.replace(paper.scene.gear, tooth_model=tooth_model)))
+    sim = Simulator(sc.sim_config(), sc.sample_layout(0))
+    summary, _ = run_scripted_trial(sim, sc.trial)
+    assert summary["seated"] and summary["meshed"], summary["reason"]
+    hinge = sim.model.joint("installed_hinge").qposadr[0]
+    bearing = sim.model.joint("bearing").qposadr[0]
+    q_hinge0, q_bearing0 = sim.data.qpos[hinge], sim.data.qpos[bearing]
+    p, q = sim.tcp_pose()
+    turn = 1.5 * sc.scene.gear.pitch_angle_rad
+    turned = quat_multiply(quat_from_rotvec(np.array([0.0, 0.0, turn])), q)
+    for q0, q1 in ((q, turned), (turned, q)):
+        plan = SubtaskPlan(subtask="push", goal="reach", stiffness=sc.control.stiffness(),
+                           setpoint=min_jerk(pos0=p, quat0=q0, pos1=p, quat1=q1,
+                                             duration_s=2.0, dt_s=sim.dt_s, hold_s=0.5))
+        rec = sim.run_subtask(plan)
+        assert rec.succeeded, rec.reason  # no reflex, no instability
+        if q1 is turned:
+            shaft = sim.data.qpos[bearing] - q_bearing0
+            driven = sim.data.qpos[hinge] - q_hinge0
+            # the shaft turns with the gear (less the hand's compliance), the installed
+            # gear the other way by as much (equal gears), less the backlash
+            assert shaft > 0.8 * turn, (shaft, turn)
+            assert driven == pytest.approx(-shaft, abs=math.radians(1.5)), (driven, shaft)
+    assert rec.truth is not None
+    assert rec.truth.final["seated"] and rec.truth.final["meshed"]  # back in mesh
+    assert all(w.number == 0 for w in sim.data.warning)

@@ -9,6 +9,7 @@ what the controller costs per step.
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -19,6 +20,7 @@ import numpy as np
 from assemblylearn.robot.panda import N_JOINTS
 from assemblylearn.sim import fastloop
 from assemblylearn.sim.scenario import Scenario
+from assemblylearn.sim.scene import TOOTH_MODELS
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
 
@@ -85,28 +87,55 @@ def _one_run(scenario: Scenario, layout_seed: int, law: str) -> dict[str, float]
     return out
 
 
+def _with_teeth(scenario: Scenario, tooth_model: str) -> Scenario:
+    gear = dataclasses.replace(scenario.scene.gear, tooth_model=tooth_model)
+    return dataclasses.replace(scenario, scene=dataclasses.replace(scenario.scene, gear=gear))
+
+
+def _medians(runs: list[dict[str, float]]) -> dict[str, float]:
+    keys = sorted(set().union(*runs))
+    return {k: statistics.median(run[k] for run in runs if k in run) for k in keys}
+
+
 def run_sim_benchmark(scenario: Scenario, *, layout_seed: int = 0, repeats: int = 3,
                       laws: tuple[str, ...] = ("shaped", "franka"),
+                      tooth_models: tuple[str, ...] = TOOTH_MODELS,
                       progress: Callable[[str], None] | None = None) -> dict[str, Any]:
-    """Medians over ``repeats`` runs of the scripted assembly, per law.
+    """Medians over ``repeats`` runs of the scripted assembly, per law and tooth model.
 
     Keys per law: ``rtf_free`` (approach, free motion), ``rtf_contact`` (insertion and
     push, in contact), ``rtf_insert``, ``rtf_push``, ``rtf_floor_contact`` (the same
     steps' physics alone, timed inside the run), ``rtf_gravity_only_contact`` (the
     contact phase's scene stepped with gravity compensation only), per-step costs
     [µs] and ``controller_over_physics`` (controller ÷ physics per step in contact).
-    The top level repeats the ``shaped`` law's numbers.
+    The laws run the scenario's own teeth; ``teeth`` holds the first law's figures
+    with each of ``tooth_models``, and ``teeth_speedup`` the scenario's contact real-time
+    factor over each other model's, from runs interleaved with the laws' (same machine,
+    same minutes, paired run by run). The top level repeats the first law's numbers.
     """
-    results: dict[str, Any] = {"layout_seed": layout_seed, "repeats": repeats}
-    for law in laws:
-        runs = []
-        for r in range(repeats):
+    results: dict[str, Any] = {"layout_seed": layout_seed, "repeats": repeats,
+                               "tooth_model": scenario.scene.gear.tooth_model}
+    others = [t for t in tooth_models if t != scenario.scene.gear.tooth_model]
+    runs: dict[str, list[dict[str, float]]] = {law: [] for law in laws}
+    teeth_runs: dict[str, list[dict[str, float]]] = {t: [] for t in others}
+    for r in range(repeats):
+        for law in laws:
             if progress:
                 progress(f"{law} {r + 1}/{repeats}")
-            runs.append(_one_run(scenario, layout_seed, law))
-        keys = sorted(set().union(*runs))
-        results[law] = {k: statistics.median(run[k] for run in runs if k in run) for k in keys}
+            runs[law].append(_one_run(scenario, layout_seed, law))
+        for t in others:
+            if progress:
+                progress(f"{laws[0]}, {t} teeth {r + 1}/{repeats}")
+            teeth_runs[t].append(_one_run(_with_teeth(scenario, t), layout_seed, laws[0]))
+    for law in laws:
+        results[law] = _medians(runs[law])
     main = results[laws[0]]
+    results["teeth"] = {scenario.scene.gear.tooth_model: main}
+    results["teeth"].update({t: _medians(teeth_runs[t]) for t in others})
+    results["teeth_speedup"] = {
+        t: statistics.median(own["rtf_contact"] / other["rtf_contact"]
+                             for own, other in zip(runs[laws[0]], teeth_runs[t], strict=True))
+        for t in others}
     for k in ("rtf_free", "rtf_contact", "rtf_floor_contact", "controller_over_physics",
               "rtf_gravity_only_contact"):
         results[k] = main[k]

@@ -176,7 +176,8 @@ def bench_sim(
     repeats: Annotated[int, typer.Option(min=1, help="Runs per law; medians reported.")] = 3,
     as_json: JsonOpt = False,
 ) -> None:
-    """Real-time factors: free motion, contact, and the physics floor, per law."""
+    """Real-time factors: free motion, contact, and the physics floor, per law and per
+    tooth model."""
     from assemblylearn.bench.sim import run_sim_benchmark
     from assemblylearn.sim.scenario import load_scenario
 
@@ -195,6 +196,19 @@ def bench_sim(
     for key in sorted(res[laws[0]]):
         table.add_row(key, *(f"{res[law].get(key, float('nan')):.3g}" for law in laws))
     out_console.print(table)
+    own = res["tooth_model"]
+    teeth = Table(title=f"teeth ({laws[0]} law, runs interleaved with the above)")
+    teeth.add_column("tooth model")
+    for key in ("rtf_contact", "rtf_insert", "rtf_push", "physics_us_contact"):
+        teeth.add_column(key, justify="right")
+    teeth.add_column(f"{own} faster by", justify="right")
+    for model, figs in res["teeth"].items():
+        speedup = res["teeth_speedup"].get(model)
+        teeth.add_row(model + (" (scenario's)" if model == own else ""),
+                      *(f"{figs[k]:.3g}" for k in ("rtf_contact", "rtf_insert", "rtf_push",
+                                                   "physics_us_contact")),
+                      "" if speedup is None else f"{speedup:.2f}×")
+    out_console.print(teeth)
 
 
 SubjectOpt = Annotated[str, typer.Option(help="Subject ID the demonstration belongs to.")]

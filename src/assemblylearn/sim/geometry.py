@@ -79,6 +79,25 @@ def square_frustum(*, half_bottom_m: float, half_top_m: float, z_bottom_m: float
     return np.asarray(pts, dtype=float)
 
 
+def web_quarter(*, inner_half_m: float, radius_m: float, n_arc: int, z_bottom_m: float,
+                z_top_m: float) -> FloatArray:
+    """A quarter of a round web around a square hub, on the +x side, as its hull's corners.
+
+    The solid {x >= inner_half, |y| <= x, x² + y² <= radius²}, z_bottom to z_top: the web
+    between the hub's outer square side (half width ``inner_half_m``) and a circle of
+    ``radius_m``, cut along the square's diagonals. It is convex (half-spaces and a
+    disc), so four of them, turned by 90°, make the web exactly, but for the arc drawn as
+    ``n_arc`` chords through points on the circle. Shape (2 (n_arc + 3), 3) [m].
+    """
+    outline = [(inner_half_m, -inner_half_m)]
+    for k in range(n_arc + 1):
+        a = -math.pi / 4 + k * (math.pi / 2) / n_arc
+        outline.append((radius_m * math.cos(a), radius_m * math.sin(a)))
+    outline.append((inner_half_m, inner_half_m))
+    pts = [(x, y, z) for z in (z_bottom_m, z_top_m) for x, y in outline]
+    return np.asarray(pts, dtype=float)
+
+
 def rotate_z(vertices: FloatArray, angle_rad: float) -> FloatArray:
     """Vertices, shape (n, 3), turned by ``angle_rad`` about z."""
     c, s = math.cos(angle_rad), math.sin(angle_rad)

@@ -10,12 +10,22 @@ The gear to assemble is a child body of the hand whose origin is the TCP: its bo
 face centre, with z pointing up out of the gear when the tool points down.
 
 Solids. Every part is a solid: the gear to assemble is its hub (the square hole's
-walls, their entry chamfers and the hub's bottom), a web of sector boxes from the hub
-to the rim, and 30 teeth whose flanks run on below the root circle, so that together
-they are the rim; the installed gear is the same teeth around a solid web. The shaft is
-a box body under a tip that is one exact square frustum (its 45° chamfers), on a square
-shoulder; the housing is a box. Everything but the teeth and the tip is a box, so most
+walls, their entry chamfers and the hub's bottom), a round web from the hub to the root
+circle (four convex quarters) and 30 pin teeth that reach the tip circle; the installed
+gear is the same pins around a solid round web (one cylinder). The shaft is a box body
+under a tip that is one exact square frustum (its 45° chamfers), on a square shoulder;
+the housing is a box. The hub, the shaft and the shoulder are boxes, so a seated gear's
 contacts are MuJoCo's analytic box-box ones.
+
+Teeth (``GearConfig.tooth_model``). ``pin`` (the default): each tooth a round pin along
+the axis, as wide as the tooth on the pitch circle; the gear to assemble's pins are
+cylinders (flat end lands, which rest on an edge as a tooth's do), the installed gear's
+capsules (round tops that lead a pin into the gap, as its chamfered tooth ends would).
+``prism``: each tooth a tapered, end-chamfered convex mesh whose flanks run on below the
+root circle, so that together they are the rim, around webs of sector boxes. Both mesh,
+turn together without jamming and stop a gear on the shaft's top alike (tests); the
+pins' contacts are analytic or primitive (no mesh hulls) and cost the push ~20 % less
+physics per step (``assemblylearn bench sim`` measures both side by side).
 
 Collisions (contype / conaffinity): every geom of the gear in the hand (contype
 ``GEAR_BIT``) collides with every geom of the gearbox (conaffinity ``GEAR_BIT``): the
@@ -54,6 +64,15 @@ from assemblylearn.sim.layout import Layout
 # they come to rest, and creep 0.15°/s (installed gear) and 0.03°/s (shaft) under half
 # their friction torque.
 SCENE_DRY_FRICTION = 'solreffriction="0.002 1" solimpfriction="0.9 0.95 0.001"'
+
+# The teeth's collision shapes (see the module docstring). MuJoCo instructions per step
+# of the scripted push (callgrind, layout 0, each model's own closed-loop run): prism
+# meshes 413 k; cylinder pins 337 k, capsule pins 326 k, cylinder pins on capsule pins
+# (the default) 332 k, box teeth on capsule pins 363 k. Capsules on both gears are the
+# cheapest but roll off the shaft top's edge where a tooth's flat end would rest.
+TOOTH_MODELS = ("pin", "prism")
+# pin teeth: the chords per quarter of the round web's outline (its flats 0.14 mm inside)
+WEB_ARC_SEGMENTS = 8
 
 GEAR_BIT = 2
 ENTRY_BIT = 4  # the hole's entry chamfers: they meet the shaft's tip and nothing else
@@ -109,8 +128,14 @@ class GearConfig:
     # the hub and the rim stand out of the web's bottom face by this much, as on most
     # cast or machined gears: a seated gear rests on its hub alone
     hub_projection_m: float = 0.0005
-    # boxes around the hub (a multiple of 4, so that they and the hub's square leave no
-    # gap, see _web_geoms); with 8 the web's corners stay 0.2 mm inside the root circle
+    # "pin": each tooth a capsule along the axis on the pitch circle, as wide as the tooth
+    # there, its round ends the end chamfers (analytic capsule-capsule contacts, see
+    # TOOTH_MODELS); "prism": each tooth the tapered, end-chamfered convex mesh of
+    # geometry.tooth_prism, whose flanks form the rim
+    tooth_model: str = "pin"
+    # prism teeth: boxes around the hub (a multiple of 4, so that they and the hub's square
+    # leave no gap, see _web_geoms); with 8 the web's corners stay 0.2 mm inside the root
+    # circle. Pin teeth: the web is round (see _web_geoms) and this is not used.
     web_sectors: int = 8
     mass_kg: float = 0.33  # a steel gear of this size (7850 kg/m³ × its volume)
 
@@ -138,6 +163,11 @@ class GearConfig:
                 f"got {self.hub_projection_m}")
         require(8 <= self.web_sectors <= 64 and self.web_sectors % 4 == 0,
                 f"gear.web_sectors must be a multiple of 4 in [8, 64], got {self.web_sectors}")
+        require(self.tooth_model in TOOTH_MODELS,
+                f"gear.tooth_model must be one of {', '.join(TOOTH_MODELS)}, "
+                f"got {self.tooth_model!r}")
+        if self.tooth_model == "pin":
+            return
         # the rim is solid only where neighbouring teeth overlap
         r = self.rim_inner_radius_m
         width = (math.pi * self.module_m / 2 - self.backlash_m
@@ -163,12 +193,33 @@ class GearConfig:
         return 2 * math.pi / self.n_teeth
 
     @property
+    def pin_radius_m(self) -> float:
+        """A pin tooth's radius: half the tooth's width on the pitch circle."""
+        return (math.pi * self.module_m / 2 - self.backlash_m) / 2
+
+    @property
+    def pin_centre_radius_m(self) -> float:
+        """Pin teeth: where the pins' axes stand, so that they reach the tip circle."""
+        return self.tip_radius_m - self.pin_radius_m
+
+    @property
+    def web_radius_m(self) -> float:
+        """Pin teeth: the round web reaches the root circle, which lies a bottom clearance
+        (0.25 module) inside the other gear's tip circle in a mesh."""
+        return self.root_radius_m
+
+    @property
     def rim_inner_radius_m(self) -> float:
+        """Where the rim's solid part begins (prism teeth: under the root, where the
+        flanks overlap; pin teeth: the web is solid out to the flats of its polygon)."""
+        if self.tooth_model == "pin":
+            return self.web_radius_m * math.cos(math.pi / 4 / WEB_ARC_SEGMENTS)
         return self.root_radius_m - self.rim_depth_m
 
     @property
     def web_apothem_m(self) -> float:
-        """The web polygon's inner radius: 0.25 mm into the rim, so web and rim overlap."""
+        """Prism teeth: the web polygon's inner radius, 0.25 mm into the rim, so web and
+        rim overlap."""
         return self.rim_inner_radius_m + 0.00025
 
 
@@ -243,7 +294,7 @@ class GearboxConfig:
                 f"gear hub (hole + walls, {hub_outer:.4f} m corner radius) must fit inside "
                 f"the rim's inner radius {g.rim_inner_radius_m:.4f} m")
         corner = g.web_apothem_m / math.cos(math.pi / g.web_sectors)
-        require(corner < g.root_radius_m,
+        require(g.tooth_model == "pin" or corner < g.root_radius_m,
                 f"gear.web_sectors = {g.web_sectors} is too few: the web's corners "
                 f"({corner * 1000:.2f} mm) would stand out of the rim ({g.root_radius_m * 1000:.2f} mm)")
         require(s.shoulder_half_width_m > self.hole_half_m + g.hole_chamfer_m,
@@ -277,7 +328,7 @@ def _f(values: object) -> str:
 
 
 def _teeth_ring(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list[str], str]:
-    """The teeth as meshes (assets) and the geoms of the ring (XML).
+    """The teeth (mesh assets for prisms, none for pins) and the geoms of the ring (XML).
 
     The ring goes into a welded body of its own (the installed gear's web too): MuJoCo's
     midphase walks each pair of bodies' trees of geom boxes, and with the ring apart from
@@ -285,7 +336,19 @@ def _teeth_ring(cfg: GearboxConfig, prefix: str, leading_end: str) -> tuple[list
     push: 63 instead of 88 thousand instructions per step in the walk, 3 % in all).
     """
     g = cfg.gear
-    assets, geoms = [], []
+    assets: list[str] = []
+    geoms: list[str] = []
+    if g.tooth_model == "pin":
+        rho, h, r_c = g.pin_radius_m, g.thickness_m, g.pin_centre_radius_m
+        # the gear to assemble: cylinders, whose flat ends (the teeth's end lands) rest on
+        # an edge as a real tooth's do; the installed gear: capsules, whose round tops
+        # lead the new gear's pins into the gaps as its teeth's chamfered ends would
+        kind, half = ("capsule", h / 2 - rho) if leading_end == "top" else ("cylinder", h / 2)
+        for k in range(g.n_teeth):
+            x, y = _about_z(k * g.pitch_angle_rad, r_c, 0.0)
+            geoms.append(f'<geom name="{prefix}tooth{k}" class="{prefix}teeth" type="{kind}" '
+                         f'size="{rho:.9g} {half:.9g}" pos="{x:.9g} {y:.9g} {h / 2:.9g}"/>')
+        return assets, "".join(geoms)
     base = geometry.tooth_prism(
         module_m=g.module_m, n_teeth=g.n_teeth, thickness_m=g.thickness_m,
         backlash_m=g.backlash_m, pressure_angle_rad=math.radians(g.pressure_angle_deg),
@@ -358,9 +421,39 @@ def _hole_geoms(cfg: GearboxConfig) -> list[str]:
     return out
 
 
+def _web(cfg: GearboxConfig, *, name: str, cls: str, inner_m: float, z0_m: float,
+         z1_m: float) -> tuple[list[str], list[str]]:
+    """The web between ``inner_m`` (0: a solid disc) and the rim: (mesh assets, geoms).
+
+    Pin teeth: the web is round. A solid disc is one cylinder; around the hub's square
+    (half width ``inner_m``) it is four convex quarters (``geometry.web_quarter``), whose
+    round edge is ``WEB_ARC_SEGMENTS`` chords. Both reach ``web_radius_m``. Four or one
+    pieces instead of a ring of sector boxes: MuJoCo's midphase walks every pair of
+    bodies' trees of geoms each step, and the web's pieces are in them whether anything
+    touches the web or not. Prism teeth: the boxes of ``_web_geoms``.
+    """
+    g = cfg.gear
+    if g.tooth_model != "pin":
+        return [], _web_geoms(cfg, name=name, cls=cls, inner_m=inner_m, z0_m=z0_m, z1_m=z1_m)
+    r, hz, zc = g.web_radius_m, (z1_m - z0_m) / 2, (z0_m + z1_m) / 2
+    if inner_m <= 0:
+        return [], [f'<geom name="{name}" class="{cls}" type="cylinder" '
+                    f'size="{r:.9g} {hz:.9g}" pos="0 0 {zc:.9g}"/>']
+    base = geometry.web_quarter(inner_half_m=inner_m, radius_m=r, n_arc=WEB_ARC_SEGMENTS,
+                                z_bottom_m=z0_m, z_top_m=z1_m)
+    assets: list[str] = []
+    geoms: list[str] = []
+    for k, (_, ang) in enumerate(_SIDES):
+        verts = geometry.rotate_z(base, ang)
+        assets.append(f'<mesh name="{name}{k}" vertex="{geometry.mesh_vertex_attr(verts)}"/>')
+        geoms.append(f'<geom name="{name}{k}" class="{cls}" type="mesh" mesh="{name}{k}"/>')
+    return assets, geoms
+
+
 def _web_geoms(cfg: GearboxConfig, *, name: str, cls: str, inner_m: float, z0_m: float,
                z1_m: float) -> list[str]:
-    """The web between ``inner_m`` (0: a solid disc) and the rim, as boxes around the axis.
+    """Prism teeth: the web between ``inner_m`` (0: a solid disc) and the rim, as boxes
+    around the axis.
 
     ``web_sectors`` boxes, sector k along 2πk/n, reach from ``inner_m`` to the polygon of
     apothem ``web_apothem_m`` (inside the rim, see GearConfig), ``z0_m`` to ``z1_m`` high.
@@ -416,9 +509,11 @@ def gear_tool_xml(cfg: GearboxConfig, *, mass_kg: float, tcp_offset_m: float,
     geoms: list[str] = []
     if collide:
         geoms += _hole_geoms(cfg)
-        geoms += _web_geoms(cfg, name="gear_web", cls="web",
-                            inner_m=cfg.hole_half_m + g.hub_wall_m,
-                            z0_m=g.hub_projection_m, z1_m=h)
+        web_assets, web = _web(cfg, name="gear_web", cls="web",
+                               inner_m=cfg.hole_half_m + g.hub_wall_m,
+                               z0_m=g.hub_projection_m, z1_m=h)
+        assets += web_assets
+        geoms += web
         tooth_assets, teeth = _teeth_ring(cfg, "gear_", "bottom")
         assets += tooth_assets
         geoms.append(f'<body name="gear_teeth">{teeth}</body>')
@@ -489,8 +584,8 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
     gear_assets, gear_body = gear_tool_xml(cfg, mass_kg=mass, tcp_offset_m=panda.tcp_offset_m)
     arm = panda_mjcf_body(panda, tool_xml=gear_body)
     fixed_assets, fixed_teeth = _teeth_ring(cfg, "fixed_", "top")
-    fixed_web = _web_geoms(cfg, name="fixed_web", cls="fixed_web", inner_m=0.0, z0_m=0.0,
-                           z1_m=g.thickness_m)
+    fixed_web_assets, fixed_web = _web(cfg, name="fixed_web", cls="fixed_web", inner_m=0.0,
+                                       z0_m=0.0, z1_m=g.thickness_m)
     tip_asset, tip_geom = _shaft_tip(cfg)
     seat = cfg.seat_z_m
     body_len = s.length_m - s.tip_chamfer_m
@@ -512,6 +607,7 @@ def scene_xml(cfg: GearboxConfig, layout: Layout, panda: PandaConfig, *,
 <material name="grid" texture="grid" texrepeat="8 8"/>
 {gear_assets}
 {"".join(fixed_assets)}
+{"".join(fixed_web_assets)}
 {tip_asset}
 </asset>
 <worldbody>
