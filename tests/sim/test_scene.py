@@ -129,3 +129,29 @@ def test_layout_sampling_spans_the_papers_box(paper) -> None:
     phases = np.array([la.tooth_phase_rad for la in lays])
     assert np.all(np.abs(phases) <= paper.scene.gear.pitch_angle_rad / 2)
     assert math.isclose(np.std(dx), 0.06 / math.sqrt(12), rel_tol=0.15)  # uniform
+
+
+def test_unknown_tooth_model_names_the_field_and_the_choices(tmp_path: Path) -> None:
+    p = _write(tmp_path, 'tooth_model = "pin"', 'tooth_model = "involute"')
+    with pytest.raises(ConfigError, match=r"tooth_model must be one of pin, prism, got 'involute'"):
+        load_scenario(p)
+
+
+@pytest.mark.parametrize("tooth_model", ["pin", "prism"])
+def test_both_tooth_models_seat_and_mesh_a_centred_gear(paper, tooth_model: str) -> None:
+    import dataclasses
+
+    from assemblylearn.sim.scripted import run_scripted_trial
+
+    sc = dataclasses.replace(paper, scene=dataclasses.replace(
+        paper.scene, gear=dataclasses.replace(paper.scene.gear, tooth_model=tooth_model)))
+    sim = Simulator(sc.sim_config(), sc.sample_layout(1))
+    names = {sim.model.geom(i).name.rstrip("0123456789"): int(sim.model.geom_type[i])
+             for i in range(sim.model.ngeom)}
+    if tooth_model == "pin":
+        assert names["gear_tooth"] == mujoco.mjtGeom.mjGEOM_CYLINDER
+        assert names["fixed_tooth"] == mujoco.mjtGeom.mjGEOM_CAPSULE
+    else:
+        assert names["gear_tooth"] == names["fixed_tooth"] == mujoco.mjtGeom.mjGEOM_MESH
+    summary, _ = run_scripted_trial(sim, sc.trial)
+    assert summary["seated"] and summary["meshed"], summary["reason"]
