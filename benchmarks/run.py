@@ -56,7 +56,7 @@ def main() -> int:
         print(f"teeth: {own} {res['teeth'][own]['rtf_contact']:.3g}× vs {other} "
               f"{res['teeth'][other]['rtf_contact']:.3g}× in contact (push "
               f"{res['teeth'][own]['rtf_push']:.3g}× vs {res['teeth'][other]['rtf_push']:.3g}×),"
-              f" {own} {speedup:.2f}× faster (paired runs, shaped law)")
+              f" {other} ÷ {own} = {speedup:.2f} (paired runs, shaped law)")
     print()
     print("bench demos (simulated teacher, 4 subjects × 3 subtasks × 5, 2 workers)")
     print(f"  {demos['demonstrations_per_minute']:.0f} demonstrations/min; the paper's set "

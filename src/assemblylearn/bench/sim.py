@@ -109,9 +109,9 @@ def run_sim_benchmark(scenario: Scenario, *, layout_seed: int = 0, repeats: int 
     contact phase's scene stepped with gravity compensation only), per-step costs
     [µs] and ``controller_over_physics`` (controller ÷ physics per step in contact).
     The laws run the scenario's own teeth; ``teeth`` holds the first law's figures
-    with each of ``tooth_models``, and ``teeth_speedup`` the scenario's contact real-time
-    factor over each other model's, from runs interleaved with the laws' (same machine,
-    same minutes, paired run by run). The top level repeats the first law's numbers.
+    with each of ``tooth_models``, and ``teeth_speedup`` each other model's contact
+    real-time factor over the scenario's, from runs interleaved with the laws' (same
+    machine, same minutes, paired run by run). The top level repeats the first law's numbers.
     """
     results: dict[str, Any] = {"layout_seed": layout_seed, "repeats": repeats,
                                "tooth_model": scenario.scene.gear.tooth_model}
@@ -133,7 +133,7 @@ def run_sim_benchmark(scenario: Scenario, *, layout_seed: int = 0, repeats: int 
     results["teeth"] = {scenario.scene.gear.tooth_model: main}
     results["teeth"].update({t: _medians(teeth_runs[t]) for t in others})
     results["teeth_speedup"] = {
-        t: statistics.median(own["rtf_contact"] / other["rtf_contact"]
+        t: statistics.median(other["rtf_contact"] / own["rtf_contact"]
                              for own, other in zip(runs[laws[0]], teeth_runs[t], strict=True))
         for t in others}
     for k in ("rtf_free", "rtf_contact", "rtf_floor_contact", "controller_over_physics",

@@ -201,7 +201,7 @@ def bench_sim(
     teeth.add_column("tooth model")
     for key in ("rtf_contact", "rtf_insert", "rtf_push", "physics_us_contact"):
         teeth.add_column(key, justify="right")
-    teeth.add_column(f"{own} faster by", justify="right")
+    teeth.add_column(f"over {own} (paired)", justify="right")
     for model, figs in res["teeth"].items():
         speedup = res["teeth_speedup"].get(model)
         teeth.add_row(model + (" (scenario's)" if model == own else ""),

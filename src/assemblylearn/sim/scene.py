@@ -17,15 +17,18 @@ under a tip that is one exact square frustum (its 45° chamfers), on a square sh
 the housing is a box. The hub, the shaft and the shoulder are boxes, so a seated gear's
 contacts are MuJoCo's analytic box-box ones.
 
-Teeth (``GearConfig.tooth_model``). ``pin`` (the default): each tooth a round pin along
-the axis, as wide as the tooth on the pitch circle; the gear to assemble's pins are
-cylinders (flat end lands, which rest on an edge as a tooth's do), the installed gear's
-capsules (round tops that lead a pin into the gap, as its chamfered tooth ends would).
-``prism``: each tooth a tapered, end-chamfered convex mesh whose flanks run on below the
-root circle, so that together they are the rim, around webs of sector boxes. Both mesh,
-turn together without jamming and stop a gear on the shaft's top alike (tests); the
-pins' contacts are analytic or primitive (no mesh hulls) and cost the push ~20 % less
-physics per step (``assemblylearn bench sim`` measures both side by side).
+Teeth (``GearConfig.tooth_model``). ``prism`` (the default): each tooth a tapered,
+end-chamfered convex mesh whose flanks run on below the root circle, so that together they
+are the rim, around webs of sector boxes. ``pin``: each tooth a round pin along the axis,
+as wide as the tooth on the pitch circle and reaching the tip circle (cylinders on the gear
+to assemble: flat end lands, which rest on an edge as a tooth's do; capsules on the
+installed gear: round tops that lead a pin into the gap, as chamfered tooth ends would),
+around round webs out to the root circle. Both mesh, turn together without jamming and
+stop a gear on the shaft's top alike (tests), and the pins cost the push ~20 % fewer
+instructions per step (``assemblylearn bench sim`` measures both side by side). But the
+pins do not reach the web: between the root circle and the pins' inner edge (1.8 mm) the
+pin rim is empty all round, so a shaft face can pass up to 1.8 mm inside the tip circle
+where a real gear's teeth would stop it on the shaft's top; pins are not the default.
 
 Collisions (contype / conaffinity): every geom of the gear in the hand (contype
 ``GEAR_BIT``) collides with every geom of the gearbox (conaffinity ``GEAR_BIT``): the
@@ -70,7 +73,7 @@ SCENE_DRY_FRICTION = 'solreffriction="0.002 1" solimpfriction="0.9 0.95 0.001"'
 # meshes 413 k; cylinder pins 337 k, capsule pins 326 k, cylinder pins on capsule pins
 # (the default) 332 k, box teeth on capsule pins 363 k. Capsules on both gears are the
 # cheapest but roll off the shaft top's edge where a tooth's flat end would rest.
-TOOTH_MODELS = ("pin", "prism")
+TOOTH_MODELS = ("prism", "pin")
 # pin teeth: the chords per quarter of the round web's outline (its flats 0.14 mm inside)
 WEB_ARC_SEGMENTS = 8
 
@@ -128,11 +131,10 @@ class GearConfig:
     # the hub and the rim stand out of the web's bottom face by this much, as on most
     # cast or machined gears: a seated gear rests on its hub alone
     hub_projection_m: float = 0.0005
-    # "pin": each tooth a capsule along the axis on the pitch circle, as wide as the tooth
-    # there, its round ends the end chamfers (analytic capsule-capsule contacts, see
-    # TOOTH_MODELS); "prism": each tooth the tapered, end-chamfered convex mesh of
-    # geometry.tooth_prism, whose flanks form the rim
-    tooth_model: str = "pin"
+    # "prism": each tooth the tapered, end-chamfered convex mesh of geometry.tooth_prism,
+    # whose flanks form the rim; "pin": round pins, cheaper contacts but a rim with a void
+    # behind the pins (see TOOTH_MODELS)
+    tooth_model: str = "prism"
     # prism teeth: boxes around the hub (a multiple of 4, so that they and the hub's square
     # leave no gap, see _web_geoms); with 8 the web's corners stay 0.2 mm inside the root
     # circle. Pin teeth: the web is round (see _web_geoms) and this is not used.
