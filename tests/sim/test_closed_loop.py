@@ -270,8 +270,7 @@ def test_controller_model_matches_mujoco_forward(paper) -> None:
 @pytest.mark.parametrize("tooth_model", ["pin", "prism"])
 def test_meshed_gears_turn_together_without_jamming(paper, tooth_model: str) -> None:
     """Turned by one and a half pitches and back, a meshed gear drives the installed one."""
-    sc = dataclasses.replace(paper, scene=dataclasses.replace(
-        paper.scene, gear=dataclasses.replace(paper.scene.gear, tooth_model=tooth_model)))
+    sc = paper.with_tooth_model(tooth_model)
     sim = Simulator(sc.sim_config(), sc.sample_layout(0))
     summary, _ = run_scripted_trial(sim, sc.trial)
     assert summary["seated"] and summary["meshed"], summary["reason"]

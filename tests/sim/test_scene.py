@@ -137,14 +137,12 @@ def test_unknown_tooth_model_names_the_field_and_the_choices(tmp_path: Path) -> 
         load_scenario(p)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tooth_model", ["pin", "prism"])
 def test_both_tooth_models_seat_and_mesh_a_centred_gear(paper, tooth_model: str) -> None:
-    import dataclasses
-
     from assemblylearn.sim.scripted import run_scripted_trial
 
-    sc = dataclasses.replace(paper, scene=dataclasses.replace(
-        paper.scene, gear=dataclasses.replace(paper.scene.gear, tooth_model=tooth_model)))
+    sc = paper.with_tooth_model(tooth_model)
     sim = Simulator(sc.sim_config(), sc.sample_layout(1))
     names = {sim.model.geom(i).name.rstrip("0123456789"): int(sim.model.geom_type[i])
              for i in range(sim.model.ngeom)}

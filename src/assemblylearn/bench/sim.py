@@ -9,7 +9,6 @@ what the controller costs per step.
 
 from __future__ import annotations
 
-import dataclasses
 import statistics
 import time
 from collections.abc import Callable
@@ -87,11 +86,6 @@ def _one_run(scenario: Scenario, layout_seed: int, law: str) -> dict[str, float]
     return out
 
 
-def _with_teeth(scenario: Scenario, tooth_model: str) -> Scenario:
-    gear = dataclasses.replace(scenario.scene.gear, tooth_model=tooth_model)
-    return dataclasses.replace(scenario, scene=dataclasses.replace(scenario.scene, gear=gear))
-
-
 def _medians(runs: list[dict[str, float]]) -> dict[str, float]:
     keys = sorted(set().union(*runs))
     return {k: statistics.median(run[k] for run in runs if k in run) for k in keys}
@@ -126,7 +120,7 @@ def run_sim_benchmark(scenario: Scenario, *, layout_seed: int = 0, repeats: int 
         for t in others:
             if progress:
                 progress(f"{laws[0]}, {t} teeth {r + 1}/{repeats}")
-            teeth_runs[t].append(_one_run(_with_teeth(scenario, t), layout_seed, laws[0]))
+            teeth_runs[t].append(_one_run(scenario.with_tooth_model(t), layout_seed, laws[0]))
     for law in laws:
         results[law] = _medians(runs[law])
     main = results[laws[0]]

@@ -9,6 +9,7 @@ keys and bad values are errors that name the file and the dotted field.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from importlib import resources
@@ -86,6 +87,11 @@ class Scenario:
         return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
                          monitors=self.monitors, tcp_offset_m=self.tcp_offset_m,
                          robot=self.robot)
+
+    def with_tooth_model(self, tooth_model: str) -> Scenario:
+        """This scenario with the gears' teeth modelled as ``tooth_model`` (scene.TOOTH_MODELS)."""
+        gear = dataclasses.replace(self.scene.gear, tooth_model=tooth_model)
+        return dataclasses.replace(self, scene=dataclasses.replace(self.scene, gear=gear))
 
     def uncertainty(self) -> str:
         """What the robot does not know about where the parts are at execution, in words

@@ -10,12 +10,12 @@ The gear to assemble is a child body of the hand whose origin is the TCP: its bo
 face centre, with z pointing up out of the gear when the tool points down.
 
 Solids. Every part is a solid: the gear to assemble is its hub (the square hole's
-walls, their entry chamfers and the hub's bottom), a round web from the hub to the root
-circle (four convex quarters) and 30 pin teeth that reach the tip circle; the installed
-gear is the same pins around a solid round web (one cylinder). The shaft is a box body
-under a tip that is one exact square frustum (its 45° chamfers), on a square shoulder;
-the housing is a box. The hub, the shaft and the shoulder are boxes, so a seated gear's
-contacts are MuJoCo's analytic box-box ones.
+walls, their entry chamfers and the hub's bottom), a web of sector boxes from the hub
+to the rim, and 30 teeth whose flanks run on below the root circle, so that together
+they are the rim; the installed gear is the same teeth around a solid web. The shaft is
+a box body under a tip that is one exact square frustum (its 45° chamfers), on a square
+shoulder; the housing is a box. Everything but the teeth and the tip is a box, so most
+contacts are MuJoCo's analytic box-box ones. (That is the default tooth model; see Teeth.)
 
 Teeth (``GearConfig.tooth_model``). ``prism`` (the default): each tooth a tapered,
 end-chamfered convex mesh whose flanks run on below the root circle, so that together they
