@@ -113,6 +113,25 @@ def test_a_gear_off_the_axis_stops_on_the_shaft_top(paper, off_m: float,
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("tooth_model", ["pin", "prism"])
+def test_a_shaft_face_under_the_rim_stops_the_gear_on_the_top(paper, tooth_model: str) -> None:
+    """The shaft's face 27.7-29.2 mm from the gear's axis, under the rim between the web
+    (27.5 mm) and the pins' inner edge (29.3 mm), where the pin rim is empty: the pins
+    over the shaft's top (every pin within 14.6° of the face's normal) stop the gear
+    there, whatever the pins' phase."""
+    sc = paper.with_tooth_model(tooth_model)
+    sim = Simulator(sc.sim_config(), sc.layout.nominal())
+    half = sc.scene.shaft.side_m / 2
+    for face_m in (0.0277, 0.0285, 0.0292):
+        for sign in (1.0, -1.0):
+            for dpsi in (0.0, 2.0, 4.0, 6.0):  # half a pitch (12°) of pin phases
+                rec, _ = _descent(sim, sign * (face_m + half), 0.0, dpsi)
+                bottom = rec.x_pos[-1, 2] - sim.geometry.shaft_top_z_m
+                assert abs(bottom) <= REST_TOL_M, (face_m, sign, dpsi, bottom)
+                assert rec.truth.final["touches_shaft_top"], (face_m, sign, dpsi)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("direction", [(0.0, -1.0), (1.0, 0.0), (-0.7, -0.7)])
 def test_a_gear_beyond_the_shaft_stops_on_the_housing(paper, direction) -> None:
     sim = Simulator(paper.sim_config(), paper.layout.nominal())  # ψ = 0: G's axes are the world's
