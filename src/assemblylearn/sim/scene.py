@@ -10,25 +10,25 @@ The gear to assemble is a child body of the hand whose origin is the TCP: its bo
 face centre, with z pointing up out of the gear when the tool points down.
 
 Solids. Every part is a solid: the gear to assemble is its hub (the square hole's
-walls, their entry chamfers and the hub's bottom), a web of sector boxes from the hub
-to the rim, and 30 teeth whose flanks run on below the root circle, so that together
-they are the rim; the installed gear is the same teeth around a solid web. The shaft is
-a box body under a tip that is one exact square frustum (its 45° chamfers), on a square
-shoulder; the housing is a box. Everything but the teeth and the tip is a box, so most
-contacts are MuJoCo's analytic box-box ones. (That is the default tooth model; see Teeth.)
+walls, their entry chamfers and the hub's bottom), a web from the hub to the root circle
+and 30 teeth around it; the installed gear is the same teeth around a solid web. The shaft
+is a box body under a tip that is one exact square frustum (its 45° chamfers), on a square
+shoulder; the housing is a box. The hub, shaft, shoulder and housing are boxes, so most
+contacts are MuJoCo's analytic box-box ones.
 
-Teeth (``GearConfig.tooth_model``). ``prism`` (the default): each tooth a tapered,
+Teeth (``GearConfig.tooth_model``). ``pin`` (the default): each tooth a round pin along
+the axis, as wide as the tooth on the pitch circle and reaching the tip circle (cylinders
+on the gear to assemble: flat end lands, which rest on an edge as a tooth's do; capsules
+on the installed gear: round tops that lead a pin into the gap, as chamfered tooth ends
+would), around round webs out to the root circle. ``prism``: each tooth a tapered,
 end-chamfered convex mesh whose flanks run on below the root circle, so that together they
-are the rim, around webs of sector boxes. ``pin``: each tooth a round pin along the axis,
-as wide as the tooth on the pitch circle and reaching the tip circle (cylinders on the gear
-to assemble: flat end lands, which rest on an edge as a tooth's do; capsules on the
-installed gear: round tops that lead a pin into the gap, as chamfered tooth ends would),
-around round webs out to the root circle. Both mesh, turn together without jamming and
+are the rim, around webs of sector boxes. Both mesh, turn together without jamming and
 stop a gear on the shaft's top alike (tests), and the pins cost the push ~20 % fewer
-instructions per step (``assemblylearn bench sim`` measures both side by side). But the
-pins do not reach the web: between the root circle and the pins' inner edge (1.8 mm) the
-pin rim is empty all round, so a shaft face can pass up to 1.8 mm inside the tip circle
-where a real gear's teeth would stop it on the shaft's top; pins are not the default.
+instructions per step (``assemblylearn bench sim`` measures both side by side). Between
+the root circle and the pins' inner edge (1.8 mm) the pin rim is empty, but no part can
+pass there: a shaft face under that band has the pins within 14.6° of its normal over the
+shaft's top (a test descends onto it at half a pitch of phases), and the other gear's
+pins, 2.7 mm across, do not fit a 1.8 mm band.
 
 Collisions (contype / conaffinity): every geom of the gear in the hand (contype
 ``GEAR_BIT``) collides with every geom of the gearbox (conaffinity ``GEAR_BIT``): the
@@ -131,10 +131,10 @@ class GearConfig:
     # the hub and the rim stand out of the web's bottom face by this much, as on most
     # cast or machined gears: a seated gear rests on its hub alone
     hub_projection_m: float = 0.0005
-    # "prism": each tooth the tapered, end-chamfered convex mesh of geometry.tooth_prism,
-    # whose flanks form the rim; "pin": round pins, cheaper contacts but a rim with a void
-    # behind the pins (see TOOTH_MODELS)
-    tooth_model: str = "prism"
+    # "pin": round pins around a round web, the cheaper contacts; "prism": each tooth the
+    # tapered, end-chamfered convex mesh of geometry.tooth_prism, whose flanks form the rim
+    # (see TOOTH_MODELS)
+    tooth_model: str = "pin"
     # prism teeth: boxes around the hub (a multiple of 4, so that they and the hub's square
     # leave no gap, see _web_geoms); with 8 the web's corners stay 0.2 mm inside the root
     # circle. Pin teeth: the web is round (see _web_geoms) and this is not used.
