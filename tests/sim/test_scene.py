@@ -132,7 +132,7 @@ def test_layout_sampling_spans_the_papers_box(paper) -> None:
 
 
 def test_unknown_tooth_model_names_the_field_and_the_choices(tmp_path: Path) -> None:
-    p = _write(tmp_path, 'tooth_model = "prism"', 'tooth_model = "involute"')
+    p = _write(tmp_path, 'tooth_model = "pin"', 'tooth_model = "involute"')
     with pytest.raises(ConfigError, match=r"tooth_model must be one of prism, pin, got 'involute'"):
         load_scenario(p)
 

@@ -361,7 +361,12 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
     def sweep_here() -> bool | None:
         """Compliant ψ sweep where the gear is, pressing: True if it dropped."""
         pos, _ = _pose(backend)
-        at = np.array([pos[0], pos[1], z_ref - cfg.press_depth_m])
+        # press_depth below the drop, not below the top: a gear sunk into the mouth, down
+        # to where the hole takes the tip, still presses with press_n, which the chamfers
+        # turn into the lateral push that centres it against the arm's friction (~1 N at
+        # the TCP). Pressing from the top's height, a 2.5 N press sunk 1.9-2.3 mm kept
+        # 1.3-1.5 N, and its chamfers' ~1 N left the gear 1 mm off the axis.
+        at = np.array([pos[0], pos[1], z_ref - cfg.drop_m - cfg.press_depth_m])
         rec = seg.run(backend, "sweep", _plan(mouth, min_jerk(
             pos0=seg.last.xd_pos[-1], quat0=seg.last.xd_quat[-1], pos1=at, quat1=sp_quat,
             duration_s=0.1, dt_s=dt).then(psi_sweep(
