@@ -153,6 +153,25 @@ def test_spiral_finds_the_shaft_20mm_and_3deg_off_and_seats(paper, cell) -> None
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("dpsi_deg", [0.0, 2.9])
+def test_a_light_slow_search_takes_the_hole_where_it_first_meets_it(paper, cell,
+                                                                     dpsi_deg: float) -> None:
+    """The lightest press and slowest spiral the relocated scenario lets the optimizer
+    choose (2.5 N, 20 mm/s), the smallest ψ sweep (2°), 15 mm off: the gear that sinks into
+    the hole's mouth is centred and turned in there, without sliding off the top. (Pressing
+    from the top's height, such a gear kept 1.3-1.5 N once sunk 2 mm, stayed 1 mm off the
+    axis on the chamfers, and the search fell off the top three times and gave up.)"""
+    sim, nominal = cell
+    light = dataclasses.replace(SEARCH, defaults=SearchParameters(
+        press_n=2.5, speed_m_s=0.02, psi_sweep_rad=math.radians(2.0)))
+    rec = _insert(paper, sim, nominal, dx_mm=15.0, dpsi_deg=dpsi_deg, search=light)
+    info = _search(rec)
+    assert rec.succeeded, rec.reason
+    assert info["engaged"] and info["falls"] == 0, info["falls"]
+    assert info["search_time_s"] < 20.0
+
+
+@pytest.mark.slow
 def test_search_gives_up_with_a_reason_60mm_away(paper, cell) -> None:
     sim, nominal = cell
     rec = _insert(paper, sim, nominal, dy_mm=60.0)

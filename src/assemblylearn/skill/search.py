@@ -18,9 +18,12 @@ saying what happened):
    *above* (something else under the gear: a failure); no stop means the gear went down
    to the insertion's end: engaged, or beside the shaft — the probe tells.
 3. **spiral** (on the shaft): an Archimedean spiral r = p θ / 2π around the stop point at
-   constant path speed, pressing with ``press_n``, ψ dithered, until the TCP drops
-   ``drop_m`` below the stop height (the hole has taken the shaft's tip), or the spiral
-   reaches ``radius_m`` (the search gives up: a failure the robot sees).
+   constant path speed, pressing with ``press_n``. Where the TCP sinks ``mouth_m`` (the
+   tip in the hole's mouth) a compliant ψ sweep there, pressing with at least ``press_n``
+   down to the drop, so that the chamfers centre and turn the gear; the spiral resumes if
+   the mouth was empty. It ends when the TCP drops ``drop_m`` below the stop height (the
+   hole has taken the shaft's tip), or when it reaches ``radius_m`` (the search gives up:
+   a failure the robot sees).
 4. **finish**: down to the insertion's end from where the hole took the tip.
 5. **probe**: ±``probe_m`` in x and in y from the insertion's end. On the shaft each is
    blocked within the clearance; beside it, some are free. A free probe is a failure the
