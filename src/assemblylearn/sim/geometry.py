@@ -1,9 +1,10 @@
 """Convex pieces of the gearbox parts, as vertex arrays for MuJoCo ``<mesh>`` assets.
 
-Every piece is convex (MuJoCo collides the convex hull of a mesh), so a gear's teeth
-are one tapered, end-chamfered prism each, and the shaft's chamfered tip is one square
-frustum. (The square hole, the shaft's body and the gears' webs are boxes in ``scene.py``:
-box-box contacts are analytic and much cheaper.)
+Every piece is convex (MuJoCo collides the convex hull of a mesh), so the shaft's
+chamfered tip is one square frustum, a round web around the hub's square is four quarters
+(pin teeth, the default), and a prism tooth is one tapered, end-chamfered prism. (The
+square hole and the shaft's body are boxes and the pin teeth primitives in ``scene.py``:
+their contacts are analytic or cheaper than mesh ones.)
 
 All functions return vertices, shape (n, 3) [m], in the part's own frame with z
 along the gear or shaft axis.

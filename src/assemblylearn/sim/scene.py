@@ -71,8 +71,10 @@ SCENE_DRY_FRICTION = 'solreffriction="0.002 1" solimpfriction="0.9 0.95 0.001"'
 # The teeth's collision shapes (see the module docstring). MuJoCo instructions per step
 # of the scripted push (callgrind, layout 0, each model's own closed-loop run): prism
 # meshes 413 k; cylinder pins 337 k, capsule pins 326 k, cylinder pins on capsule pins
-# (the default) 332 k, box teeth on capsule pins 363 k. Capsules on both gears are the
-# cheapest but roll off the shaft top's edge where a tooth's flat end would rest.
+# (the default) 332 k, box teeth on capsule pins 363 k; the scene before its solids were
+# solid, 351 k. Capsules on both gears are the cheapest but roll off the shaft top's edge
+# where a tooth's flat end would rest. A box root under each pin, into the web, would close
+# the pin rim's 1.8 mm void, which nothing can pass (tests), for 51 k more (383 k).
 TOOTH_MODELS = ("prism", "pin")
 # pin teeth: the chords per quarter of the round web's outline (its flats 0.14 mm inside)
 WEB_ARC_SEGMENTS = 8
