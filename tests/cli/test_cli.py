@@ -75,7 +75,7 @@ def test_sim_scene_writes_an_mjcf_that_mujoco_loads_and_steps(tmp_path: Path) ->
     info = json.loads(res.stdout)
     m = mujoco.MjModel.from_xml_path(str(out))
     assert (m.nbody, m.ngeom, m.nmesh) == (info["nbody"], info["ngeom"], info["nmesh"])
-    assert m.nmesh == 61  # 2 × 30 teeth and the shaft's tip, inline
+    assert m.nmesh == 5  # the web's four quarters around the hub and the shaft's tip, inline
     d = mujoco.MjData(m)
     for _ in range(200):
         mujoco.mj_step(m, d)
