@@ -14,6 +14,7 @@ in all the failures, the falls and the searches that took the hole where they fi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import math
@@ -37,6 +38,19 @@ SPEED_M_S = (0.02, 0.06)
 SWEEP_DEG = 2.0
 
 
+@dataclasses.dataclass(frozen=True)
+class Search:
+    press_n: float
+    speed_m_s: float
+    dpsi_deg: float
+    dx_mm: float
+    dy_mm: float
+    engaged: bool
+    falls: int
+    search_time_s: float
+    reason: str
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true")
@@ -45,7 +59,7 @@ def main() -> int:
     sim = Simulator(sc.sim_config(), Layout(x_m=0.5, y_m=0.0, psi_rad=0.0, tooth_phase_rad=0.0))
     nominal = scripted_nominal_skill(sim, sc.trial)
     cases = list(itertools.product(PRESS_N, SPEED_M_S, PSI_DEG, OFFSETS_MM))
-    rows = []
+    rows: list[Search] = []
     with Progress(console=Console(stderr=True), transient=True) as bar:
         task = bar.add_task("searches", total=len(cases))
         for press, speed, dpsi, (dx, dy) in cases:
@@ -58,18 +72,19 @@ def main() -> int:
             rec = run_skill(skill, sim, default_stiffness=sc.control.stiffness(),
                             subtasks=["approach", "insert"])[-1]
             info = rec.summary.get("search") or {}
-            rows.append({"press_n": press, "speed_m_s": speed, "dpsi_deg": dpsi, "dx_mm": dx,
-                         "dy_mm": dy, "engaged": bool(rec.succeeded and info.get("engaged")),
-                         "falls": int(info.get("falls", 0)),
-                         "search_time_s": float(info.get("search_time_s", 0.0)),
-                         "reason": rec.reason})
+            rows.append(Search(press_n=press, speed_m_s=speed, dpsi_deg=dpsi, dx_mm=dx,
+                               dy_mm=dy, engaged=bool(rec.succeeded and info.get("engaged")),
+                               falls=int(info.get("falls", 0)),
+                               search_time_s=float(info.get("search_time_s", 0.0)),
+                               reason=rec.reason))
             bar.advance(task)
-    failed = sum(not r["engaged"] for r in rows)
-    summary = {"searches": len(rows), "failed": failed,
-               "falls": sum(r["falls"] for r in rows),
-               "first_meeting": sum(r["engaged"] and r["falls"] == 0 for r in rows),
-               "median_search_time_s": statistics.median(r["search_time_s"] for r in rows),
-               "cases": rows}
+    failed = sum(not r.engaged for r in rows)
+    falls = sum(r.falls for r in rows)
+    first = sum(r.engaged and r.falls == 0 for r in rows)
+    median_s = statistics.median(r.search_time_s for r in rows)
+    summary = {"searches": len(rows), "failed": failed, "falls": falls, "first_meeting": first,
+               "median_search_time_s": median_s,
+               "cases": [dataclasses.asdict(r) for r in rows]}
     if args.json:
         print(json.dumps(summary, indent=2))
         return 0
@@ -78,14 +93,14 @@ def main() -> int:
                 "search [s]"):
         table.add_column(col, justify="right")
     for r in rows:
-        table.add_row(f"{r['press_n']:g}", f"{1000 * r['speed_m_s']:g}", f"{r['dpsi_deg']:g}",
-                      f"{r['dx_mm']:g}, {r['dy_mm']:g}", "yes" if r["engaged"] else "no",
-                      str(r["falls"]), f"{r['search_time_s']:.1f}")
+        table.add_row(f"{r.press_n:g}", f"{1000 * r.speed_m_s:g}", f"{r.dpsi_deg:g}",
+                      f"{r.dx_mm:g}, {r.dy_mm:g}", "yes" if r.engaged else "no",
+                      str(r.falls), f"{r.search_time_s:.1f}")
     console = Console()
     console.print(table)
-    console.print(f"{failed} of {len(rows)} searches failed; {summary['falls']} falls off the "
-                  f"top; {summary['first_meeting']} took the hole where they first met it; "
-                  f"median search {summary['median_search_time_s']:.1f} s")
+    console.print(f"{failed} of {len(rows)} searches failed; {falls} falls off the top; "
+                  f"{first} took the hole where they first met it; "
+                  f"median search {median_s:.1f} s")
     return 0
 
 
