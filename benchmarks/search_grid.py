@@ -24,7 +24,6 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import load_scenario
 from assemblylearn.sim.scripted import scripted_nominal_skill
 from assemblylearn.sim.simulator import Simulator
@@ -56,7 +55,7 @@ def main() -> int:
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     sc = load_scenario("paper")
-    sim = Simulator(sc.sim_config(), Layout(x_m=0.5, y_m=0.0, psi_rad=0.0, tooth_phase_rad=0.0))
+    sim = Simulator(sc.sim_config(), sc.layout.nominal())
     nominal = scripted_nominal_skill(sim, sc.trial)
     cases = list(itertools.product(PRESS_N, SPEED_M_S, PSI_DEG, OFFSETS_MM))
     rows: list[Search] = []

@@ -128,7 +128,10 @@ class SearchConfig:
         than the tip chamfer's 2 mm that a misaligned gear can sink onto.
     press_depth_m: the spiral's setpoint lies this far below the stop height, with K_z =
         press_n / press_depth_m [m]: deeper than ``drop_m`` (the gear can drop that far
-        before its press runs out), shallower than ē_z (5 mm), so e_z never fails a search.
+        before its press runs out), shallower than ē_z (5 mm), so e_z never fails a spiral.
+        The mouth's ψ sweep presses from this far below the drop (``drop_m`` deeper), so
+        that the press stays at least ``press_n`` down to it; that is beyond ē_z, which the
+        verified J#2 leaves out of its e_z test for the search's pressing phases.
     sweep_s: duration of one ψ sweep in the hole's mouth (one period) [s].
     mouth_stiffness_xy_n_per_m, mouth_stiffness_psi_nm_per_rad: K_x, K_y and K_ψ during the
         sweep: compliant, so that the chamfers centre and turn the gear. The 45° chamfers
