@@ -1,5 +1,5 @@
 """The campaign benchmark: the full ``paper`` reproduction on 2 workers, per seed, its
-wall time against DESIGN's 10-minute target, where the time goes, and the worst subject.
+wall time against docs/design.md's 10-minute target, where the time goes, and the worst subject.
 
     .venv/bin/python benchmarks/campaign.py [--scenario paper[,paper-search]] [--quick]
                                            [--workers 2] [--budgets 60,50,30]

@@ -19,7 +19,7 @@ from assemblylearn.bench.learn import run_learn_benchmark
 from assemblylearn.bench.sim import run_sim_benchmark
 from assemblylearn.sim.scenario import load_scenario
 
-TARGETS = {  # DESIGN's speed targets, one core
+TARGETS = {  # docs/design.md's speed targets, one core
     "rtf_contact": 40.0,
     "rtf_free": 80.0,
 }

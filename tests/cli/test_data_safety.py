@@ -82,7 +82,7 @@ def test_optimize_config_file_settings_are_honoured_and_merged_with_the_scenario
     assert cfg.push.k_z_n_per_m == (1000.0, 1500.0) and cfg.push.alpha_deg == (8.0, 15.0)
     # options given on the command line replace both
     run("optimize", run_dir, "--subject", "00", "--config", cfg_file, "--optimizer", "bo",
-        "--budget", "5,4,3")
+        "--budgets", "5,4,3")
     assert (seen["cfg"].optimizer, seen["cfg"].seed, seen["cfg"].budgets) == ("bo", 7, (5, 4, 3))
 
 

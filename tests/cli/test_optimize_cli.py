@@ -24,7 +24,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.mark.slow
 def test_optimize_resume_and_execute(run_dir: Path) -> None:
-    args = ("optimize", str(run_dir), "--subject", "00", "--budget", "3,2,2", "--optimizer",
+    args = ("optimize", str(run_dir), "--subject", "00", "--budgets", "3,2,2", "--optimizer",
             "random", "--json")
     res = run_cli(*args)
     assert res.returncode == 0, res.stderr
@@ -55,8 +55,8 @@ def test_optimize_resume_and_execute(run_dir: Path) -> None:
 
 
 @pytest.mark.parametrize(("extra", "message"), [
-    (("--budget", "3,0,2"), "budget"),
-    (("--budget", "3,2"), "--budget must be three integers"),
+    (("--budgets", "3,0,2"), "budgets"),
+    (("--budgets", "3,2"), "--budgets: expected three positive trial counts"),
     (("--optimizer", "sgd"), "unknown optimizer"),
 ])
 def test_optimize_bad_input_is_one_line(run_dir: Path, extra: tuple[str, ...], message: str) -> None:

@@ -120,3 +120,39 @@ def test_optimizers_give_success_versus_trials_curves(tmp_path: Path) -> None:
     with pytest.raises(RecordError, match=r"run\.json.*another run.*budgets"):
         run_campaign(CampaignConfig.quick(subjects=1, reps=2, budgets=(6, 4, 5)),
                      tmp_path / "run", workers=1)
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.slow
+def test_a_scenario_edited_between_two_runs_on_one_folder_is_refused_by_field(tmp_path: Path) -> None:
+    """The run directory holds the scenario's digest: a second ``reproduce`` under edited
+    values is refused, naming the field, and changes nothing; ``--rerun-changed`` sets the
+    first run aside and runs again."""
+    scenario = tmp_path / "cell.toml"
+    scenario.write_text('base = "paper"\n[protocol]\njitter_xy_m = 0.0002\n')
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "assemblylearn.cli.app", "reproduce", "--quick", "--scenario",
+            str(scenario), "--subjects", "1", "--reps", "1", "--budgets", "2,1,1", "--workers",
+            "1", "--out", str(out)]
+    first = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    assert "HMM+BO" in first.stdout and "made by: commit" in first.stdout
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    assert summary["provenance"]["scenario_digest"] == json.loads(
+        (out / "run.json").read_text())["scenario_digest"]
+    assert summary["report"] == "report/README.md"
+    before = _tree(out)
+    scenario.write_text('base = "paper"\n[protocol]\njitter_xy_m = 0.0004\n')
+    again = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 2 and "Traceback" not in again.stderr
+    assert "protocol.jitter_xy_m: 0.0002 → 0.0004" in again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1
+    assert _tree(out) == before
+    rerun = subprocess.run([*args, "--rerun-changed"], capture_output=True, text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    assert _tree(out / "superseded-1") == before
+    assert json.loads((out / "run.json").read_text())["scenario_resolved"]["protocol"][
+        "jitter_xy_m"] == 0.0004

@@ -63,10 +63,15 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     opt = SubjectOptimization(paper, nominal, seed=SEED, subject=SUBJECT, cfg=cfg)
     stores = load_stores(tmp_path / "opt")
     assert anytime_parameters(opt, stores, 0, cfg.recommend) == {}
+    # after 10 trials: the insertion of one of stage 1's first 10 trials, at the learned depth
     early = anytime_parameters(opt, stores, 10, cfg.recommend)
     assert set(early) == {"insert"} and early["insert"].dz_final_m == 0.0
-    mid = anytime_parameters(opt, stores, 30, cfg.recommend)  # 5 trials into stage 2
-    assert set(mid) == {"insert"} and mid["insert"] != early["insert"]
+    assert early["insert"] in [opt.insert_parameters(t.params) for t in stores["stage1"].trials[:10]]
+    # 5 trials into stage 2: one of stage 2's first five trials (its first is stage 1's result
+    # at the learned depth and the default stiffness, so it may be the one kept)
+    mid = anytime_parameters(opt, stores, 30, cfg.recommend)
+    assert set(mid) == {"insert"}
+    assert mid["insert"] in [opt.insert_parameters(t.params) for t in stores["stage2"].trials[:5]]
     assert anytime_parameters(opt, stores, 45, cfg.recommend) == res.parameters
     assert anytime_parameters(opt, stores, 1000, cfg.recommend) == res.parameters
     # the confirmation's candidates are the optimization's own ranking: stores that do not

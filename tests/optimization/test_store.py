@@ -204,3 +204,36 @@ def test_a_journal_without_header_is_refused(tmp_path: Path) -> None:
     with pytest.raises(OptimizationError, match="no header"):
         TrialStore.open(d, header_for("random", 0), resume=True)
     assert sorted(p.name for p in d.iterdir()) == [JOURNAL_FILE]
+
+
+def test_thinning_drops_the_records_it_journals_and_a_resume_keeps_the_rest(tmp_path: Path) -> None:
+    res = run_into(tmp_path / "s", "random", 0, 5, resume=False)
+    keep = res.best.index  # type: ignore[union-attr]
+    assert TrialStore.thin(tmp_path / "s", keep={keep}) == [i for i in range(5) if i != keep]
+    assert sorted(p.name for p in (tmp_path / "s").glob("trial-*.h5")) == [f"trial-{keep:04d}.h5"]
+    assert journal_lines(tmp_path / "s")[-1]["event"] == "thinned"
+    loaded = TrialStore.load(tmp_path / "s")
+    assert [t.record_file is not None for t in loaded.trials] == [i == keep for i in range(5)]
+    # values, terms and parameters stay; thinning again drops nothing
+    assert [t.value for t in loaded.trials] == [t.value for t in res.trials]
+    assert TrialStore.thin(tmp_path / "s", keep={keep}) == []
+    more = run_into(tmp_path / "s", "random", 0, 7)  # resumes past the thinned line
+    assert more.n_resumed == 5 and len(more.trials) == 7
+    assert more.trials[6].record_file == "trial-0006.h5"
+
+
+def test_a_store_that_keeps_no_records_journals_every_trial(tmp_path: Path) -> None:
+    with TrialStore.open(tmp_path / "s", header_for("random", 0), keep_records="none") as store:
+        res = run_optimization(SPACE, smooth_objective, small_engine("random", 0), store, 3)
+    assert [t.record_file for t in res.trials] == [None] * 3
+    assert not list((tmp_path / "s").glob("trial-*.h5"))
+    with pytest.raises(OptimizationError, match="keep_records"):
+        TrialStore.open(tmp_path / "t", header_for("random", 0), keep_records="some")
+
+
+def test_a_thinned_line_naming_an_unfinished_trial_is_refused(tmp_path: Path) -> None:
+    run_into(tmp_path / "s", "random", 0, 2, resume=False)
+    with (tmp_path / "s" / JOURNAL_FILE).open("a") as fh:
+        fh.write(json.dumps({"event": "thinned", "index": 5, "dropped": [5]}) + "\n")
+    with pytest.raises(OptimizationError, match="line 5: 'dropped' must list finished trials"):
+        TrialStore.load(tmp_path / "s")

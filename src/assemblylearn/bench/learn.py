@@ -1,6 +1,6 @@
 """Learning speed: one subtask of 5 demonstrations × 6 DoF × 10 s at 1 kHz, on one core.
 
-DESIGN's target is < 0.5 s for the whole of ``learn_subtask``: features, codebooks and
+docs/design.md's target is < 0.5 s for the whole of ``learn_subtask``: features, codebooks and
 HMMs of the six DoFs, and the six smoothing splines. The demonstrations are a synthetic
 set (``assemblylearn.learning.synthetic``, one pausing demonstration among them); one
 untimed run first loads and warms everything up, then the median of ``repeats`` runs is

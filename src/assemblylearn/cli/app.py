@@ -1,4 +1,4 @@
-"""``assemblylearn``: the command line (DESIGN's contract; scripts depend on it).
+"""``assemblylearn``: the command line (docs/design.md's contract; scripts depend on it).
 
 Every command takes ``--json`` and then prints exactly one JSON object on stdout;
 progress and messages go to stderr. User errors exit with status 2 and one line that
@@ -28,6 +28,7 @@ from assemblylearn.cli.common import (
     fail,
     guarded,
 )
+from assemblylearn.demos.record import subject_number
 from assemblylearn.errors import AssemblyLearnError
 
 # help texts are plain text: units in brackets ([mm], [deg]) and TOML tables
@@ -54,6 +55,10 @@ out_console = Console()
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
+KeepRecordsOpt = Annotated[str | None, typer.Option(
+    help="Which optimization trials keep their full 1 kHz record: returned (each stage's "
+         "returned trial; the default), all, or none. Every trial's summary and cost terms "
+         "stay in its journal.")]
 
 
 def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
@@ -339,7 +344,7 @@ def demos_record(
     if run_dir is not None:  # refuse a run of another scenario before the person teaches
         kept = run_dir.read_info() if run_dir.info_path.exists() else {}
         run_dir.write_info({**info, **kept, "scenario": scenario, "search": sc.search.enabled},
-                           identity=("scenario", "search"))
+                           identity=("scenario", "search"), scenario=sc)
     out.parent.mkdir(parents=True, exist_ok=True)
     robot = FrankaBackend(robot_ip)
     for k in range(countdown, 0, -1):
@@ -445,7 +450,7 @@ def sim_serve(
                                      f"{rd.skill(subject).name} nor demos/"
                                      f"{rd.demos(subject).name}")
         inputs = [rd.info_path, rd.skill(subject), rd.demos(subject)]
-        layout = sc.execution_layout(int(rd.read_info()["seed"]), int(subject), rep or 0)
+        layout = sc.execution_layout(int(rd.read_info()["seed"]), subject_number(subject), rep or 0)
     else:
         sc = load_scenario(scenario or "paper-fr3")
         inputs = []
@@ -495,8 +500,9 @@ def bench_franka(
 def optimize(
     run: Annotated[Path, typer.Argument(help="The run directory (with skill-ID.h5).")],
     subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
-    budget: Annotated[str | None, typer.Option(
-        help="Trials of stage 1, stage 2, pushing (default: the config's, 60,50,30).")] = None,
+    budgets: Annotated[str | None, typer.Option(
+        help="Trials of stage 1, stage 2, pushing (default: the scenario's, 60,50,30).")] = None,
+    keep_records: KeepRecordsOpt = None,
     optimizer: Annotated[str | None, typer.Option(
         help="bo, random, cma or tpe (default: the config's, bo).")] = None,
     seed: Annotated[int | None, typer.Option(
@@ -529,10 +535,7 @@ def optimize(
     if backend == "franka" and not robot_ip:
         fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
-    triple = None if budget is None else _int_triple(budget)
-    if budget is not None and triple is None:
-        raise AssemblyLearnError(f"--budget must be three integers like 60,50,30, "
-                                 f"got {budget!r}")
+    triple = None if budgets is None else _budget_triple(budgets)
     check_subject(subject)
     info = rd.read_info()
     sc = run_scenario(rd)
@@ -549,8 +552,10 @@ def optimize(
                                   seed=base.seed if seed is None else seed)
         if triple is not None:
             cfg = cfg.with_budgets(*triple)
+        if keep_records is not None:
+            cfg = dataclasses.replace(cfg, keep_records=keep_records)
     except ValueError as exc:
-        raise AssemblyLearnError(f"--budget/--optimizer/--seed: {exc}") from exc
+        raise AssemblyLearnError(f"--budgets/--optimizer/--seed: {exc}") from exc
     b1, b2, b3 = cfg.budgets
     optimizer, seed = cfg.optimizer, cfg.seed
     nominal = load_nominal_skill(rd.skill(subject))
@@ -577,7 +582,7 @@ def optimize(
             bar.update(task, completed=offsets[stage] + p.n_done,
                        description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
-        res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=int(subject),
+        res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=subject_number(subject),
                                cfg=cfg, directory=rd.optimization(subject), resume=resume,
                                progress=progress, cell=trial_cell)
     save_optimized_parameters(rd.skill(subject), res.parameters,
@@ -595,7 +600,59 @@ def optimize(
            "skipped": res.skipped, "figure": str(fig), "superseded": res.superseded,
            "nominal_moved_into_box": res.nominal_moved_into_box,
            "resumed_trials": sum(v.n_resumed for v in res.stages.values())}
-    _emit(out, as_json, "optimize")
+    if as_json:
+        _emit(out, as_json, "optimize")
+        return
+    stages = Table(title=f"subject {subject}: {res.trials} trials, {optimizer} (seed {seed})")
+    for col in ("stage", "trials", "seen to fail", "returned trial", "its J"):
+        stages.add_column(col, justify="left" if col == "stage" else "right")
+    for name, st in res.stages.items():
+        stages.add_row(name, str(len(st.values)), str(sum(st.penalized)),
+                      "—" if st.best_index is None else str(st.best_index),
+                      "—" if st.best_value is None else f"{st.best_value:.3f}")
+    out_console.print(stages)
+    for name, why in res.skipped.items():
+        out_console.print(f"{name} skipped: {why}", markup=False, highlight=False)
+    out_console.print(f"optimized skill saved in {rd.skill(subject)}; costs per trial: {fig}",
+                      markup=False, highlight=False)
+
+
+def _keep_records(value: str | None) -> str | None:
+    if value is not None and value not in ("all", "returned", "none"):
+        raise AssemblyLearnError(f"--keep-records must be all, returned or none, got {value!r}")
+    return value
+
+
+def _campaign_table(res: Any, out: Path) -> None:
+    """The campaign's result for people: rates with Wilson intervals beside the paper's,
+    the worst subject, the subjects made worse, where the report is."""
+    from assemblylearn.provenance import describe
+
+    def pct(rate: float, ci: list[float] | None) -> str:
+        return f"{100 * rate:.1f} %" + ("" if not ci else f"  ({100 * ci[0]:.0f}–{100 * ci[1]:.0f} %)")
+
+    table = Table(title=f"{res.scenario}: {res.subjects} subjects × {res.reps} repetitions, "
+                        f"seed {res.seed}, budgets {'+'.join(map(str, res.budgets))}")
+    table.add_column("method")
+    table.add_column("success (95 % Wilson)", justify="right")
+    table.add_column("paper (real robot)", justify="right")
+    table.add_row("HMM", pct(res.hmm_success_rate, res.hmm_success_ci),
+                  f"{100 * res.paper_hmm_success_rate:.0f} %")
+    searched = res.hmm_search_success_rate is not None
+    if searched:
+        table.add_row("HMM+search", pct(res.hmm_search_success_rate, res.hmm_search_success_ci), "—")
+    table.add_row("HMM+search+BO" if searched else "HMM+BO",
+                  pct(res.hmm_bo_success_rate, res.hmm_bo_success_ci),
+                  f"{100 * res.paper_hmm_bo_success_rate:.0f} %")
+    out_console.print(table)
+    worst = res.worst_subject
+    lines = [f"worst subject: {worst.subject}, {worst.hmm_bo_successes}/{res.reps} after "
+             f"optimization ({worst.hmm_successes}/{res.reps} before)",
+             f"made worse by the optimization: {', '.join(res.worse_than_nominal) or 'none'}",
+             f"wall time {res.wall_time_s:.0f} s; report: {out / res.report}",
+             f"made by: {describe(res.provenance)}"]
+    for line in lines:
+        out_console.print(line, markup=False, highlight=False)
 
 
 def _optimizer_list(text: str | None) -> tuple[str, ...]:
@@ -651,8 +708,12 @@ def reproduce(
         help="Comma-separated optimizers (e.g. bo,random,cma,tpe) whose success versus "
              "trials spent is measured; the baselines run their own optimizations.")] = None,
     budgets: Annotated[str | None, typer.Option(
-        help="Trials of stage 1, stage 2 and pushing, e.g. 40,35,25 (default 60,50,30; "
-             "--quick: 16,8,6).")] = None,
+        help="Trials of stage 1, stage 2 and pushing, e.g. 40,35,25 (default: the scenario's, "
+             "60,50,30; --quick: 16,8,6).")] = None,
+    keep_records: KeepRecordsOpt = None,
+    rerun_changed: Annotated[bool, typer.Option(
+        help="If --out was made under other values of the scenario, move its results into "
+             "--out/superseded-N/ and run again (without it: refused).")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """The paper's experiment: per subject teach, learn, execute (HMM), optimize, execute
@@ -660,32 +721,39 @@ def reproduce(
     from rich.progress import Progress
 
     from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.sim.scenario import load_scenario
 
+    if executor not in ("local", "ray"):
+        raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
+    extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
+                             "optimizers": _optimizer_list(optimizers),
+                             "keep_records": _keep_records(keep_records)}
+    if budgets is not None:
+        extra["budgets"] = _budget_triple(budgets)
+    if subjects is not None:
+        extra["subjects"] = subjects
+    if reps is not None:
+        extra["reps"] = reps
     try:
-        if executor not in ("local", "ray"):
-            raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
-        extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
-                                 "optimizers": _optimizer_list(optimizers)}
-        if budgets is not None:
-            extra["budgets"] = _budget_triple(budgets)
-        if subjects is not None:
-            extra["subjects"] = subjects
-        if reps is not None:
-            extra["reps"] = reps
         cfg = CampaignConfig.quick(**extra) if quick else CampaignConfig(**extra)
-        if out is None:
-            out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
-        check_out_dir(out, "--out")
-        with Progress(console=err_console, transient=as_json) as bar:
-            task = bar.add_task("subjects", total=cfg.subjects)
-            res = run_campaign(cfg, out, workers=workers, executor=executor,
-                               ray_address=ray_address, progress=lambda r: bar.advance(task))
-    except ValueError as exc:  # a config's own checks (CampaignConfig, the scenario's)
+    except ValueError as exc:  # the campaign config's own checks
         fail(exc)
-    data = res.to_json()
-    if not as_json:
-        data = {k: v for k, v in data.items() if k not in ("per_subject",)}
-    _emit(data, as_json, "reproduce")
+    if out is None:
+        out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
+    check_out_dir(out, "--out")
+    rd = RunDir(out)
+    if rd.info_path.exists() and not rerun_changed:  # before the progress bar draws
+        rd.check_scenario(load_scenario(scenario))
+    with Progress(console=err_console, transient=as_json) as bar:
+        task = bar.add_task("subjects", total=cfg.subjects)
+        res = run_campaign(cfg, out, workers=workers, executor=executor,
+                           ray_address=ray_address, progress=lambda r: bar.advance(task),
+                           rerun_changed=rerun_changed)
+    if as_json:
+        _emit(res.to_json(), as_json, "reproduce")
+    else:
+        _campaign_table(res, out)
 
 
 @app.command("execute")
@@ -750,12 +818,12 @@ def execute(
             from assemblylearn.evaluation.cell import FrankaCell, franka_backend
 
             cell = FrankaCell(franka_backend(str(robot_ip), sc), ask=_ask_operator)
-            ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=int(subject),
+            ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=subject_number(subject),
                                reps=reps, out_dir=staging, cell=cell)
         else:
             with err_console.status(f"executing {skill} skill of subject {subject}"):
                 ex = execute_skill(sc, the_skill, seed=int(info["seed"]),
-                                   subject=int(subject), reps=reps, out_dir=staging)
+                                   subject=subject_number(subject), reps=reps, out_dir=staging)
         res = {**ex.to_json(), "subject": subject, "skill": skill, "out": str(out),
                "backend": backend, "search": searching}
         (staging / "summary.json").write_text(_json.dumps(res, indent=2, sort_keys=True))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Callable, Iterable
@@ -100,8 +101,13 @@ def check_out_dir(folder: Path, option: str) -> Path:
     return folder
 
 
+SUBJECT_ID = re.compile(r"[A-Za-z0-9_-]{1,32}")
+
+
 def check_subject(subject: str, option: str = "--subject") -> str:
-    """A subject ID: ASCII digits, e.g. 00 (``str.isdigit`` also takes ² and ٣)."""
-    if not (subject.isascii() and subject.isdigit()):
-        raise AssemblyLearnError(f"{option} must be a subject ID of digits like 00, got {subject!r}")
+    """A subject ID: 1 to 32 ASCII letters, digits, '_' or '-' (``00``, ``alice``); it
+    names files, so nothing else."""
+    if not SUBJECT_ID.fullmatch(subject):
+        raise AssemblyLearnError(f"{option} must be a subject ID of 1 to 32 letters, digits, "
+                                 f"'_' or '-' like 00 or alice, got {subject!r}")
     return subject

@@ -7,6 +7,7 @@ robot base frame, quaternions ``wxyz``, Euler angles (φ, θ, ψ) extrinsic x-y-
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -130,3 +131,12 @@ class Demonstration:
                 and self.provenance == other.provenance and self.metadata == other.metadata
                 and np.array_equal(self.t, other.t) and np.array_equal(self.pos, other.pos)
                 and np.array_equal(self.quat, other.quat))
+
+
+def subject_number(subject: str) -> int:
+    """The number that seeds a subject's layouts and trials: an ID of digits is its value
+    (``07`` → 7, as the campaign numbers its subjects); any other ID (``alice``) a number
+    from its SHA-256, above every campaign's, the same on every machine."""
+    if subject.isascii() and subject.isdigit():
+        return int(subject)
+    return 1_000_000 + int.from_bytes(hashlib.sha256(subject.encode()).digest()[:4], "big")

@@ -125,7 +125,8 @@ def synthesize(scenario_ref: str, *, subjects: int, per_subtask: int, seed: int,
     run_of_demos_dir(out).write_info({"scenario": scenario_ref, "seed": seed,
                                       "subjects": subjects, "per_subtask": per_subtask,
                                       "search": sc.search.enabled},
-                                     identity=("scenario", "seed", "per_subtask", "search"))
+                                     identity=("scenario", "seed", "per_subtask", "search"),
+                                     scenario=sc)
     out.mkdir(parents=True, exist_ok=True)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []

@@ -39,7 +39,7 @@ FLAWS = ("pause", "overshoot", "wobble")
 
 @dataclass(frozen=True, kw_only=True)
 class TeacherConfig:
-    """The synthetic teacher's defaults (DESIGN: "The synthetic human demonstrator")."""
+    """The synthetic teacher's defaults (docs/design.md: "The synthetic human demonstrator")."""
 
     approach_recording_s: float = 5.0
     insert_recording_s: float = 4.0

@@ -57,8 +57,13 @@ class CampaignConfig:
     reps: int = 10
     seed: int = 0
     per_subtask: int = 5
-    budgets: tuple[int, int, int] = (60, 50, 30)
+    # trials of stage 1, stage 2, pushing; None: the scenario's [optimization] budgets
+    # (``resolved``), as ``optimize`` takes them
+    budgets: tuple[int, int, int] | None = None
     optimizer: str = "bo"
+    # which trials keep their full record (OptimizationConfig.keep_records); None: the
+    # scenario's
+    keep_records: str | None = None
     # optimizers whose success-versus-trials curve is measured (``optimizer`` among them
     # re-uses the HMM+BO optimization; the others run their own into optimization-NAME/)
     optimizers: tuple[str, ...] = ()
@@ -77,7 +82,28 @@ class CampaignConfig:
         require(self.subjects >= 1, f"subjects must be >= 1, got {self.subjects}")
         require(self.reps >= 1, f"reps must be >= 1, got {self.reps}")
         require(self.per_subtask >= 2, f"per_subtask must be >= 2, got {self.per_subtask}")
-        require(all(b >= 1 for b in self.budgets), f"budgets must be >= 1, got {self.budgets}")
+        require(self.budgets is None or all(b >= 1 for b in self.budgets),
+                f"budgets must be >= 1, got {self.budgets}")
+        require(self.keep_records in (None, "all", "returned", "none"),
+                f"keep_records must be 'all', 'returned' or 'none', got {self.keep_records!r}")
+
+    @property
+    def stage_budgets(self) -> tuple[int, int, int]:
+        """The budgets of a resolved config (``resolved``)."""
+        if self.budgets is None:
+            raise ValueError("the campaign's budgets are the scenario's: resolve the config first")
+        return self.budgets
+
+    def resolved(self, sc: Scenario) -> CampaignConfig:
+        """This config with the scenario's [optimization] budgets where none were given."""
+        if self.budgets is not None:
+            return self
+        from assemblylearn.config import from_mapping
+        from assemblylearn.optimization.config import OptimizationConfig
+
+        ocfg = from_mapping(OptimizationConfig, sc.optimization,
+                            source=f"scenario {self.scenario!r} [optimization]")
+        return dataclasses.replace(self, budgets=ocfg.budgets)
 
     @classmethod
     def quick(cls, **overrides: Any) -> CampaignConfig:
@@ -116,6 +142,7 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> SubjectResult:
     """Everything for subject ``index``; each finished step is reused on a rerun."""
     _pin_threads()
     rd = RunDir(Path(root))
+    cfg = cfg.resolved(load_scenario(cfg.scenario))
     sid = subject_id(index)
     path = rd.root / "subjects" / f"{sid}.json"
     done = _json_load(path)
@@ -139,7 +166,9 @@ def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> A
     base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": optimizer,
                                              "seed": cfg.seed},
                         source=f"scenario {cfg.scenario!r} [optimization]")
-    return base.with_budgets(*cfg.budgets)
+    if cfg.keep_records is not None:
+        base = dataclasses.replace(base, keep_records=cfg.keep_records)
+    return base.with_budgets(*cfg.stage_budgets)
 
 
 def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
@@ -195,7 +224,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                            directory=rd.optimization(sid), resume=True,
                            cell=sim_trial_cell(sc, cfg.seed, index))
     save_optimized_parameters(rd.skill(sid), opt.parameters,
-                              {"optimizer": cfg.optimizer, "budgets": list(cfg.budgets)})
+                              {"optimizer": cfg.optimizer, "budgets": list(cfg.stage_budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
     lap("optimization")
     bo = _execution(rd.execution(sid) / "optimized.json", cfg.reps,
@@ -240,7 +269,7 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
 
     sid = subject_id(index)
     path = rd.root / "curves" / optimizer / f"{sid}.json"
-    points = checkpoints(cfg.budgets, cfg.curve_points_per_stage)
+    points = checkpoints(cfg.stage_budgets, cfg.curve_points_per_stage)
     cached = _json_load(path)
     if cached is not None and cached.get("trials") == points and cached.get("reps") == cfg.reps:
         return SuccessCurve.from_json(cached, source=str(path))
@@ -298,23 +327,34 @@ def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | Non
 
 def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                  executor: str = "local", ray_address: str | None = None,
-                 progress: Callable[[SubjectResult], None] | None = None) -> CampaignSummary:
+                 progress: Callable[[SubjectResult], None] | None = None,
+                 rerun_changed: bool = False) -> CampaignSummary:
     """Run (or resume) the campaign into ``out``; returns the summary (also in the report).
 
     executor: ``local`` (a process per worker) or ``ray``; both run the same subject tasks,
     each deterministic in (seed, subject), so both give the same results.
+    rerun_changed: a run directory made under other values of the scenario is set aside
+        (``RunDir.set_aside``) and the campaign run again; without it, RecordError.
     """
     from assemblylearn.evaluation.report import write_report
 
     sc = load_scenario(cfg.scenario)  # fail early on a bad scenario
+    cfg = cfg.resolved(sc)
     rd = RunDir(Path(out))
+    if rd.info_path.exists():
+        try:
+            rd.check_scenario(sc)
+        except RecordError:
+            if not rerun_changed:
+                raise
+            rd.set_aside()
     recommend = _optimization_config(sc, cfg, cfg.optimizer).recommend
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
                    "per_subtask": cfg.per_subtask, "reps": cfg.reps,
-                   "budgets": list(cfg.budgets), "optimizer": cfg.optimizer,
+                   "budgets": list(cfg.stage_budgets), "optimizer": cfg.optimizer,
                    "recommend": recommend, "search": sc.search.enabled},
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
-                            "recommend", "search"))
+                            "recommend", "search"), scenario=sc)
     wall0 = time.perf_counter()
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):

@@ -39,7 +39,7 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
                   out_dir: str | Path | None = None, first_rep: int = 0,
                   cell: Cell | None = None) -> ExecutionResult:
     """Run ``skill`` ``reps`` times, each with the parts re-placed (and the installed gear's
-    tooth phase new), as DESIGN's protocol says.
+    tooth phase new), as docs/design.md's protocol says.
 
     cell: where it runs (``evaluation.cell``): by default the simulated cell of the scenario's
         subject (a fresh execution layout per repetition, the simulator's verdict: seated,

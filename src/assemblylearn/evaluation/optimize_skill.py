@@ -63,6 +63,7 @@ from assemblylearn.optimization.space import (
 )
 from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStore
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
+from assemblylearn.provenance import provenance
 from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.scenario import Scenario
 from assemblylearn.skill.nominal import NominalSkill
@@ -229,12 +230,14 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                cfg: OptimizationConfig, directory: Path, budget: int, *, resume: bool,
                subject: int, progress: Callable[[str, LoopProgress], None] | None,
                initial: list[dict[str, float]], superseded: dict[str, str],
-               start: Mapping[str, object] | None = None) -> OptimizationResult:
+               start: Mapping[str, object] | None = None,
+               made_by: dict[str, object] | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
     start: what the stage's trials depend on beyond their space (the push: the insertion it
-        starts from and takes x, y, ψ and stiffness from); part of the store's identity."""
+        starts from and takes x, y, ψ and stiffness from); part of the store's identity.
+    made_by: the provenance a new store's header records (not part of its identity)."""
     if stage == CONFIRM:
         seed = derived_seed(cfg.seed, subject, len(STAGES))
         digest = config_digest({"push": cfg.stage_digest("push"), "points": initial,
@@ -247,10 +250,12 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         engine = make_engine(cfg.optimizer, space, seed=seed,
                              options=cfg.engine_options(stage=stage), initial=initial)
     header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
-                         label=f"subject {subject}, {stage}, {cfg.optimizer} with seed {cfg.seed}")
+                         label=f"subject {subject}, {stage}, {cfg.optimizer} with seed {cfg.seed}",
+                         provenance=made_by)
     if resume and stage != "stage1":
         _supersede(directory / stage, header, superseded)
-    with TrialStore.open(directory / stage, header, resume=resume) as store:
+    with TrialStore.open(directory / stage, header, resume=resume,
+                         keep_records=cfg.keep_records) as store:
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)))
@@ -307,6 +312,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     parameters per subtask (``insert``, ``push``)."""
     directory = Path(directory)
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg, cell=cell)
+    made_by = provenance(scenario)
     xf = opt.insert_final
     results: dict[str, OptimizationResult] = {}
     moved: dict[str, list[str]] = {}
@@ -317,7 +323,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                                  **opt.search_nominal()})
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
-                                   progress=progress, initial=[first1], superseded=superseded)
+                                   progress=progress, initial=[first1], superseded=superseded,
+                                   made_by=made_by)
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
                                 z_f_m=xf[2], cfg=cfg.stage2)
@@ -329,6 +336,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    cfg, directory, cfg.stage2.budget, resume=resume,
                                    subject=subject, progress=progress, initial=[first2],
                                    superseded=superseded,
+                                   made_by=made_by,
                                    start={"search": searched} if searched else None)
     best2 = {**searched, **_best(results["stage2"], "stage2")}
     start, insert_failure = opt.push_start(best2)
@@ -339,7 +347,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
             _set_aside(directory / stage, superseded)
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
                         skipped={"push": f"the best insertion failed: {insert_failure}"},
-                        moved=moved, superseded=superseded)
+                        moved=moved, superseded=superseded, directory=directory)
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
     # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
     # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
@@ -350,7 +358,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
-                                 initial=[first3], superseded=superseded, start=best2)
+                                 initial=[first3], superseded=superseded, start=best2,
+                                 made_by=made_by)
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
@@ -358,7 +367,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         points = confirmation_points(candidates, n_runs)
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
                           len(points), resume=resume, subject=subject, progress=progress,
-                          initial=points, superseded=superseded, start=best2)
+                          initial=points, superseded=superseded, start=best2,
+                          made_by=made_by)
         pick = confirmed(candidates, conf.trials, label=REPEAT)
         results[CONFIRM] = dataclasses.replace(conf, best=None)
         results["push"] = dataclasses.replace(results["push"], best=pick)
@@ -367,7 +377,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     best3 = _best(results["push"], "push")
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
                                    "push": opt.push_parameters(best3, best2)}, skipped={},
-                    moved=moved, superseded=superseded)
+                    moved=moved, superseded=superseded, directory=directory)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -408,7 +418,14 @@ class OptimizationSummary:
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
              parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
-             moved: dict[str, list[str]], superseded: dict[str, str]) -> OptimizationSummary:
+             moved: dict[str, list[str]], superseded: dict[str, str], directory: Path
+             ) -> OptimizationSummary:
+    if opt.cfg.keep_records == "returned":
+        # the full records of the trials each stage returns stay (the confirmation's
+        # re-runs return none: the push's pick is kept in the push's store)
+        for stage, r in results.items():
+            TrialStore.thin(directory / stage, keep=set() if r.best is None or stage == CONFIRM
+                            else {r.best.index})
     return OptimizationSummary(
         parameters=parameters, skipped=skipped, superseded=superseded,
         nominal_moved_into_box={s: m for s, m in moved.items() if m},

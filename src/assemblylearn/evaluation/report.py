@@ -18,6 +18,7 @@ from assemblylearn.evaluation.results import (
 )
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.figures import pyplot, save_figure
+from assemblylearn.provenance import describe, provenance
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
@@ -57,7 +58,7 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
     n_s = sum(r.reps for r in searched)
     return CampaignSummary(
         scenario=cfg.scenario, subjects=len(results), reps=cfg.reps, repetitions=n,
-        seed=cfg.seed, optimizer=cfg.optimizer, budgets=list(cfg.budgets),
+        seed=cfg.seed, optimizer=cfg.optimizer, budgets=list(cfg.stage_budgets),
         uncertainty=load_scenario(cfg.scenario).uncertainty(),
         hmm_success_rate=hmm / n if n else 0.0, hmm_success_ci=list(wilson_interval(hmm, n)),
         hmm_bo_success_rate=bo / n if n else 0.0, hmm_bo_success_ci=list(wilson_interval(bo, n)),
@@ -272,13 +273,33 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
     return True
 
 
+def run_provenance(rd: RunDir, scenario_ref: str) -> dict[str, Any]:
+    """What makes the report now (the scenario as resolved now: ``run_campaign`` has held
+    it to the run's digest), and under ``mixed`` every other commit or set of versions that
+    run.json says made part of the run (a resumed run)."""
+    from assemblylearn.sim.scenario import load_scenario
+
+    now = provenance(load_scenario(scenario_ref))
+    key = (now["commit"], now["dirty"], now["versions"])
+    seen, mixed = {repr(key)}, []
+    for made in rd.read_info().get("made_by", []):
+        k = repr((made.get("commit"), made.get("dirty"), made.get("versions")))
+        if k not in seen:
+            seen.add(k)
+            mixed.append({f: made.get(f) for f in ("commit", "dirty", "versions", "command")})
+    if mixed:
+        now["mixed"] = mixed
+    return now
+
+
 def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                  wall_time_s: float) -> CampaignSummary:
     """``report/summary.json``, ``report/README.md`` and its figures."""
     summary = summarize(cfg, results, wall_time_s=wall_time_s)
     figures = _figures(rd, summary, results)
     out = rd.report()
-    summary = dataclasses.replace(summary, report=str(out / "README.md"))
+    summary = dataclasses.replace(summary, report="report/README.md",
+                                  provenance=run_provenance(rd, cfg.scenario))
     (out / "summary.json").write_text(json.dumps(summary.to_json(), indent=2, sort_keys=True))
 
     def pct(x: float) -> str:
@@ -337,5 +358,9 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                   for name, c in curves.items()]
         lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
+    lines += ["", f"Made by: {describe(summary.provenance)}; command "
+              f"`{' '.join((summary.provenance or {}).get('command', []))}`."]
+    for other in (summary.provenance or {}).get("mixed", []):
+        lines.append(f"Part of this run was made by: {describe(other)}.")
     (out / "README.md").write_text("\n".join(lines) + "\n")
     return summary

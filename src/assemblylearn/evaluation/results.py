@@ -200,6 +200,10 @@ class CampaignSummary:
     # per method with a search (hmm_search, hmm_bo): median and 90th percentile [s], and
     # how many repetitions searched
     search_time_s: dict[str, dict[str, float]] = field(default_factory=dict)
+    # what made it (``assemblylearn.provenance``: commit, versions, command, the resolved
+    # scenario and its digest; ``mixed``: other code or versions that made part of the run);
+    # None in summaries older than provenance
+    provenance: dict[str, Any] | None = None
 
     @property
     def worst_subject(self) -> SubjectLine:

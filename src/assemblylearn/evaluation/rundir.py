@@ -1,6 +1,7 @@
 """The run directory: one folder holding every artefact of a run, per subject ID.
 
-``RUN/run.json`` (scenario and seed), ``RUN/demos/subject-ID.h5``, ``RUN/skill-ID.h5``,
+``RUN/run.json`` (scenario, its resolved values and digest, seed, what made the run),
+``RUN/demos/subject-ID.h5``, ``RUN/skill-ID.h5``,
 ``RUN/optimization/ID/``, ``RUN/execution/ID/``, ``RUN/report/``. Any stage can be re-run
 or resumed from the files of the stage before.
 """
@@ -9,11 +10,13 @@ from __future__ import annotations
 
 import json
 import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from assemblylearn.errors import RecordError
+from assemblylearn.provenance import digest, provenance, resolved_scenario, scenario_changes
 from assemblylearn.storage import temp_beside
 
 # run.json files written before the search by touch existed ran without it
@@ -67,22 +70,76 @@ class RunDir:
                               f"TOML path, got {info['scenario']!r}")
         return {**ASSUMED_INFO, **info}
 
-    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed")
-                   ) -> None:
+    def write_info(self, info: dict[str, Any], identity: tuple[str, ...] = ("scenario", "seed"),
+                   *, scenario: Any = None) -> None:
         """Write run.json atomically; an existing one must agree on the ``identity`` keys
-        it holds (what the stored results depend on; absent keys read as ``ASSUMED_INFO``)."""
+        it holds (what the stored results depend on; absent keys read as ``ASSUMED_INFO``).
+
+        scenario: the Scenario the run uses; its resolved form and digest are recorded, and
+        the digest is part of the identity (``check_scenario``). Every call appends what
+        made it (commit, versions, command) to ``made_by``.
+        """
+        info = dict(info)
+        if scenario is not None:
+            info["scenario_resolved"] = resolved_scenario(scenario)
+            info["scenario_digest"] = digest(info["scenario_resolved"])
+        made = provenance()
+        made["time"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+        history: list[Any] = []
         if self.info_path.exists():
             old = self.read_info()
+            if scenario is not None:
+                self.check_scenario(scenario, old)
             clash = {k: (old.get(k), v) for k, v in info.items()
                      if k in identity and k in old and old.get(k) != v}
             if clash:
                 raise RecordError(f"{self.info_path}: this run directory belongs to another "
                                   f"run ({clash}, as (stored, given))")
+            history = list(old.get("made_by", []))
+        info["made_by"] = history[-(MADE_BY_KEPT - 1):] + [made]
         self.root.mkdir(parents=True, exist_ok=True)
         fd, tmp = temp_beside(self.info_path)
         with os.fdopen(fd, "w") as fh:
             json.dump(info, fh, indent=2, sort_keys=True)
         os.replace(tmp, self.info_path)
+
+
+    def check_scenario(self, scenario: Any, info: dict[str, Any] | None = None) -> None:
+        """RecordError naming the changed fields if the run was made under a scenario that
+        resolves otherwise than ``scenario`` now (a run.json older than digests passes)."""
+        info = self.read_info() if info is None else info
+        stored = info.get("scenario_digest")
+        if stored is None:
+            return
+        now = resolved_scenario(scenario)
+        if digest(now) == stored:
+            return
+        old = info.get("scenario_resolved")
+        changes = (scenario_changes(old, now) if isinstance(old, dict)
+                   else ["(the stored scenario's values were not recorded)"])
+        shown = "; ".join(changes[:6]) + (f"; and {len(changes) - 6} more" if len(changes) > 6 else "")
+        raise RecordError(
+            f"{self.info_path}: the run was made with scenario {info['scenario']!r} as it was "
+            f"then ({stored[:19]}…), and it now reads otherwise: {shown}. Nothing in {self.root} "
+            "was changed; start a new run directory, or pass --rerun-changed to set this run's "
+            "results aside and run it again")
+
+    def set_aside(self) -> Path:
+        """Move everything of this run but run.json into ``superseded-N/`` (never deleted)
+        and remove run.json's scenario identity, so the run can start again; returns it."""
+        k = 1
+        while (self.root / f"superseded-{k}").exists():
+            k += 1
+        target = self.root / f"superseded-{k}"
+        target.mkdir()
+        for p in sorted(self.root.iterdir()):
+            if p != target and not p.name.startswith("superseded-"):
+                os.replace(p, target / p.name)
+        return target
+
+
+# run.json's made_by keeps the last this many invocations
+MADE_BY_KEPT = 50
 
 
 def run_scenario(rd: RunDir) -> Any:
@@ -92,6 +149,7 @@ def run_scenario(rd: RunDir) -> Any:
 
     info = rd.read_info()
     sc = load_scenario(info["scenario"])
+    rd.check_scenario(sc, info)
     if bool(info["search"]) != sc.search.enabled:
         raise RecordError(
             f"{rd.info_path}: the run was made with scenario {info['scenario']!r} "

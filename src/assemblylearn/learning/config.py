@@ -1,7 +1,7 @@
 """``LearningConfig``: every hyperparameter of the nominal-trajectory learner.
 
 The defaults are the paper's (§III: 32 sub-intervals, a 16-vector codebook, a 5-state
-left-to-right discrete HMM, a cubic smoothing spline) and DESIGN's (8 STFT bins). A TOML
+left-to-right discrete HMM, a cubic smoothing spline) and docs/design.md's (8 STFT bins). A TOML
 file either holds the keys at its top level or under a ``[learning]`` table::
 
     [learning]
@@ -32,7 +32,7 @@ class LearningConfig:
 
     n_subintervals: equal-duration sub-intervals per demonstration (paper: 32); one STFT
         spectrum, one codebook symbol and one HMM observation each.
-    n_bins: magnitude bins kept per spectrum, from 0 Hz up (DESIGN: 8).
+    n_bins: magnitude bins kept per spectrum, from 0 Hz up (docs/design.md: 8).
     min_segment_samples: a sub-interval must hold at least this many samples, so that
         its one-sided spectrum has ``n_bins`` bins (2 (n_bins − 1) + 1 is the least) and the
         Hann window spans more than a few samples.

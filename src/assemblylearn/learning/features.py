@@ -5,7 +5,7 @@ Each demonstration of one DoF, ``n`` samples long, is cut into ``n_subintervals`
 sample 0 (the last ``n mod n_subintervals`` samples, under one sub-interval, are left out).
 For every sub-interval the feature vector is
 
-* the magnitudes of the first ``n_bins`` (DESIGN: 8) one-sided DFT bins, 0 Hz upwards
+* the magnitudes of the first ``n_bins`` (docs/design.md: 8) one-sided DFT bins, 0 Hz upwards
   (bin spacing ``rate / L``), of the Hann-windowed, mean-removed segment: its local
   dynamics, blind to where the segment sits;
 * the segment's mean: its level, which the spectrum has removed. Without it a pause,

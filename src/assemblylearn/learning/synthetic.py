@@ -12,7 +12,7 @@ with a minimum-jerk progress ``s(t)``. Each demonstration varies as a person doe
 * timing: start delay U(0.3, 0.9) s, move duration ×U(0.93, 1.07), and a smooth speed
   profile warp (τ + κ sin(2πτ) / 2π, κ ~ U(±0.15));
 * aim: goal perceived with N(0, 1 mm) and N(0, 0.15°) error, bump ×U(0.9, 1.1);
-* physiological tremor: 8–12 Hz, ~0.3 mm (DESIGN's synthetic human) and ~1 mrad (0.06°),
+* physiological tremor: 8–12 Hz, ~0.3 mm (docs/design.md's synthetic human) and ~1 mrad (0.06°),
   amplitude slowly modulated by ±30 %;
 * measurement noise: N(0, 0.02 mm), N(0, 0.02 mrad).
 

@@ -1,6 +1,6 @@
 """``OptimizationConfig``: search ranges, budgets, cost gains and engine options.
 
-The defaults are the paper's (§V-C, §V-D) and DESIGN's "Task optimization" table. Every
+The defaults are the paper's (§V-C, §V-D) and docs/design.md's "Task optimization" table. Every
 range is a ``(min, max)`` pair relative to the centre that the stage is built around (the
 learned final pose, stage 1's best, ...), except the stiffness and α ranges, which are
 absolute. A TOML file holds them under an ``[optimization]`` table::
@@ -253,7 +253,7 @@ class InsertionCostConfig:
 class PushCostConfig:
     """J#3 = −(G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L) (eqs. 9–10).
 
-    force_n: the pressing force |f_z^d| the assembly needs (DESIGN: 15 N), downward. In the
+    force_n: the pressing force |f_z^d| the assembly needs (docs/design.md: 15 N), downward. In the
         convention of f̂ = K (x_d − x) (the force the robot applies) pressing down is a
         negative f̂_z, so the reference is f_z^d = −force_n and e_f = max |f_z^d − f̂_z|.
     ref_z_m: the e_z threshold, as for the insertion.
@@ -383,6 +383,9 @@ class OptimizationConfig:
     optimizer: Optimizer = "bo"
     seed: int = 0
     recommend: str = "model"
+    # which trials keep their full 1 kHz record: ``returned`` (each stage's returned trial;
+    # every trial's summary and cost terms stay in the journal), ``all`` or ``none``
+    keep_records: str = "returned"
     stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: Stage2Config = field(default_factory=Stage2Config)
     push: PushConfig = field(default_factory=PushConfig)
@@ -396,6 +399,8 @@ class OptimizationConfig:
         require(self.optimizer in OPTIMIZERS,
                 f"optimizer: unknown optimizer {self.optimizer!r}, expected one of {list(OPTIMIZERS)}")
         require(self.seed >= 0, f"seed: must be a non-negative integer, got {self.seed!r}")
+        require(self.keep_records in ("all", "returned", "none"),
+                f"keep_records: expected 'all', 'returned' or 'none', got {self.keep_records!r}")
         require(self.recommend in ("model", "observed"),
                 f"recommend: expected 'model' or 'observed', got {self.recommend!r}")
 

@@ -31,6 +31,7 @@ Damage, and what is done about it:
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import fcntl
 import json
 import math
@@ -52,6 +53,10 @@ STORE_SCHEMA_VERSION = 1
 HEADER_FILE = "store.json"
 JOURNAL_FILE = "trials.jsonl"
 LOCK_FILE = ".lock"
+# a journal line that says which trials' records were deleted on purpose (``thin_records``)
+THINNED = "thinned"
+# which trial records a store keeps (``TrialStore.open``)
+KEEP_RECORDS = ("all", "returned", "none")
 
 
 def record_file_name(index: int) -> str:
@@ -103,12 +108,15 @@ class StoreHeader:
     space: SearchSpace
     config_hash: str
     label: str = ""
+    # what made the store (``assemblylearn.provenance``): for people and reports; not compared
+    provenance: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {"schema": STORE_SCHEMA, "schema_version": STORE_SCHEMA_VERSION,
                 "optimizer": self.optimizer, "seed": self.seed, "space": self.space.to_json(),
                 "config_hash": self.config_hash, "label": self.label,
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                **({} if self.provenance is None else {"provenance": self.provenance})}
 
     @classmethod
     def from_json(cls, data: Any, *, source: str) -> StoreHeader:
@@ -120,7 +128,9 @@ class StoreHeader:
         try:
             return cls(optimizer=str(data["optimizer"]), seed=int(data["seed"]),
                        space=SearchSpace.from_json(data["space"]), config_hash=str(data["config_hash"]),
-                       label=str(data.get("label", "")))
+                       label=str(data.get("label", "")),
+                       provenance=data.get("provenance") if isinstance(data.get("provenance"), dict)
+                       else None)
         except (KeyError, TypeError, ValueError, OptimizationError) as exc:
             raise OptimizationError(f"{source}: malformed trial store header ({exc})") from exc
 
@@ -182,8 +192,16 @@ def read_journal(path: Path) -> JournalState:
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise OptimizationError(f"{where} is not valid JSON ({exc}); the journal is damaged "
                                     "(only a final line cut short is taken as an unfinished write)") from exc
-        if not isinstance(obj, dict) or obj.get("event") not in ("start", "end"):
+        if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED):
             raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}")
+        if obj["event"] == THINNED:
+            dropped = obj.get("dropped")
+            if (not isinstance(dropped, list)
+                    or not all(isinstance(i, int) and 0 <= i < len(trials) for i in dropped)):
+                raise OptimizationError(f"{where}: 'dropped' must list finished trials, got {dropped!r}")
+            trials = [dataclasses.replace(t, record_file=None) if t.index in dropped else t
+                      for t in trials]
+            continue
         index = obj.get("index")
         if not isinstance(index, int) or isinstance(index, bool):
             raise OptimizationError(f"{where}: 'index' must be an integer, got {index!r}")
@@ -265,17 +283,26 @@ class TrialStore:
         # a torn final line is set aside only when something is written, so that a run
         # that fails before its first trial leaves the store exactly as it found it
         self._torn: JournalState | None = state if state.torn_tail else None
+        self.keep_records = "all"
 
     # ------------------------------------------------------------------ opening
     @classmethod
-    def open(cls, directory: str | Path, header: StoreHeader, *, resume: bool = False) -> TrialStore:
+    def open(cls, directory: str | Path, header: StoreHeader, *, resume: bool = False,
+             keep_records: str = "all") -> TrialStore:
         """Create the store in ``directory``, or with ``resume`` reopen the one there.
+
+        keep_records: ``all`` saves every trial's record; ``returned`` too (the caller
+        thins the rest with ``thin_records`` once it knows what it returns); ``none``
+        saves none (the journal keeps every trial's summary and cost terms).
 
         A new directory (or one without a store) starts an empty store, with or without
         ``resume``. An existing store needs ``resume`` and the same run (``header``);
         otherwise OptimizationError, and nothing in the directory is changed.
         """
         directory = Path(directory)
+        if keep_records not in KEEP_RECORDS:
+            raise OptimizationError(f"keep_records: expected one of {list(KEEP_RECORDS)}, "
+                                    f"got {keep_records!r}")
         header_path, journal_path = directory / HEADER_FILE, directory / JOURNAL_FILE
         if directory.exists() and not directory.is_dir():
             raise OptimizationError(f"{directory}: not a directory")
@@ -288,7 +315,9 @@ class TrialStore:
             if not header_path.exists():
                 _write_atomic(header_path, (json.dumps(header.to_json(), indent=2, ensure_ascii=False)
                                             + "\n").encode("utf-8"))
-                return cls(directory, header, JournalState(), lock)
+                store = cls(directory, header, JournalState(), lock)
+                store.keep_records = keep_records
+                return store
             stored = _read_header(header_path)
             state = read_journal(journal_path)
             if not resume:
@@ -301,7 +330,9 @@ class TrialStore:
                 theirs = f" ({stored.label})" if stored.label else ""
                 raise OptimizationError(f"{directory}: the trial store belongs to another run{theirs}: "
                                         + "; ".join(f"stored {d}" for d in diff))
-            return cls(directory, stored, state, lock)
+            store = cls(directory, stored, state, lock)
+            store.keep_records = keep_records
+            return store
         except BaseException:
             cls._release(lock)
             raise
@@ -411,7 +442,7 @@ class TrialStore:
         if self._pending is None or self._pending.index != index:
             raise OptimizationError(f"{self.directory}: trial {index} ends without having started")
         record_file = None
-        if outcome.record is not None:
+        if outcome.record is not None and self.keep_records != "none":
             record_file = record_file_name(index)
             # an earlier, interrupted attempt of this trial may have left a file: replaced
             # atomically, and no end line ever named it
@@ -427,6 +458,34 @@ class TrialStore:
         self._trials.append(entry)
         self._pending = None
         return entry
+
+    @classmethod
+    def thin(cls, directory: str | Path, keep: set[int]) -> list[int]:
+        """``thin_records`` on the store in ``directory`` (under its lock); [] if none."""
+        directory = Path(directory)
+        if not (directory / HEADER_FILE).exists():
+            return []
+        lock = cls._acquire_lock(directory)
+        store = cls(directory, _read_header(directory / HEADER_FILE),
+                    read_journal(directory / JOURNAL_FILE), lock)
+        with store:
+            return store.thin_records(keep)
+
+    def thin_records(self, keep: set[int]) -> list[int]:
+        """Delete the records of the finished trials not in ``keep`` (their summaries and
+        cost terms stay in the journal), journalling first which ones, so that a record
+        missing after this is known to have been dropped; returns their indices."""
+        dropped = [t.index for t in self._trials if t.record_file is not None and t.index not in keep]
+        if not dropped:
+            return []
+        self._append({"event": THINNED, "index": dropped[-1], "dropped": dropped,
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        for t in self._trials:
+            if t.index in dropped and t.record_file is not None:
+                (self.directory / t.record_file).unlink(missing_ok=True)
+        self._trials = [dataclasses.replace(t, record_file=None) if t.index in dropped else t
+                        for t in self._trials]
+        return dropped
 
     def close(self) -> None:
         if self._journal is not None:

@@ -31,7 +31,7 @@ from assemblylearn.skill.search import SearchConfig
 
 @dataclass(frozen=True, kw_only=True)
 class ProtocolConfig:
-    """How parts are re-placed before autonomous work (DESIGN "Protocol", step 4).
+    """How parts are re-placed before autonomous work (docs/design.md "Protocol", step 4).
 
     placement_error_*: drawn once per subject, uniform within ±; the robot is not told.
     jitter_*: added per repetition (and per optimization trial), normal with this sd.
@@ -53,7 +53,7 @@ class ProtocolConfig:
 class Scenario:
     """One scenario file: ``[scene.*]``, ``[layout]``, ``[mismatch]``, ``[control]``,
     ``[monitors]``, ``[trial]`` and ``[protocol]`` tables, all optional (defaults are
-    DESIGN's)."""
+    docs/design.md's)."""
 
     name: str = "paper"
     description: str = ""

@@ -253,7 +253,7 @@ class HousingConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class PhysicsConfig:
-    """Solver settings; see the scene docstring and DESIGN for why each."""
+    """Solver settings; see the scene docstring and docs/design.md for why each."""
 
     timestep_s: float = 0.001
     contact_solref_s: float = 0.002  # ≈ 2 × timestep: penetration well below the clearance

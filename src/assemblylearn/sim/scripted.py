@@ -25,7 +25,7 @@ from assemblylearn.skill.trajectory import min_jerk, with_psi_wiggle
 
 @dataclass(frozen=True, kw_only=True)
 class ScriptedTrialConfig:
-    """Timing and targets of the scripted assembly (DESIGN: subtasks #1–#3).
+    """Timing and targets of the scripted assembly (docs/design.md: subtasks #1–#3).
 
     approach_height_m: approach ends this far above the shaft top (30 mm).
     insert_engagement_m: insertion goes this far onto the shaft (10 mm).

@@ -54,7 +54,7 @@ TOOL_DOWN_QUAT = rotations.euler_to_quat_wxyz(math.pi, 0.0, 0.0)
 
 @dataclass(frozen=True, kw_only=True)
 class MismatchConfig:
-    """How the controller's model differs from the simulated truth (DESIGN's defaults).
+    """How the controller's model differs from the simulated truth (docs/design.md's defaults).
 
     joint_frictionloss_nm: dry friction in every joint of the truth [N·m].
     joint_damping_nms: viscous friction in every joint of the truth [N·m·s/rad].

@@ -50,7 +50,7 @@ from assemblylearn.skill.trajectory import SetpointTrajectory, hold, min_jerk, w
 FloatArray = NDArray[np.float64]
 
 # The hole captures the shaft's tip from this far off its axis: clearance 0.3 mm + hole
-# chamfer 1 mm + tip chamfer 2 mm (DESIGN's gearbox). The defaults below follow from it.
+# chamfer 1 mm + tip chamfer 2 mm (docs/design.md's gearbox). The defaults below follow from it.
 CAPTURE_RADIUS_M = 0.0033
 
 
@@ -115,7 +115,7 @@ class SearchConfig:
     """The fixed part of the search (``[search]`` of a scenario); see the module docstring.
 
     enabled: run the insertion as a search (HMM+search); off: the paper's insertion.
-    expected_engagement_m: how far below the shaft's top the taught insertion ends (DESIGN:
+    expected_engagement_m: how far below the shaft's top the taught insertion ends (docs/design.md:
         the insertion goes down to 10 mm engagement).
     contact_force_n: the press that means the descent met something [N]: twice the force
         estimate's noise from the arm's unmodelled friction and payload (≈ 1.5 N).
