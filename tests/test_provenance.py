@@ -36,7 +36,7 @@ def test_the_digest_is_of_the_resolved_values_not_of_the_name_or_the_file() -> N
 
 
 def test_provenance_names_the_commit_the_versions_and_the_command() -> None:
-    prov = provenance(load_scenario("paper"), argv=["assemblylearn", "reproduce"])
+    prov = provenance(load_scenario("paper"), argv=["/opt/venv/bin/assemblylearn", "reproduce"])
     assert set(prov["versions"]) >= {"python", "assemblylearn", *PACKAGES}
     assert prov["versions"]["mujoco"].startswith("4.")
     assert prov["command"] == ["assemblylearn", "reproduce"]

@@ -97,9 +97,11 @@ def provenance(scenario: Any = None, argv: Sequence[str] | None = None) -> dict[
     """What makes an artefact now: commit, dirty, versions, command line and, given a
     Scenario, its resolved form and digest."""
     commit, dirty = source_commit()
+    command = list(sys.argv if argv is None else argv)
+    if command:  # the program by its name, not where it is installed
+        command[0] = Path(command[0]).name
     out: dict[str, Any] = {
-        "commit": commit, "dirty": dirty, "versions": versions(),
-        "command": list(sys.argv if argv is None else argv),
+        "commit": commit, "dirty": dirty, "versions": versions(), "command": command,
     }
     if scenario is not None:
         out["scenario"] = resolved_scenario(scenario)
