@@ -158,6 +158,28 @@ def test_demos_import_csv_then_show(tmp_path: Path) -> None:
     assert (tmp_path / "f.png").stat().st_size > 10_000
 
 
+def test_demos_imported_into_a_run_directory_make_it_one_of_their_scenario(tmp_path: Path) -> None:
+    csv_path = tmp_path / "rec.csv"
+    rows = ["t,x,y,z,qw,qx,qy,qz"] + [f"{i / 250:.4f},0.5,{0.001 * i:.4f},0.2,0,1,0,0"
+                                       for i in range(100)]
+    csv_path.write_text("\n".join(rows) + "\n")
+    out = tmp_path / "run" / "demos" / "alice.h5"
+    res = run_cli("demos", "import", "csv", str(csv_path), "--subject", "alice", "--subtask",
+                  "insert", "--out", str(out), "--scenario", "relocated", "--json")
+    assert res.returncode == 0, res.stderr
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert info["scenario"] == "relocated" and info["seed"] == 0 and info["search"] is True
+    assert info["scenario_digest"].startswith("sha256:") and info["made_by"][0]["command"]
+    before = (tmp_path / "run" / "run.json").read_bytes()
+    # the same run directory refuses demonstrations of another scenario, before importing
+    res = run_cli("demos", "import", "csv", str(csv_path), "--subject", "alice", "--subtask",
+                  "insert", "--out", str(out), "--scenario", "paper", "--json")
+    assert res.returncode == 2 and "run.json" in res.stderr
+    assert (tmp_path / "run" / "run.json").read_bytes() == before
+    res = run_cli("demos", "show", str(out), "--json")
+    assert json.loads(res.stdout)["n_demonstrations"] == 1
+
+
 def test_demos_errors_exit_2_with_the_file_named(tmp_path: Path) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("t,x,y\n0,1,2\n")

@@ -52,6 +52,12 @@ def test_optimized_skill_succeeds_more_often_than_the_nominal_one(paper, tmp_pat
     assert p0 == {"z_m": nominal["push"].final_pose[2], "k_z_n_per_m": 2500.0, "alpha_rad": 0.0}
     assert res.nominal_moved_into_box == {}
     assert (tmp_path / "opt" / "stage1" / "trials.jsonl").exists()
+    # only the trial each stage returns keeps its full record (keep_records = "returned");
+    # the confirmation's re-runs return none (its pick is the push store's)
+    for name in ("stage1", "stage2", "push"):
+        kept = sorted(p.name for p in (tmp_path / "opt" / name).glob("trial-*.h5"))
+        assert kept == [f"trial-{res.stages[name].best_index:04d}.h5"], (name, kept)
+    assert not list((tmp_path / "opt" / "confirm").glob("trial-*.h5"))
     assert stage_figure(res, tmp_path / "costs.png").stat().st_size > 10_000
     before = execute_skill(paper, Skill(nominal=nominal), seed=SEED, subject=SUBJECT, reps=REPS)
     after = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters),

@@ -55,6 +55,9 @@ out_console = Console()
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
+ImportScenarioOpt = Annotated[str, typer.Option(
+    help="With --out RUN/demos/subject-ID.h5: the scenario RUN's run.json records (a name or "
+         "a TOML path); the cell the demonstrations were taught in.")]
 KeepRecordsOpt = Annotated[str | None, typer.Option(
     help="Which optimization trials keep their full 1 kHz record: returned (each stage's "
          "returned trial; the default), all, or none. Every trial's summary and cost terms "
@@ -86,7 +89,8 @@ def sim_trial(
         help="Taught location minus true location, x and y [mm].")] = (0.0, 0.0),
     taught_offset_deg: Annotated[float, typer.Option(
         help="Taught psi minus true psi [deg].")] = 0.0,
-    law: Annotated[str, typer.Option(help="Impedance law: shaped or franka.")] = "shaped",
+    law: Annotated[str | None, typer.Option(
+        help="Impedance law: shaped or franka (default: the scenario's [control] law).")] = None,
     video: Annotated[Path | None, typer.Option(help="Write an MP4 of the trial.")] = None,
     fps: Annotated[int, typer.Option(min=1, max=120, help="Video frame rate.")] = 30,
     as_json: JsonOpt = False,
@@ -96,7 +100,7 @@ def sim_trial(
     from assemblylearn.sim.scripted import run_scripted_trial
     from assemblylearn.sim.simulator import Simulator
 
-    if law not in ("shaped", "franka"):
+    if law is not None and law not in ("shaped", "franka"):
         fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
     if layout_seed < 0:
         fail(f"--layout-seed must be >= 0, got {layout_seed}")
@@ -110,6 +114,7 @@ def sim_trial(
         check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
         check_rendering()
     sc = load_scenario(scenario)
+    law = law or sc.control.law
     layout = sc.sample_layout(layout_seed)
     with err_console.status("building the scene"):
         sim = Simulator(sc.sim_config(), layout)
@@ -254,12 +259,24 @@ def demos_synth(
     _emit(res, as_json, "demos synth")
 
 
-def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool) -> None:
+def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
+            scenario: str) -> None:
     from assemblylearn.demos.storage import append_demonstrations
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.sim.scenario import load_scenario
 
     check_subject(subject)
     check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"))
+    # into RUN/demos/: RUN becomes a run directory of the scenario (checked before the import)
+    run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
+    sc = load_scenario(scenario)
+    if run_dir is not None and run_dir.info_path.exists():
+        run_dir.check_scenario(sc)
     demo = demo_fn()
+    if run_dir is not None:
+        kept = run_dir.read_info() if run_dir.info_path.exists() else {"seed": 0}
+        run_dir.write_info({**kept, "scenario": scenario, "search": sc.search.enabled},
+                           identity=("scenario", "search"), scenario=sc)
     total = append_demonstrations(out, [demo])
     _emit({"out": str(out), "subject": demo.subject, "subtask": demo.subtask,
            "n_samples": demo.n_samples, "rate_hz": demo.rate_hz, "duration_s": demo.duration_s,
@@ -271,13 +288,13 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool) -> 
 def demos_import_csv(
     src: Annotated[Path, typer.Argument(help="CSV file: t,x,y,z,qw,qx,qy,qz or t,O_T_EE_0..15.")],
     subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt, rate_hz: RateOpt = 1000.0,
-    as_json: JsonOpt = False,
+    scenario: ImportScenarioOpt = "paper", as_json: JsonOpt = False,
 ) -> None:
     """Import a CSV recording (see the README for its columns)."""
     from assemblylearn.demos.importers import import_csv
 
     _import(lambda: import_csv(src, subject=subject, subtask=subtask, rate_hz=rate_hz), src,
-            subject, out, as_json)
+            subject, out, as_json, scenario)
 
 
 @import_app.command("rosbag")
@@ -287,13 +304,13 @@ def demos_import_rosbag(
     subject: SubjectOpt, subtask: SubtaskOpt, out: OutOpt,
     topic: Annotated[str, typer.Option(help="franka_msgs/FrankaState or PoseStamped topic.")]
     = "/franka_state_controller/franka_states",
-    rate_hz: RateOpt = 1000.0, as_json: JsonOpt = False,
+    rate_hz: RateOpt = 1000.0, scenario: ImportScenarioOpt = "paper", as_json: JsonOpt = False,
 ) -> None:
     """Import one topic of a ROS 1 / ROS 2 bag."""
     from assemblylearn.demos.importers import import_rosbag
 
     _import(lambda: import_rosbag(src, topic=topic, subject=subject, subtask=subtask,
-                                  rate_hz=rate_hz), src, subject, out, as_json)
+                                  rate_hz=rate_hz), src, subject, out, as_json, scenario)
 
 
 @demos_app.command("record")
@@ -505,8 +522,9 @@ def optimize(
     keep_records: KeepRecordsOpt = None,
     optimizer: Annotated[str | None, typer.Option(
         help="bo, random, cma or tpe (default: the config's, bo).")] = None,
-    seed: Annotated[int | None, typer.Option(
-        help="Seed of the optimizers (default: the config's, 0).")] = None,
+    optimizer_seed: Annotated[int | None, typer.Option(
+        help="Seed of the optimizer's suggestions (default: the scenario's [optimization] "
+             "seed, 0); the run's own seed (layouts, tooth phases) is run.json's.")] = None,
     config: Annotated[Path | None, typer.Option(
         help="TOML file with an [optimization] table (ranges, gains, engines, budgets); its "
              "keys replace the scenario's, and options given here replace both.")] = None,
@@ -549,13 +567,13 @@ def optimize(
     base = from_mapping(OptimizationConfig, table, source=source)
     try:
         cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer or base.optimizer),
-                                  seed=base.seed if seed is None else seed)
+                                  seed=base.seed if optimizer_seed is None else optimizer_seed)
         if triple is not None:
             cfg = cfg.with_budgets(*triple)
         if keep_records is not None:
             cfg = dataclasses.replace(cfg, keep_records=keep_records)
     except ValueError as exc:
-        raise AssemblyLearnError(f"--budgets/--optimizer/--seed: {exc}") from exc
+        raise AssemblyLearnError(f"--budgets/--optimizer/--optimizer-seed: {exc}") from exc
     b1, b2, b3 = cfg.budgets
     optimizer, seed = cfg.optimizer, cfg.seed
     nominal = load_nominal_skill(rd.skill(subject))
@@ -702,7 +720,9 @@ def reproduce(
     ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (ray executor).")]
     = None,
     workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
-    seed: Annotated[int, typer.Option(help="Seed of the campaign.")] = 0,
+    seed: Annotated[int, typer.Option(
+        help="Seed of the run: subjects' layouts, styles and demonstrations, placement "
+             "errors, jitter and tooth phases (as demos synth --seed).")] = 0,
     optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
     optimizers: Annotated[str | None, typer.Option(
         help="Comma-separated optimizers (e.g. bo,random,cma,tpe) whose success versus "
