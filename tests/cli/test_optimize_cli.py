@@ -78,3 +78,27 @@ def test_skill_file_missing_a_subtask(run_dir: Path, tmp_path: Path) -> None:
     assert res.returncode == 2 and "lacks subtask(s) ['push']" in res.stderr
     res = run_cli("execute", str(tmp_path / "nowhere"), "--subject", "00")
     assert res.returncode == 2 and "run.json: missing" in res.stderr
+
+
+@pytest.mark.slow
+def test_execute_renders_a_repetition_as_it_ran(run_dir: Path, tmp_path: Path) -> None:
+    import imageio.v2 as imageio
+
+    video = tmp_path / "rep.mp4"
+    res = run_cli("execute", str(run_dir), "--subject", "00", "--skill", "nominal", "--reps", "1",
+                  "--video", str(video), "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["video"]["rep"] == 0 and out["video"]["path"] == str(video)
+    # one frame per 1/30 s of every subtask that ran (each at least 2 s long)
+    assert out["video"]["frames"] >= 60
+    reader = imageio.get_reader(video)
+    try:
+        frame = reader.get_data(0)
+    finally:
+        reader.close()
+    assert frame.shape == (480, 640, 3) and frame.std() > 10  # a scene, not a blank image
+    bad = run_cli("execute", str(run_dir), "--subject", "00", "--reps", "1", "--video",
+                  str(tmp_path / "v.mp4"), "--video-rep", "3")
+    assert bad.returncode == 2 and "--video-rep 3" in bad.stderr
+    assert not (tmp_path / "v.mp4").exists()

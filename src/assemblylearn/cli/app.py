@@ -791,6 +791,12 @@ def execute(
     search: Annotated[bool | None, typer.Option(
         "--search/--no-search",
         help="Insert with the search by touch (default: as the run's scenario says).")] = None,
+    video: Annotated[Path | None, typer.Option(
+        help="Write an MP4 (or GIF) of one repetition as it ran, the search by touch included "
+             "(--backend sim).")] = None,
+    video_rep: Annotated[int | None, typer.Option(
+        min=0, help="Which repetition --video shows (default: the first that failed, else 0).")]
+    = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
@@ -811,6 +817,15 @@ def execute(
         fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
     if backend == "franka" and not robot_ip:
         fail("--backend franka needs --robot-ip")
+    if video is not None:
+        from assemblylearn.sim.video import check_rendering
+
+        if backend != "sim":
+            fail("--video replays the simulator's state: it needs --backend sim")
+        if video_rep is not None and video_rep >= reps:
+            fail(f"--video-rep {video_rep}: only repetitions 0 to {reps - 1} run (--reps {reps})")
+        check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
+        check_rendering()
     rd = RunDir(run)
     info = rd.read_info()
     sc = run_scenario(rd)
@@ -868,6 +883,16 @@ def execute(
         raise
     finally:
         shutil.rmtree(staging, ignore_errors=True)
+    if video is not None:
+        from assemblylearn.evaluation.execute import render_repetition
+
+        failed = [r.rep for r in ex.repetitions if not r.success]
+        rep = video_rep if video_rep is not None else (failed[0] if failed else 0)
+        with err_console.status(f"rendering repetition {rep} into {video.name!r}"):
+            res["video"] = {"path": str(video), "rep": rep,
+                            "frames": render_repetition(sc, out, seed=int(info["seed"]),
+                                                        subject=subject_number(subject), rep=rep,
+                                                        path=video)}
     if not as_json:
         res = {k: v for k, v in res.items() if k != "repetitions"}
     _emit(res, as_json, f"execute {skill}")

@@ -8,6 +8,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.cell import Cell, SimCell
 from assemblylearn.evaluation.results import ExecutionResult, Repetition
 from assemblylearn.sim.scenario import Scenario
@@ -66,3 +67,21 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
     return ExecutionResult(successes=sum(o.success for o in outcomes), reps=reps,
                            failure_reasons=dict(failures), repetitions=outcomes,
                            sim_time_s=sim_time, wall_time_s=time.perf_counter() - wall0)
+
+
+def render_repetition(scenario: Scenario, records_dir: str | Path, *, seed: int, subject: int,
+                      rep: int, path: str | Path, fps: int = 30) -> int:
+    """Render repetition ``rep`` of an execution whose records ``execute_skill`` wrote into
+    ``records_dir`` (``rep-NN-SUBTASK.h5``), replayed at that repetition's layout, every
+    subtask as it ran (the insertion's search by touch included); returns the frames."""
+    from assemblylearn.demos.record import SUBTASKS
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.sim.video import render_records
+    from assemblylearn.skill.record import load_trial_record
+
+    files = [Path(records_dir) / f"rep-{rep:02d}-{sub}.h5" for sub in SUBTASKS]
+    records = [load_trial_record(f) for f in files if f.exists()]
+    if not records:
+        raise RecordError(f"{records_dir}: no records of repetition {rep}")
+    sim = Simulator(scenario.sim_config(), scenario.execution_layout(seed, subject, rep))
+    return render_records(sim, records, path, fps=fps)
