@@ -137,9 +137,15 @@ def test_a_scenario_edited_between_two_runs_on_one_folder_is_refused_by_field(tm
     args = [sys.executable, "-m", "assemblylearn.cli.app", "reproduce", "--quick", "--scenario",
             str(scenario), "--subjects", "1", "--reps", "1", "--budgets", "2,1,1", "--workers",
             "1", "--out", str(out)]
-    first = subprocess.run(args, capture_output=True, text=True, timeout=600)
+    first = subprocess.run([*args, "--videos"], capture_output=True, text=True, timeout=900)
     assert first.returncode == 0, first.stderr
     assert "HMM+BO" in first.stdout and "made by: commit" in first.stdout
+    # the report shows the worst subject's repetition per method, as it ran
+    videos = json.loads((out / "report" / "summary.json").read_text())["videos"]
+    assert [v["method"] for v in videos] == ["HMM", "HMM+BO"]
+    for v in videos:
+        assert (out / "report" / v["file"]).stat().st_size > 10_000 and v["same_as_campaign"]
+        assert f"]({v['file']})" in (out / "report" / "README.md").read_text()
     summary = json.loads((out / "report" / "summary.json").read_text())
     assert summary["provenance"]["scenario_digest"] == json.loads(
         (out / "run.json").read_text())["scenario_digest"]

@@ -731,6 +731,10 @@ def reproduce(
         help="Trials of stage 1, stage 2 and pushing, e.g. 40,35,25 (default: the scenario's, "
              "60,50,30; --quick: 16,8,6).")] = None,
     keep_records: KeepRecordsOpt = None,
+    videos: Annotated[bool | None, typer.Option(
+        "--videos/--no-videos",
+        help="Render one repetition per method of the worst subject into the report "
+             "(default: on, off with --quick).")] = None,
     rerun_changed: Annotated[bool, typer.Option(
         help="If --out was made under other values of the scenario, move its results into "
              "--out/superseded-N/ and run again (without it: refused).")] = False,
@@ -748,7 +752,8 @@ def reproduce(
         raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
     extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
                              "optimizers": _optimizer_list(optimizers),
-                             "keep_records": _keep_records(keep_records)}
+                             "keep_records": _keep_records(keep_records),
+                             "videos": not quick if videos is None else videos}
     if budgets is not None:
         extra["budgets"] = _budget_triple(budgets)
     if subjects is not None:
@@ -759,6 +764,10 @@ def reproduce(
         cfg = CampaignConfig.quick(**extra) if quick else CampaignConfig(**extra)
     except ValueError as exc:  # the campaign config's own checks
         fail(exc)
+    if cfg.videos:  # before hours of work, not after
+        from assemblylearn.sim.video import check_rendering
+
+        check_rendering()
     if out is None:
         out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
     check_out_dir(out, "--out")

@@ -64,6 +64,8 @@ class CampaignConfig:
     # which trials keep their full record (OptimizationConfig.keep_records); None: the
     # scenario's
     keep_records: str | None = None
+    # the report's videos: one repetition per method of the worst subject, rendered
+    videos: bool = False
     # optimizers whose success-versus-trials curve is measured (``optimizer`` among them
     # re-uses the HMM+BO optimization; the others run their own into optimization-NAME/)
     optimizers: tuple[str, ...] = ()

@@ -300,6 +300,15 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
     out = rd.report()
     summary = dataclasses.replace(summary, report="report/README.md",
                                   provenance=run_provenance(rd, cfg.scenario))
+    if getattr(cfg, "videos", False):
+        from assemblylearn.evaluation.videos import worst_subject_videos
+        from assemblylearn.sim.scenario import load_scenario
+
+        videos = worst_subject_videos(rd, load_scenario(cfg.scenario), seed=cfg.seed,
+                                      subject=summary.worst_subject.subject,
+                                      searched=summary.hmm_search_success_rate is not None)
+        summary = dataclasses.replace(summary, videos=[
+            {**dataclasses.asdict(v), "caption": v.caption()} for v in videos])
     (out / "summary.json").write_text(json.dumps(summary.to_json(), indent=2, sort_keys=True))
 
     def pct(x: float) -> str:
@@ -358,6 +367,10 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                   for name, c in curves.items()]
         lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
+    if summary.videos:
+        lines += ["", "Videos of the worst subject, one repetition per method (its first "
+                  "failure), run again from its seed:", ""]
+        lines += [f"- [{v['caption']}]({v['file']})" for v in summary.videos]
     lines += ["", f"Made by: {describe(summary.provenance)}; command "
               f"`{' '.join((summary.provenance or {}).get('command', []))}`."]
     for other in (summary.provenance or {}).get("mixed", []):

@@ -204,6 +204,8 @@ class CampaignSummary:
     # scenario and its digest; ``mixed``: other code or versions that made part of the run);
     # None in summaries older than provenance
     provenance: dict[str, Any] | None = None
+    # the report's videos of the worst subject, one per method (``evaluation.videos``)
+    videos: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def worst_subject(self) -> SubjectLine:
