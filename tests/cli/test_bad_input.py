@@ -159,10 +159,14 @@ def test_learn_never_writes_over_its_demonstrations(tmp_path: Path, demos_file: 
 ])
 def test_a_bad_plot_path_costs_no_skill_file(tmp_path: Path, demos_file: Path, plot: str,
                                              says: tuple[str, ...]) -> None:
+    from assemblylearn.learning.learner import learn_skill
+    from assemblylearn.skill.nominal import save_nominal_skill
+
     out = tmp_path / "skill-04.h5"
-    out.write_bytes(b"an earlier skill")
+    save_nominal_skill(learn_skill(demos_file).skill, out)  # an earlier skill
+    before = digest(out)
     refused("learn", demos_file, "--out", out, "--plot", plot, says=says)
-    assert out.read_bytes() == b"an earlier skill"
+    assert digest(out) == before
 
 
 @pytest.mark.parametrize("name", ["a[/]b.h5", "[bold]x.h5"])

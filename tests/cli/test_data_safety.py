@@ -184,3 +184,68 @@ def test_pool_workers_end_when_their_parent_is_killed(tmp_path: Path) -> None:
         while _alive(worker) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert not _alive(worker)
+
+
+def _digest(path: Path) -> bytes:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).digest()
+
+
+def test_learn_never_writes_over_demonstrations_or_an_optimized_skill(run_dir: Path,
+                                                                      tmp_path: Path) -> None:
+    from assemblylearn.skill.optimized import save_optimized_parameters
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    # another subject's demonstrations, in a folder with a space and a non-ASCII letter
+    folder = tmp_path / "dír with space"
+    src = folder / "subject-00.h5"
+    victim = folder / "subject-01.h5"
+    folder.mkdir()
+    src.write_bytes((run_dir / "demos" / "subject-00.h5").read_bytes())
+    victim.write_bytes(src.read_bytes())
+    before = _digest(victim)
+    code, _, err = run("learn", src, "--out", victim)
+    assert code == 2 and "already holds demonstrations" in err and str(victim) in err
+    assert _digest(victim) == before
+    # a skill whose optimized parameters a new nominal skill would drop
+    skill = tmp_path / "skill-00.h5"
+    skill.write_bytes((run_dir / "skill-00.h5").read_bytes())
+    save_optimized_parameters(skill, {"insert": SubtaskParameters(dx_m=0.001)}, {"optimizer": "bo"})
+    before = _digest(skill)
+    code, _, err = run("learn", src, "--out", skill)
+    assert code == 2 and "optimized parameters" in err and "--force" in err
+    assert _digest(skill) == before
+    code, _, err = run("learn", src, "--out", skill, "--force")
+    assert code == 0, err
+    code, _, err = run("learn", src, "--out", tmp_path / "skill.txt")
+    assert code == 2 and "ending in .h5" in err
+
+
+def test_sim_scene_never_writes_over_another_kind_of_file(run_dir: Path, tmp_path: Path) -> None:
+    victim = tmp_path / "victim.h5"
+    victim.write_bytes((run_dir / "demos" / "subject-00.h5").read_bytes())
+    before = _digest(victim)
+    code, _, err = run("sim", "scene", "--out", victim)
+    assert code == 2 and "ending in .xml" in err and _digest(victim) == before
+    notes = tmp_path / "notes.xml"
+    notes.write_text("<notes>mine</notes>\n")
+    code, _, err = run("sim", "scene", "--out", notes)
+    assert code == 2 and "a file this tool did not write" in err
+    assert notes.read_text() == "<notes>mine</notes>\n"
+    code, _, err = run("sim", "scene", "--out", tmp_path / "scene.xml", "--json")
+    assert code == 0, err
+    code, _, err = run("sim", "scene", "--out", tmp_path / "scene.xml", "--json")  # its own kind
+    assert code == 0, err
+
+
+def test_demos_import_never_appends_to_another_kind_of_file(run_dir: Path, tmp_path: Path) -> None:
+    csv_path = tmp_path / "rec.csv"
+    csv_path.write_text("t,x,y,z,qw,qx,qy,qz\n" + "".join(
+        f"{i / 250:.4f},0.5,0.0,0.2,0,1,0,0\n" for i in range(100)))
+    skill = tmp_path / "skill-00.h5"
+    skill.write_bytes((run_dir / "skill-00.h5").read_bytes())
+    before = _digest(skill)
+    code, _, err = run("demos", "import", "csv", csv_path, "--subject", "00", "--subtask",
+                       "insert", "--out", skill)
+    assert code == 2 and "already holds a skill" in err and _digest(skill) == before

@@ -73,8 +73,15 @@ def _emit(result: dict[str, Any], as_json: bool, title: str) -> None:
     table = Table(title=title)
     table.add_column("key")
     table.add_column("value")
+    def text(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, (dict, list)):  # JSON, not Python reprs
+            return json.dumps(v, sort_keys=True, default=str) if v else "none"
+        return str(v)
+
     for k, v in result.items():  # values hold user paths: '[bold]' in one is not markup
-        table.add_row(escape(k), escape(f"{v:.4g}" if isinstance(v, float) else str(v)))
+        table.add_row(escape(k), escape(text(v)))
     out_console.print(table)
 
 
@@ -156,8 +163,7 @@ def sim_scene(
 
     if layout_seed < 0:
         raise AssemblyLearnError(f"--layout-seed must be >= 0, got {layout_seed}")
-    if out.is_dir():
-        raise AssemblyLearnError(f"--out {out} is a directory; expected a file such as scene.xml")
+    check_output(out, "--out", suffixes=(".xml", ".mjcf"), kind="mjcf")
     sc = load_scenario(scenario)
     layout = sc.sample_layout(layout_seed)
     xml = truth_scene_xml(sc.sim_config(), layout)
@@ -266,7 +272,8 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
     from assemblylearn.sim.scenario import load_scenario
 
     check_subject(subject)
-    check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"))
+    check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"),
+                 kind="assemblylearn.Demonstrations")
     # into RUN/demos/: RUN becomes a run directory of the scenario (checked before the import)
     run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
     sc = load_scenario(scenario)
@@ -342,7 +349,7 @@ def demos_record(
     check_subject(subject)
     if subtask not in SUBTASKS:
         fail(f"--subtask must be one of {', '.join(SUBTASKS)}, got {subtask!r}")
-    check_output(out, "--out", suffixes=(".h5", ".hdf5"))
+    check_output(out, "--out", suffixes=(".h5", ".hdf5"), kind="assemblylearn.Demonstrations")
     if out.exists():  # refuse before the person teaches, not after
         from assemblylearn.demos.storage import read_demonstrations
 

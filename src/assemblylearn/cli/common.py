@@ -57,11 +57,44 @@ def same_file(a: Path, b: Path) -> bool:
         return a.resolve() == b.resolve()
 
 
+# what a file of each kind this tool writes holds, for the messages (HDF5 schema attribute,
+# or "mjcf" for a scene file)
+KINDS = {"assemblylearn.Demonstrations": "demonstrations",
+         "assemblylearn.NominalSkill": "a skill",
+         "assemblylearn.TrialRecord": "a trial record",
+         "mjcf": "an MJCF scene"}
+
+
+def file_kind(path: Path) -> str | None:
+    """What an existing file holds: an HDF5 file's ``schema`` attribute, ``mjcf`` for an XML
+    file whose root is ``<mujoco>``, None for anything else (another program's file)."""
+    import h5py
+
+    try:
+        if h5py.is_hdf5(path):
+            with h5py.File(path, "r") as f:
+                schema = f.attrs.get("schema")
+            return str(schema) if schema is not None else None
+    except OSError:
+        return None
+    try:
+        with path.open("rb") as fh:
+            head = fh.read(4096).lstrip()
+    except OSError:
+        return None
+    if head.startswith(b"<?xml"):
+        head = head[head.find(b"?>") + 2:].lstrip()
+    while head.startswith(b"<!--"):  # comments before the root
+        head = head[head.find(b"-->") + 3:].lstrip()
+    return "mjcf" if head.startswith(b"<mujoco") else None
+
+
 def check_output(path: Path, option: str, *, inputs: Iterable[Path] = (),
-                 suffixes: tuple[str, ...] | None = None) -> Path:
+                 suffixes: tuple[str, ...] | None = None, kind: str | None = None) -> Path:
     """``path`` is a file this command may write: not a directory, not one of ``inputs``,
     with one of ``suffixes`` (if given), in a folder that exists or can be made and is
-    writable. Checked before the command does anything."""
+    writable, and, with ``kind`` (``KINDS``), either new or already a file of that kind:
+    a command writes over its own kind of file only. Checked before the command does anything."""
     if path.is_dir():
         raise AssemblyLearnError(f"{option} {path}: is a directory; expected a file name")
     if suffixes is not None and path.suffix.lower() not in suffixes:
@@ -71,6 +104,13 @@ def check_output(path: Path, option: str, *, inputs: Iterable[Path] = (),
         if same_file(path, src) or path.resolve() == src.resolve():
             raise AssemblyLearnError(f"{option} {path}: is the input file; choose another "
                                      "output so that the input is kept")
+    if kind is not None and path.exists():
+        held = file_kind(path)
+        if held != kind:
+            what = KINDS.get(held or "", "a file this tool did not write")
+            raise AssemblyLearnError(f"{option} {path}: already holds {what}; this command "
+                                     f"writes {KINDS[kind]} and never over another kind of "
+                                     "file: choose another name")
     check_writable_dir(path.parent, option, of=path)
     return path
 

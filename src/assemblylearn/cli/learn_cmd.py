@@ -42,6 +42,8 @@ def learn(
         help="Selection rule: hmm (the paper's) or hmm+consistency; default: the config's.")] = None,
     config: Annotated[Path | None, typer.Option(
         help="Learning settings (TOML, keys at the top or under [learning]).")] = None,
+    force: Annotated[bool, typer.Option(
+        help="Replace an --out skill that holds optimized parameters.")] = False,
     as_json: JsonOpt = False,
 ) -> None:
     """Learn a subject's nominal skill: per DoF the most consistent demonstration, smoothed."""
@@ -50,10 +52,16 @@ def learn(
     from assemblylearn.learning.config import SELECTIONS, LearningConfig, load_learning_config
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.skill.nominal import save_nominal_skill
+    from assemblylearn.skill.optimized import has_optimized_parameters
 
     # the outputs are checked before anything is written: a bad --plot must not cost
     # the skill file, and no output may be the demonstrations themselves
-    check_output(out, "--out", inputs=[demos] + ([config] if config else []))
+    check_output(out, "--out", inputs=[demos] + ([config] if config else []),
+                 suffixes=(".h5", ".hdf5"), kind="assemblylearn.NominalSkill")
+    if out.exists() and not force and has_optimized_parameters(out):
+        raise AssemblyLearnError(f"--out {out}: holds optimized parameters, which a new nominal "
+                                 "skill would drop; choose another name, or --force to replace "
+                                 "the skill and its optimization")
     if plot is not None:
         check_output(plot, "--plot", inputs=[demos, out], suffixes=FIGURE_SUFFIXES)
     cfg = LearningConfig() if config is None else load_learning_config(config)

@@ -55,3 +55,12 @@ def load_optimized_parameters(path: str | Path) -> dict[str, SubtaskParameters]:
                 except (KeyError, ValueError) as exc:
                     raise RecordError(f"{path}:/optimized: bad parameters {key} ({exc})") from exc
         return out
+
+
+def has_optimized_parameters(path: str | Path) -> bool:
+    """Whether the skill file at ``path`` holds an ``optimized/`` group."""
+    try:
+        with h5py.File(path, "r") as f:
+            return "optimized" in f
+    except OSError:
+        return False
