@@ -249,3 +249,20 @@ def test_demos_import_never_appends_to_another_kind_of_file(run_dir: Path, tmp_p
     code, _, err = run("demos", "import", "csv", csv_path, "--subject", "00", "--subtask",
                        "insert", "--out", skill)
     assert code == 2 and "already holds a skill" in err and _digest(skill) == before
+
+
+def test_damaged_demonstrations_in_a_run_are_reported_never_made_anew(run_dir: Path,
+                                                                      tmp_path: Path) -> None:
+    """Imported demonstrations cut short: reproduce names the file and changes nothing,
+    instead of putting the simulated teacher's in their place."""
+    run_root = tmp_path / "run"
+    demos = run_root / "demos" / "subject-00.h5"
+    demos.parent.mkdir(parents=True)
+    whole = (run_dir / "demos" / "subject-00.h5").read_bytes()
+    demos.write_bytes(whole[:-1000])
+    before = _digest(demos)
+    code, _, err = run("reproduce", "--quick", "--subjects", "1", "--workers", "1",
+                       "--out", run_root, "--json")
+    assert code == 2 and str(demos) in err and "Traceback" not in err
+    assert _digest(demos) == before
+    assert not (run_root / "skill-00.h5").exists()

@@ -193,16 +193,18 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     sc = load_scenario(cfg.scenario)
     cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
     demos_path = rd.demos(sid)
-    try:
+    # what is there is used, whoever made it (the simulated teacher, an import, a recording):
+    # a file that does not read is the user's to look at, never silently made anew
+    if demos_path.exists():
         demos = read_demonstrations(demos_path)
-    except RecordError:
+    else:
         demos = synthesize_subject(sc, index, seed=cfg.seed, per_subtask=cfg.per_subtask,
                                    cfg=TeacherConfig())
         write_demonstrations(demos_path, demos)
     lap("demonstrations")
-    try:
+    if rd.skill(sid).exists():
         nominal = load_nominal_skill(rd.skill(sid))
-    except RecordError:
+    else:
         learning = learn_skill(demos)
         save_nominal_skill(learning.skill, rd.skill(sid))
         nominal = learning.skill
