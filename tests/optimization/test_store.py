@@ -20,7 +20,7 @@ from assemblylearn.optimization import (
     insertion_stage1_space,
     run_optimization,
 )
-from assemblylearn.optimization.store import HEADER_FILE, JOURNAL_FILE
+from assemblylearn.optimization.store import CHAIN, HEADER_FILE, JOURNAL_FILE, _chained
 from assemblylearn.skill.record import load_trial_record
 from tests.optimization.helpers import SPACE, header_for, run_into, small_engine, smooth_objective
 
@@ -31,6 +31,26 @@ def snapshot(directory: Path) -> dict[str, bytes]:
 
 def journal_lines(directory: Path) -> list[dict[str, object]]:
     return [json.loads(line) for line in (directory / JOURNAL_FILE).read_text().splitlines()]
+
+
+def chained(directory: Path, *events: dict[str, object]) -> bytes:
+    """Journal lines for ``events`` that continue the store's checksum chain, as the store
+    itself would write them."""
+    previous, out = str(journal_lines(directory)[-1][CHAIN]), b""
+    for e in events:
+        previous = _chained(previous, e)
+        out += (json.dumps({**e, CHAIN: previous}) + "\n").encode()
+    return out
+
+
+def unchained(lines: list[bytes]) -> list[bytes]:
+    """A journal's lines as written before the checksum chain existed."""
+    out = []
+    for line in lines:
+        obj = json.loads(line)
+        obj.pop(CHAIN, None)
+        out.append(json.dumps(obj).encode())
+    return out
 
 
 def test_every_trial_is_journaled_before_and_after_with_its_record(tmp_path: Path) -> None:
@@ -162,7 +182,7 @@ def test_a_start_line_the_engine_would_not_have_written_is_refused(tmp_path: Pat
     run_into(d, "random", 3, 2, resume=False)
     start = {"event": "start", "index": 2, "params": SPACE.from_unit([0.5] * 3)}
     with open(d / JOURNAL_FILE, "ab") as fh:
-        fh.write((json.dumps(start) + "\n").encode() + b'{"event":"end","index":2,"val')
+        fh.write(chained(d, start) + b'{"event":"end","index":2,"val')
     before = snapshot(d)
     with pytest.raises(OptimizationError, match="trial 2 was interrupted with"):
         run_into(d, "random", 3, 4)
@@ -178,9 +198,10 @@ def test_a_start_line_the_engine_would_not_have_written_is_refused(tmp_path: Pat
 ])
 def test_a_damaged_journal_is_a_clear_error_and_is_left_alone(
         tmp_path: Path, damage: Callable[[list[bytes]], list[bytes]], match: str) -> None:
+    """On a journal without checksums (as written before them), what the lines say."""
     d = tmp_path / "s"
     run_into(d, "random", 0, 2, resume=False)
-    lines = (d / JOURNAL_FILE).read_bytes().splitlines()
+    lines = unchained((d / JOURNAL_FILE).read_bytes().splitlines())
     (d / JOURNAL_FILE).write_bytes(b"\n".join(damage(lines)) + b"\n")
     before = snapshot(d)
     with pytest.raises(OptimizationError, match=match) as err:
@@ -233,7 +254,73 @@ def test_a_store_that_keeps_no_records_journals_every_trial(tmp_path: Path) -> N
 
 def test_a_thinned_line_naming_an_unfinished_trial_is_refused(tmp_path: Path) -> None:
     run_into(tmp_path / "s", "random", 0, 2, resume=False)
-    with (tmp_path / "s" / JOURNAL_FILE).open("a") as fh:
-        fh.write(json.dumps({"event": "thinned", "index": 5, "dropped": [5]}) + "\n")
+    with (tmp_path / "s" / JOURNAL_FILE).open("ab") as fh:
+        fh.write(chained(tmp_path / "s", {"event": "thinned", "index": 5, "dropped": [5]}))
     with pytest.raises(OptimizationError, match="line 5: 'dropped' must list finished trials"):
         TrialStore.load(tmp_path / "s")
+
+
+def _edit_line(directory: Path, index: int, **changes: object) -> None:
+    """Change fields of journal line ``index`` (0-based) by hand, keeping its checksum."""
+    lines = (directory / JOURNAL_FILE).read_bytes().splitlines()
+    obj = json.loads(lines[index])
+    for key, value in changes.items():
+        if key == "x_m":
+            obj["params"]["x_m"] = value
+        else:
+            obj[key] = value
+    lines[index] = json.dumps(obj).encode()
+    (directory / JOURNAL_FILE).write_bytes(b"\n".join(lines) + b"\n")
+
+
+@pytest.mark.parametrize("edit", ["x_m", "value", "delete", "swap"])
+def test_a_hand_edited_or_damaged_journal_is_refused_at_its_line(tmp_path: Path, edit: str) -> None:
+    """A point moved by 10 mm, a J made the best, a line deleted, two lines swapped: each is
+    found on load, at the line, before anything runs or is returned."""
+    d = tmp_path / "s"
+    res = run_into(d, "random", 0, 4, resume=False)
+    if edit == "x_m":  # trial 1's start line
+        _edit_line(d, 2, x_m=float(res.trials[1].params["x_m"]) + 0.010)
+        line = 3
+    elif edit == "value":  # trial 2's end line: the best J
+        _edit_line(d, 5, value=0.0)
+        line = 6
+    else:
+        lines = (d / JOURNAL_FILE).read_bytes().splitlines()
+        lines = lines[:3] + lines[4:] if edit == "delete" else [*lines[:3], lines[4], lines[3], *lines[5:]]
+        (d / JOURNAL_FILE).write_bytes(b"\n".join(lines) + b"\n")
+        line = 4
+    before = snapshot(d)
+    for attempt in (lambda: TrialStore.load(d), lambda: run_into(d, "random", 0, 6)):
+        with pytest.raises(OptimizationError, match=rf"line {line}: its checksum does not match"
+                                                    r".*--repair"):
+            attempt()
+    assert snapshot(d) == before
+    # --repair keeps the lines before the damage, sets the rest aside, and the optimization
+    # goes on from there, as the same run would have
+    done = TrialStore.repair(d)
+    assert len(done) == 1 and f"kept lines 1-{line - 1}" in done[0]
+    assert (d / f"{JOURNAL_FILE}.damaged-1").read_bytes() == b"\n".join(
+        before[JOURNAL_FILE].splitlines()[line - 1:]) + b"\n"
+    more = run_into(d, "random", 0, 4)
+    ref = run_into(tmp_path / "ref", "random", 0, 4, resume=False)
+    assert [(t.params, t.value) for t in more.trials] == [(t.params, t.value) for t in ref.trials]
+    assert TrialStore.repair(d) == []
+
+
+def test_a_deleted_or_changed_record_is_reported_and_repair_drops_it(tmp_path: Path) -> None:
+    d = tmp_path / "s"
+    run_into(d, "random", 0, 3, resume=False)
+    (d / "trial-0001.h5").unlink()
+    with pytest.raises(OptimizationError, match=r"trial-0001\.h5: trial 1's record is missing"):
+        TrialStore.load(d)
+    with (d / "trial-0002.h5").open("r+b") as fh:  # one bit flipped
+        fh.seek(-100, 2)
+        byte = fh.read(1)
+        fh.seek(-100, 2)
+        fh.write(bytes([byte[0] ^ 1]))
+    done = TrialStore.repair(d)
+    assert len(done) == 2 and "missing: dropped" in done[0] and "differs" in done[1]
+    snap = TrialStore.load(d)
+    assert [t.record_file for t in snap.trials] == ["trial-0000.h5", None, None]
+    assert (d / "trial-0002.h5.damaged-1").exists() and len(snap.trials) == 3

@@ -536,6 +536,10 @@ def optimize(
         help="TOML file with an [optimization] table (ranges, gains, engines, budgets); its "
              "keys replace the scenario's, and options given here replace both.")] = None,
     resume: Annotated[bool, typer.Option(help="Continue a killed optimization.")] = False,
+    repair: Annotated[bool, typer.Option(
+        help="With --resume: first cut a damaged or hand-edited trial journal after its last "
+             "sound line (the rest kept beside it) and drop records that are missing or "
+             "changed; the trials after the cut run again.")] = False,
     backend: Annotated[str, typer.Option(
         help="sim (the simulated cell) or franka (a real arm at --robot-ip: it moves back to "
              "each subtask's start between trials).")] = "sim",
@@ -583,6 +587,14 @@ def optimize(
         raise AssemblyLearnError(f"--budgets/--optimizer/--optimizer-seed: {exc}") from exc
     b1, b2, b3 = cfg.budgets
     optimizer, seed = cfg.optimizer, cfg.seed
+    if repair:
+        if not resume:
+            raise AssemblyLearnError("--repair goes with --resume")
+        from assemblylearn.optimization.store import HEADER_FILE, TrialStore
+
+        for store_dir in sorted(rd.optimization(subject).glob(f"*/{HEADER_FILE}")):
+            for line in TrialStore.repair(store_dir.parent):
+                err_console.print(f"repaired: {line}", markup=False, highlight=False)
     nominal = load_nominal_skill(rd.skill(subject))
     missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
     if missing:

@@ -33,6 +33,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
+import hashlib
 import json
 import math
 import os
@@ -55,6 +56,8 @@ JOURNAL_FILE = "trials.jsonl"
 LOCK_FILE = ".lock"
 # a journal line that says which trials' records were deleted on purpose (``thin_records``)
 THINNED = "thinned"
+_REPAIR_HINT = ("; 'assemblylearn optimize ... --resume --repair' keeps the lines before it and "
+                "sets the rest aside")
 # which trial records a store keeps (``TrialStore.open``)
 KEEP_RECORDS = ("all", "returned", "none")
 
@@ -90,6 +93,27 @@ def _write_atomic(path: Path, data: bytes) -> None:
 def _dumps(obj: Any) -> str:
     # allow_nan=False: NaN is not JSON; floats are written with repr, so they read back exactly
     return json.dumps(obj, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+
+# Each journal line carries ``chain``: the SHA-256 of the chain before it and the line's own
+# content, so that an edited value, a deleted or reordered line, or bit rot is found on
+# load, at its line (it is for damage and hand edits, not for attackers: no key). Lines of
+# journals written before the chain carry none; they enter the chain all the same.
+CHAIN = "chain"
+
+
+def _chained(previous: str, obj: Mapping[str, Any]) -> str:
+    content = json.dumps({k: v for k, v in obj.items() if k != CHAIN}, sort_keys=True,
+                         ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    return hashlib.sha256((previous + content).encode("utf-8")).hexdigest()
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -165,6 +189,10 @@ class JournalState:
     pending: PendingTrial | None = None
     torn_tail: bytes = b""
     complete_bytes: int = 0
+    chain: str = ""  # the last complete line's chain value (what the next line continues)
+    # per finished trial with a record, the SHA-256 its end line gives for it (journals
+    # written before record digests give none)
+    record_sha256: dict[int, str] = field(default_factory=dict)
 
 
 def _params_from_json(obj: Any, where: str) -> dict[str, float]:
@@ -180,20 +208,39 @@ def read_journal(path: Path) -> JournalState:
         data = path.read_bytes()
     except FileNotFoundError:
         return JournalState()
+    return parse_journal(data, path)
+
+
+def parse_journal(data: bytes, path: Path) -> JournalState:
+    """``read_journal`` of the bytes ``data`` (``path`` names them in errors)."""
     cut = data.rfind(b"\n") + 1
+    record_sha: dict[int, str] = {}
     body, torn = data[:cut], data[cut:]
     trials: list[TrialEntry] = []
     pending: PendingTrial | None = None
     lines = body.split(b"\n")[:-1] if body else []
+    chain, chained_from = "", 0
     for lineno, raw in enumerate(lines, start=1):
         where = f"{path}: line {lineno}"
         try:
             obj = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise OptimizationError(f"{where} is not valid JSON ({exc}); the journal is damaged "
-                                    "(only a final line cut short is taken as an unfinished write)") from exc
+                                    "(only a final line cut short is taken as an unfinished write)"
+                                    f"{_REPAIR_HINT}") from exc
         if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED):
-            raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}")
+            raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}{_REPAIR_HINT}")
+        expected = _chained(chain, obj)
+        if CHAIN in obj:
+            if obj[CHAIN] != expected:
+                raise OptimizationError(
+                    f"{where}: its checksum does not match its content and the lines before "
+                    f"it: the journal was edited or damaged at or before this line{_REPAIR_HINT}")
+            chained_from = chained_from or lineno
+        elif chained_from:
+            raise OptimizationError(f"{where}: no checksum after checksummed lines: the "
+                                    f"journal was edited{_REPAIR_HINT}")
+        chain = expected
         if obj["event"] == THINNED:
             dropped = obj.get("dropped")
             if (not isinstance(dropped, list)
@@ -201,6 +248,8 @@ def read_journal(path: Path) -> JournalState:
                 raise OptimizationError(f"{where}: 'dropped' must list finished trials, got {dropped!r}")
             trials = [dataclasses.replace(t, record_file=None) if t.index in dropped else t
                       for t in trials]
+            for i in dropped:
+                record_sha.pop(i, None)
             continue
         index = obj.get("index")
         if not isinstance(index, int) or isinstance(index, bool):
@@ -237,9 +286,37 @@ def read_journal(path: Path) -> JournalState:
                                attempts=pending.attempts, wall_time_s=float(obj.get("wall_time_s", 0.0)))
         except (KeyError, TypeError, ValueError) as exc:
             raise OptimizationError(f"{where}: malformed end of trial {index} ({exc})") from exc
+        digest = obj.get("record_sha256")
+        if record is not None and isinstance(digest, str):
+            record_sha[index] = digest
         trials.append(entry)
         pending = None
-    return JournalState(trials=trials, pending=pending, torn_tail=torn, complete_bytes=cut)
+    return JournalState(trials=trials, pending=pending, torn_tail=torn, complete_bytes=cut,
+                        chain=chain, record_sha256=record_sha)
+
+
+def _free_name(path: Path, what: str) -> Path:
+    """``path`` with ``.WHAT-N`` added, for the first N that is not taken."""
+    k = 1
+    while (candidate := path.with_name(f"{path.name}.{what}-{k}")).exists():
+        k += 1
+    return candidate
+
+
+def check_records(directory: Path, state: JournalState) -> None:
+    """OptimizationError naming the trial if a record its journal names is missing, or
+    differs from the digest the journal gives for it."""
+    for t in state.trials:
+        if t.record_file is None:
+            continue
+        path = directory / t.record_file
+        if not path.exists():
+            raise OptimizationError(f"{path}: trial {t.index}'s record is missing (the journal "
+                                    f"names it and did not drop it){_REPAIR_HINT}")
+        want = state.record_sha256.get(t.index)
+        if want is not None and _file_sha256(path) != want:
+            raise OptimizationError(f"{path}: trial {t.index}'s record differs from the digest "
+                                    f"its journal gives for it (edited or damaged){_REPAIR_HINT}")
 
 
 def _read_header(path: Path) -> StoreHeader:
@@ -284,6 +361,7 @@ class TrialStore:
         # that fails before its first trial leaves the store exactly as it found it
         self._torn: JournalState | None = state if state.torn_tail else None
         self.keep_records = "all"
+        self._chain = state.chain
 
     # ------------------------------------------------------------------ opening
     @classmethod
@@ -320,6 +398,7 @@ class TrialStore:
                 return store
             stored = _read_header(header_path)
             state = read_journal(journal_path)
+            check_records(directory, state)
             if not resume:
                 what = stored.label or f"{stored.optimizer}, engine seed {stored.seed}"
                 raise OptimizationError(
@@ -346,6 +425,7 @@ class TrialStore:
             raise OptimizationError(f"{directory}: no trial store here (no {HEADER_FILE})")
         header = _read_header(header_path)
         state = read_journal(directory / JOURNAL_FILE)
+        check_records(directory, state)
         return StoreSnapshot(directory=directory, header=header, trials=state.trials,
                              pending=state.pending, torn_tail_bytes=len(state.torn_tail))
 
@@ -399,7 +479,8 @@ class TrialStore:
         """Append one line and make it durable before returning."""
         if self._lock is None:
             raise OptimizationError(f"{self.directory}: the trial store is closed")
-        data = (_dumps(obj) + "\n").encode("utf-8")
+        chain = _chained(self._chain, obj)
+        data = (_dumps({**obj, CHAIN: chain}) + "\n").encode("utf-8")
         if self._journal is None:
             path = self.directory / JOURNAL_FILE
             if self._torn is not None:
@@ -414,6 +495,7 @@ class TrialStore:
             n = self._journal.write(view)
             view = view[n or 0:]
         os.fsync(self._journal.fileno())
+        self._chain = chain
 
     def begin(self, index: int, params: Mapping[str, float]) -> None:
         """Journal that trial ``index`` starts with ``params`` (durable when this returns)."""
@@ -441,19 +523,22 @@ class TrialStore:
         """Save the trial's record (if any), then journal its end; returns the stored entry."""
         if self._pending is None or self._pending.index != index:
             raise OptimizationError(f"{self.directory}: trial {index} ends without having started")
-        record_file = None
+        record_file, record_sha = None, None
         if outcome.record is not None and self.keep_records != "none":
             record_file = record_file_name(index)
             # an earlier, interrupted attempt of this trial may have left a file: replaced
             # atomically, and no end line ever named it
             save_trial_record(outcome.record, self.directory / record_file)
+            record_sha = _file_sha256(self.directory / record_file)
         entry = TrialEntry(index=index, params=dict(self._pending.params), value=outcome.value,
                            terms=dict(outcome.terms), status=outcome.status, reason=outcome.reason,
                            penalized=outcome.penalized, record_file=record_file,
                            attempts=self._pending.attempts, wall_time_s=float(wall_time_s))
         self._append({"event": "end", "index": index, "value": entry.value, "terms": entry.terms,
                       "status": entry.status, "reason": entry.reason, "penalized": entry.penalized,
-                      "record": record_file, "wall_time_s": entry.wall_time_s,
+                      "record": record_file,
+                      **({} if record_sha is None else {"record_sha256": record_sha}),
+                      "wall_time_s": entry.wall_time_s,
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._trials.append(entry)
         self._pending = None
@@ -470,6 +555,64 @@ class TrialStore:
                     read_journal(directory / JOURNAL_FILE), lock)
         with store:
             return store.thin_records(keep)
+
+    @classmethod
+    def repair(cls, directory: str | Path) -> list[str]:
+        """Make a damaged store whole again, losing nothing: a journal that does not read is
+        cut after its longest prefix that does (the rest kept in ``trials.jsonl.damaged-N``),
+        and records that are missing or differ from their digest are dropped (one that
+        differs kept as ``trial-NNNN.h5.damaged-N``); the trials they belonged to keep their
+        journal lines. Returns what was done, one line each ([] for a sound store)."""
+        directory = Path(directory)
+        journal = directory / JOURNAL_FILE
+        if not (directory / HEADER_FILE).exists():
+            raise OptimizationError(f"{directory}: no trial store here (no {HEADER_FILE})")
+        lock = cls._acquire_lock(directory)
+        done: list[str] = []
+        try:
+            data = journal.read_bytes() if journal.exists() else b""
+            try:
+                state = parse_journal(data, journal)
+            except OptimizationError:
+                lines = data[:data.rfind(b"\n") + 1].split(b"\n")[:-1]
+                good = 0
+                for k in range(len(lines) - 1, -1, -1):
+                    try:
+                        parse_journal(b"".join(ln + b"\n" for ln in lines[:k]), journal)
+                    except OptimizationError:
+                        continue
+                    good = k
+                    break
+                keep = b"".join(ln + b"\n" for ln in lines[:good])
+                aside = _free_name(journal, "damaged")
+                _write_atomic(aside, data[len(keep):])
+                _write_atomic(journal, keep)
+                done.append(f"{journal}: kept lines 1-{good}; lines {good + 1}-{len(lines)} "
+                            f"set aside in {aside.name}")
+                state = parse_journal(keep, journal)
+            bad = []
+            for t in state.trials:
+                if t.record_file is None:
+                    continue
+                path = directory / t.record_file
+                if not path.exists():
+                    bad.append(t.index)
+                    done.append(f"{path}: trial {t.index}'s record is missing: dropped")
+                elif (t.index in state.record_sha256
+                      and _file_sha256(path) != state.record_sha256[t.index]):
+                    bad.append(t.index)
+                    kept_as = _free_name(path, "damaged")
+                    os.replace(path, kept_as)
+                    done.append(f"{path}: trial {t.index}'s record differs from its digest: "
+                                f"kept as {kept_as.name}, dropped")
+        except BaseException:
+            cls._release(lock)
+            raise
+        with cls(directory, _read_header(directory / HEADER_FILE), state, lock) as store:
+            if bad:
+                store.thin_records({t.index for t in state.trials
+                                    if t.record_file is not None and t.index not in bad})
+        return done
 
     def thin_records(self, keep: set[int]) -> list[int]:
         """Delete the records of the finished trials not in ``keep`` (their summaries and
