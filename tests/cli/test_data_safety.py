@@ -3,6 +3,7 @@ replaced whole, resumed optimizations that extend, workers that die with their p
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -266,3 +267,63 @@ def test_damaged_demonstrations_in_a_run_are_reported_never_made_anew(run_dir: P
     assert code == 2 and str(demos) in err and "Traceback" not in err
     assert _digest(demos) == before
     assert not (run_root / "skill-00.h5").exists()
+
+
+_VOLATILE = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance", "sim_time_s"}
+
+
+@pytest.mark.slow
+def test_a_full_disk_is_one_line_and_the_run_resumes_to_the_same_result(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import errno
+
+    import assemblylearn.optimization.store as store_module
+    from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+
+    cfg = CampaignConfig.quick(subjects=1, reps=1, budgets=(3, 2, 2))
+    ref = run_campaign(cfg, tmp_path / "ref", workers=1).to_json()
+    real, calls = store_module.save_trial_record, [0]
+
+    def fills_the_disk(record: Any, path: Path) -> None:
+        calls[0] += 1
+        if calls[0] == 4:  # stage 1's last trial: its record does not fit
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path) + ".tmp")
+        real(record, path)
+
+    monkeypatch.setattr(store_module, "save_trial_record", fills_the_disk)
+    args = ("reproduce", "--quick", "--subjects", "1", "--reps", "1", "--budgets", "3,2,2",
+            "--workers", "1", "--out", tmp_path / "run", "--json")
+    code, _, err = run(*args)
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("subjects")]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert "the disk is full" in lines[0] and str(tmp_path / "run" / "optimization") in lines[0]
+    monkeypatch.setattr(store_module, "save_trial_record", real)
+    code, out, err = run(*args)
+    assert code == 0, err
+    got = json.loads(out)
+    assert {k: v for k, v in got.items() if k not in _VOLATILE} == \
+        {k: v for k, v in ref.items() if k not in _VOLATILE}
+
+
+def test_a_figure_on_a_full_disk_is_a_full_disk_not_a_crash(tmp_path: Path) -> None:
+    """Matplotlib's PNG writer reports a full disk as an AttributeError; a figure that did
+    not fit is an OSError naming it, and leaves no half-written file."""
+    import errno
+
+    from assemblylearn.figures import pyplot, save_figure
+
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64k", "tmpfs", str(mnt)],
+                      capture_output=True).returncode != 0:
+        pytest.skip("mounting a small tmpfs needs root (CI runs as root)")
+    try:
+        plt = pyplot()
+        fig, ax = plt.subplots(figsize=(12, 9))
+        ax.imshow(np.random.default_rng(0).random((400, 400)))
+        with pytest.raises(OSError) as exc:
+            save_figure(fig, mnt / "big.png", dpi=200)
+        assert exc.value.errno == errno.ENOSPC and exc.value.filename == str(mnt / "big.png")
+        assert list(mnt.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)

@@ -5,6 +5,7 @@ already saved.
 
 from __future__ import annotations
 
+import errno
 import functools
 import os
 import re
@@ -42,11 +43,32 @@ def guarded(command: F) -> F:
         except AssemblyLearnError as exc:
             fail(exc)
         except OSError as exc:
+            if exc.errno == errno.ENOSPC or "errno = 28" in str(exc):
+                fail(disk_full_message(exc))
             if exc.filename is None:
                 raise
             fail(f"{exc.filename}: {exc.strerror or exc}")
 
     return wrapper  # type: ignore[return-value]
+
+
+# what a resumed run needs at the least to go on: a trial record of a long search is ~5 MB
+RESUME_SPACE_BYTES = 50 << 20
+
+
+def disk_full_message(exc: OSError) -> str:
+    """One line for a full disk: the folder, what is free there, what to free."""
+    import shutil
+
+    name = exc.filename or (re.findall(r"name = '([^']+)'", str(exc)) or [None])[0]
+    folder = Path(name).parent if name else Path.cwd()
+    try:
+        free = f"{shutil.disk_usage(folder).free / 2**20:.1f} MiB free"
+    except OSError:
+        free = "free space unknown"
+    return (f"{folder}: the disk is full ({free}); free at least "
+            f"{RESUME_SPACE_BYTES >> 20} MiB there and run the same command again: it goes "
+            "on from what was saved")
 
 
 def same_file(a: Path, b: Path) -> bool:

@@ -202,14 +202,17 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                                    cfg=TeacherConfig())
         write_demonstrations(demos_path, demos)
     lap("demonstrations")
+    fig3 = rd.report() / f"fig3-subject-{sid}.png"
     if rd.skill(sid).exists():
         nominal = load_nominal_skill(rd.skill(sid))
+        if index == 0 and not fig3.exists():  # lost (a full disk): learning is deterministic
+            plot_learning(learn_skill(demos), fig3)
     else:
         learning = learn_skill(demos)
         save_nominal_skill(learning.skill, rd.skill(sid))
         nominal = learning.skill
         if index == 0:
-            plot_learning(learning, rd.report() / f"fig3-subject-{sid}.png")
+            plot_learning(learning, fig3)
     lap("learning")
     hmm = _execution(rd.execution(sid) / "nominal.json", cfg.reps,
                      lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
