@@ -269,7 +269,7 @@ def test_damaged_demonstrations_in_a_run_are_reported_never_made_anew(run_dir: P
     assert not (run_root / "skill-00.h5").exists()
 
 
-_VOLATILE = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance", "sim_time_s"}
+_VOLATILE = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance"}
 
 
 @pytest.mark.slow

@@ -162,3 +162,34 @@ def test_a_scenario_edited_between_two_runs_on_one_folder_is_refused_by_field(tm
     assert _tree(out / "superseded-1") == before
     assert json.loads((out / "run.json").read_text())["scenario_resolved"]["protocol"][
         "jitter_xy_m"] == 0.0004
+
+
+@pytest.mark.slow
+def test_sigint_stops_a_campaign_at_once_keeps_what_finished_and_resumes_to_the_same(
+        tmp_path: Path) -> None:
+    cfg = CampaignConfig.quick(subjects=3, reps=1, budgets=(3, 2, 2))
+    ref = run_campaign(cfg, tmp_path / "ref", workers=2).to_json()
+    out = tmp_path / "run"
+    args = [sys.executable, "-m", "assemblylearn.cli.app", "reproduce", "--quick", "--subjects",
+            "3", "--reps", "1", "--budgets", "3,2,2", "--workers", "2", "--out", str(out), "--json"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 600
+    while not list(out.glob("subjects/*.json")):  # until the first subject has finished
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    t0 = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert time.monotonic() - t0 < 5.0 and proc.returncode == 130
+    lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("subjects")]
+    assert len(lines) == 1 and "run the same command again" in lines[0], err
+    assert "Traceback" not in err
+    finished = len(list((out / "subjects").glob("*.json")))
+    assert finished < 3 and f"interrupted: {finished} of 3" in lines[0]
+    assert json.loads((out / "report" / "summary.json").read_text())["subjects"] == finished
+    again = subprocess.run(args, capture_output=True, text=True, timeout=900)
+    assert again.returncode == 0, again.stderr
+    volatile = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance"}
+    got = json.loads(again.stdout)
+    assert {k: v for k, v in got.items() if k not in volatile} == \
+        {k: v for k, v in ref.items() if k not in volatile}

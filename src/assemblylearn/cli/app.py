@@ -763,7 +763,7 @@ def reproduce(
     (HMM+BO); resumable; a report with success rates and Wilson intervals."""
     from rich.progress import Progress
 
-    from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+    from assemblylearn.evaluation.campaign import CampaignConfig, CampaignInterrupted, run_campaign
     from assemblylearn.evaluation.rundir import RunDir
     from assemblylearn.sim.scenario import load_scenario
 
@@ -793,11 +793,17 @@ def reproduce(
     rd = RunDir(out)
     if rd.info_path.exists() and not rerun_changed:  # before the progress bar draws
         rd.check_scenario(load_scenario(scenario))
-    with Progress(console=err_console, transient=as_json) as bar:
-        task = bar.add_task("subjects", total=cfg.subjects)
-        res = run_campaign(cfg, out, workers=workers, executor=executor,
-                           ray_address=ray_address, progress=lambda r: bar.advance(task),
-                           rerun_changed=rerun_changed)
+    try:
+        with Progress(console=err_console, transient=as_json) as bar:
+            task = bar.add_task("subjects", total=cfg.subjects)
+            res = run_campaign(cfg, out, workers=workers, executor=executor,
+                               ray_address=ray_address, progress=lambda r: bar.advance(task),
+                               rerun_changed=rerun_changed)
+    except CampaignInterrupted as stop:
+        where = f"; the report of those is {stop.report}" if stop.report else ""
+        sys.stderr.write(f"interrupted: {stop.finished} of {stop.subjects} subjects finished"
+                         f"{where}; run the same command again to go on from there\n")
+        raise typer.Exit(code=130) from None
     if as_json:
         _emit(res.to_json(), as_json, "reproduce")
     else:

@@ -366,24 +366,66 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):
         raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
-    if executor == "ray":
-        _pin_threads()
-        results = _run_on_ray(str(rd.root), cfg, workers, ray_address, progress)
-    elif workers <= 1:
-        for i in range(cfg.subjects):
-            r = run_subject(str(rd.root), cfg, i)
-            results.append(r)
-            if progress:
-                progress(r)
-    else:
-        _pin_threads()
-        with ProcessPoolExecutor(max_workers=workers, initializer=die_with_parent,
-                                 initargs=(os.getpid(),)) as pool:
-            futs = [pool.submit(run_subject, str(rd.root), cfg, i) for i in range(cfg.subjects)]
-            for fut in as_completed(futs):
-                r = fut.result()
+    try:
+        if executor == "ray":
+            _pin_threads()
+            results = _run_on_ray(str(rd.root), cfg, workers, ray_address, progress)
+        elif workers <= 1:
+            for i in range(cfg.subjects):
+                r = run_subject(str(rd.root), cfg, i)
                 results.append(r)
                 if progress:
                     progress(r)
+        else:
+            _pin_threads()
+            _run_on_pool(str(rd.root), cfg, min(workers, cfg.subjects), results, progress)
+    except KeyboardInterrupt:
+        # what finished is kept (every step writes its results as it goes); the report
+        # covers it, and the same command goes on from there
+        results.sort(key=lambda r: r.subject)
+        if results:
+            write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)
+        raise CampaignInterrupted(finished=len(results), subjects=cfg.subjects,
+                                  report=rd.report() / "README.md" if results else None) from None
     results.sort(key=lambda r: r.subject)
     return write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)
+
+
+class CampaignInterrupted(Exception):
+    """The campaign was interrupted (SIGINT) after ``finished`` of ``subjects`` subjects."""
+
+    def __init__(self, *, finished: int, subjects: int, report: Path | None) -> None:
+        super().__init__(f"interrupted after {finished} of {subjects} subjects")
+        self.finished, self.subjects, self.report = finished, subjects, report
+
+
+def _pool_worker(parent: int) -> None:
+    """A campaign worker: it ends with its parent, and a terminal's Ctrl-C (sent to the
+    whole process group) is the parent's to handle, not a traceback in every worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    die_with_parent(parent)
+
+
+def _run_on_pool(root: str, cfg: CampaignConfig, workers: int, results: list[SubjectResult],
+                 progress: Callable[[SubjectResult], None] | None) -> None:
+    """The subjects on a process pool, appending to ``results`` as they finish. On SIGINT
+    the queued subjects are not started and the running ones are stopped at once: their
+    trial stores are written before and after every trial, so a stopped trial is run again
+    on resume and nothing is half-written."""
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker,
+                               initargs=(os.getpid(),))
+    try:
+        futs = [pool.submit(run_subject, root, cfg, i) for i in range(cfg.subjects)]
+        for fut in as_completed(futs):
+            r = fut.result()
+            results.append(r)
+            if progress:
+                progress(r)
+    except KeyboardInterrupt:
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
