@@ -128,8 +128,43 @@ def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) 
 
 
 def test_an_address_without_a_robot_is_a_clear_error() -> None:
-    with pytest.raises(RobotConnectionError, match=r"robot at 127\.0\.0\.2"):
+    with pytest.raises(RobotConnectionError, match=r"robot at 127\.0\.0\.2: nothing accepts "
+                                                   r"a connection on libfranka's port 1337"):
         FrankaBackend("127.0.0.2")
+
+
+def test_a_peer_that_accepts_and_never_answers_ends_within_the_timeout() -> None:
+    """A listener on libfranka's port that accepts and then says nothing (libfranka alone
+    waits minutes there, deaf to Ctrl-C): robot check ends within its --timeout + 2 s with
+    one line, and Ctrl-C ends it at once."""
+    import socket
+
+    ip = _loopback()
+    server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    server.bind((ip, 1337))
+    server.listen(8)  # the kernel accepts; nobody ever reads or writes
+    try:
+        t0 = time.monotonic()
+        res = subprocess.run([sys.executable, "-m", "assemblylearn.cli.app", "robot", "check",
+                              "--robot-ip", ip, "--timeout", "3"],
+                             capture_output=True, text=True, timeout=60)
+        took = time.monotonic() - t0
+        assert res.returncode == 2 and "Traceback" not in res.stderr
+        lines = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
+        assert len(lines) == 1 and "does not answer libfranka's handshake within 3 s" in lines[0]
+        assert took < 3 + 2 + 4  # the deadline + 2 s, and the interpreter's own start
+        proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "robot", "check",
+                                 "--robot-ip", ip, "--timeout", "60"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(5.0)  # connected, waiting for the handshake
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=30)
+        assert time.monotonic() - t0 < 2.0 and proc.returncode == 130
+        assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("interrupted")
+    finally:
+        server.close()
 
 
 GUIDED_SERVER = """

@@ -946,6 +946,9 @@ def robot_check_cmd(
         help="Set the arm up for this scenario's gear first (payload, end effector at its "
              "bottom face, impedance defaults, search speed), as optimize and execute do.")
     ] = None,
+    timeout: Annotated[float, typer.Option(
+        min=0.5, max=600.0, help="How long connecting may take before the arm is taken as "
+                                 "unreachable [s].")] = 10.0,
     as_json: JsonOpt = False,
 ) -> None:
     """Connect, read the state, print the TCP pose, hold it in gravity-compensated
@@ -963,9 +966,9 @@ def robot_check_cmd(
         speed = sc.search.descent_speed_m_s
     with err_console.status(f"checking the robot at {robot_ip!r}"):
         if scenario is not None:
-            backend = franka_backend(robot_ip, sc)
+            backend = franka_backend(robot_ip, sc, connect_timeout_s=timeout)
         res = robot_check(robot_ip, hold_s=hold_s, descent_m=descent_mm / 1000,
-                          descent_speed_m_s=speed, backend=backend)
+                          descent_speed_m_s=speed, backend=backend, connect_timeout_s=timeout)
     _emit(res, as_json, "robot check")
 
 

@@ -40,6 +40,9 @@ def guarded(command: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return command(*args, **kwargs)
+        except KeyboardInterrupt:  # Ctrl-C: one line, the shell's code for SIGINT
+            sys.stderr.write("interrupted: what was saved so far is kept\n")
+            raise typer.Exit(code=130) from None
         except AssemblyLearnError as exc:
             fail(exc)
         except OSError as exc:

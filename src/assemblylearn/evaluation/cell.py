@@ -213,7 +213,8 @@ class FrankaCell:
                 return False, "the operator saw it not assembled"
 
 
-def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore") -> FrankaBackend:
+def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore",
+                   connect_timeout_s: float = 10.0) -> FrankaBackend:
     """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, the gear as
     the payload libfranka compensates (its mass, centre of mass and inertia, held as the
     scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
@@ -229,6 +230,7 @@ def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore") -> Fr
     ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2  # a solid disc
     return FrankaBackend(ip, control=scenario.control,
                          cfg=FrankaConfig(realtime=realtime,
-                                          ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M),
+                                          ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M,
+                                          connect_timeout_s=connect_timeout_s),
                          load_kg=m, load_com_m=(0.0, 0.0, scenario.tcp_offset_m - h / 2),
                          load_inertia_kg_m2=(ixx, ixx, izz))

@@ -78,6 +78,7 @@ class FrankaConfig:
         reflex), per joint [N·m] and per Cartesian axis [N, N·m].
     posture_stiffness_nm_per_rad, posture_damping_nms_per_rad: the null-space spring.
     q_posture: its rest posture [rad], shape (7,); None: the posture at connection.
+    connect_timeout_s: the connection's deadline (``probe_fci``) [s].
     ee_offset_m: the TCP this far beyond the nominal end effector along its z axis
         (libfranka's ``set_EE``; Desk's nominal end effector of a Franka Hand is 0.1034 m
         beyond the flange, turned −45°: ``NOMINAL_EE_M``); None: the robot's end effector
@@ -92,8 +93,13 @@ class FrankaConfig:
     posture_damping_nms_per_rad: float = 2.0
     q_posture: tuple[float, ...] | None = None
     ee_offset_m: float | None = None
+    # how long the connection and libfranka's handshake may take before the arm is taken
+    # as unreachable [s]; 0: no check, libfranka's own (which can wait minutes on a silent peer)
+    connect_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.connect_timeout_s <= 600.0:
+            raise ValueError(f"connect_timeout_s must lie in [0, 600] s, got {self.connect_timeout_s!r}")
         if self.realtime not in ("ignore", "enforce"):
             raise ValueError(f"realtime must be 'ignore' or 'enforce', got {self.realtime!r}")
         if self.ee_offset_m is not None and not abs(self.ee_offset_m) <= 0.2:
@@ -117,6 +123,47 @@ def _pose(state: Any) -> tuple[FloatArray, FloatArray]:
     return pose_of(state.O_T_EE)
 
 
+FCI_PORT = 1337  # libfranka's command connection (TCP)
+# libfranka's handshake, in a child process that can be abandoned: on a peer that accepts
+# the connection and never answers, libfranka's connect blocks for minutes with the GIL held,
+# so that neither a deadline nor Ctrl-C could end it in this process
+_HANDSHAKE = ("import sys, pylibfranka as pf; "
+              "pf.Robot(sys.argv[1], pf.RealtimeConfig.kIgnore).read_once()")
+
+
+def probe_fci(ip: str, timeout_s: float) -> None:
+    """RobotConnectionError, within ``timeout_s`` (twice at most: the connection, then the
+    handshake), unless the arm (or a protocol simulator) at ``ip`` answers libfranka's
+    handshake: says whether nothing listens, nothing answers, or the peer is silent."""
+    import socket
+    import subprocess
+    import sys
+
+    try:
+        with socket.create_connection((ip, FCI_PORT), timeout=timeout_s):
+            pass
+    except ConnectionRefusedError:
+        raise RobotConnectionError(
+            f"robot at {ip}: nothing accepts a connection on libfranka's port {FCI_PORT}: the "
+            "arm is off or booting, FCI is not enabled in Desk, or the address is another "
+            "machine's") from None
+    except TimeoutError:
+        raise RobotConnectionError(f"robot at {ip}: no answer on port {FCI_PORT} within "
+                                   f"{timeout_s:g} s: check the address and the network") from None
+    except OSError as exc:
+        raise RobotConnectionError(f"robot at {ip}: {exc.strerror or exc}") from None
+    try:
+        res = subprocess.run([sys.executable, "-c", _HANDSHAKE, ip], capture_output=True,
+                             text=True, timeout=timeout_s, check=False)
+    except subprocess.TimeoutExpired:
+        raise RobotConnectionError(
+            f"robot at {ip}: accepts the connection but does not answer libfranka's handshake "
+            f"within {timeout_s:g} s: is it a Franka arm with FCI enabled?") from None
+    if res.returncode != 0:
+        said = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
+        raise RobotConnectionError(f"robot at {ip}: {said[-1] if said else 'the handshake failed'}")
+
+
 class FrankaBackend:
     """The arm at ``ip`` under the project's impedance control (see the module docstring)."""
 
@@ -137,6 +184,8 @@ class FrankaBackend:
         self.cfg = cfg or FrankaConfig()
         realtime = (pf.RealtimeConfig.kIgnore if self.cfg.realtime == "ignore"
                     else pf.RealtimeConfig.kEnforce)
+        if self.cfg.connect_timeout_s > 0:
+            probe_fci(ip, self.cfg.connect_timeout_s)
         try:
             self.robot = pf.Robot(ip, realtime)
             self.model = self.robot.load_model()
@@ -376,7 +425,8 @@ class FrankaBackend:
 
 def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,
                 descent_speed_m_s: float = 0.02, control: ImpedanceConfig | None = None,
-                backend: FrankaBackend | None = None) -> dict[str, Any]:
+                backend: FrankaBackend | None = None,
+                connect_timeout_s: float = 10.0) -> dict[str, Any]:
     """Connect, read the state, hold the TCP pose ``hold_s`` in impedance; what it saw.
 
     descent_m > 0: then a free descent of that depth at ``descent_speed_m_s`` (the search by
@@ -389,7 +439,8 @@ def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,
     """
     if not 0.0 <= descent_m <= 0.1:
         raise ValueError(f"descent_m must lie in [0, 0.1] m, got {descent_m!r}")
-    backend = backend or FrankaBackend(ip, control=control)
+    backend = backend or FrankaBackend(ip, control=control,
+                                       cfg=FrankaConfig(connect_timeout_s=connect_timeout_s))
     pos, quat = backend.tcp_pose()
     rec = backend.hold(hold_s)
     out: dict[str, Any] = {
