@@ -211,3 +211,18 @@ def test_reproduce_refuses_bad_options_before_any_work(tmp_path: Path, args: tup
     assert res.returncode != 0
     assert message in res.stderr and "Traceback" not in res.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_a_semicolon_csv_and_a_very_long_recording_are_named(tmp_path: Path) -> None:
+    semi = tmp_path / "semi.csv"
+    semi.write_text("t;x;y;z;qw;qx;qy;qz\n0;0.5;0;0.2;0;1;0;0\n0.001;0.5;0;0.2;0;1;0;0\n")
+    res = run_cli("demos", "import", "csv", str(semi), "--subject", "05", "--subtask", "insert",
+                  "--out", str(tmp_path / "o.h5"))
+    assert res.returncode == 2 and "separated by another character than ','" in res.stderr
+    long = tmp_path / "long.csv"
+    long.write_text("t,x,y,z,qw,qx,qy,qz\n" + "".join(
+        f"{i / 20:.2f},0.5,0,0.2,0,1,0,0\n" for i in range(20_001)))
+    res = run_cli("demos", "import", "csv", str(long), "--subject", "05", "--subtask", "insert",
+                  "--out", str(tmp_path / "o.h5"), "--rate-hz", "20")
+    assert res.returncode == 0, res.stderr
+    assert "lasts 1000 s, far longer than a subtask's" in res.stderr

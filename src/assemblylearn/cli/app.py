@@ -55,6 +55,8 @@ out_console = Console()
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
 ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
+# a demonstration of one subtask longer than this is most likely a whole session [s]
+LONG_DEMO_S = 60.0
 ImportScenarioOpt = Annotated[str, typer.Option(
     help="With --out RUN/demos/subject-ID.h5: the scenario RUN's run.json records (a name or "
          "a TOML path); the cell the demonstrations were taught in.")]
@@ -284,6 +286,10 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
         kept = run_dir.read_info() if run_dir.info_path.exists() else {"seed": 0}
         run_dir.write_info({**kept, "scenario": scenario, "search": sc.search.enabled},
                            identity=("scenario", "search"), scenario=sc)
+    if demo.duration_s > LONG_DEMO_S:
+        err_console.print(f"note: {src}: this {demo.subtask!r} demonstration lasts "
+                          f"{demo.duration_s:.0f} s, far longer than a subtask's (~10 s): is it "
+                          "one recording of one subtask?", markup=False, highlight=False)
     total = append_demonstrations(out, [demo])
     _emit({"out": str(out), "subject": demo.subject, "subtask": demo.subtask,
            "n_samples": demo.n_samples, "rate_hz": demo.rate_hz, "duration_s": demo.duration_s,

@@ -116,7 +116,7 @@ def _check_times(t: FloatArray, where: str, row_of: Any) -> None:
         i = int(bad[0]) + 1
         kind = "duplicate" if steps[bad[0]] == 0 else "non-monotonic"
         raise DemonstrationError(f"{where}: {kind} time stamp at {row_of(i)} "
-                                 f"({t[i]!r} s after {t[i - 1]!r} s)")
+                                 f"({float(t[i]):g} s after {float(t[i - 1]):g} s)")
 
 
 def import_csv(path: str | Path, *, subject: str, subtask: str, rate_hz: float = 1000.0,
@@ -140,9 +140,13 @@ def import_csv(path: str | Path, *, subject: str, subtask: str, rate_hz: float =
         missing_q = [c for c in QUAT_COLUMNS if c not in header]
         missing_t = [c for c in OTEE_COLUMNS if c not in header]
         missing = missing_q if len(missing_q) <= len(missing_t) else missing_t
+        hint = ""
+        if len(header) == 1 and any(d in header[0] for d in ";\t|"):
+            hint = (f" (the header is one column {header[0][:40]!r}: the file seems to be "
+                    "separated by another character than ','; this reader takes commas)")
         raise DemonstrationError(
             f"{path}: missing columns {missing}; expected {','.join(QUAT_COLUMNS)} or t and "
-            f"O_T_EE_0 … O_T_EE_15 (column-major 4×4)")
+            f"O_T_EE_0 … O_T_EE_15 (column-major 4×4){hint}")
     idx = [header.index(c) for c in columns]
     if len(rows) < 3:
         raise DemonstrationError(f"{path}: needs at least 2 samples, got {len(rows) - 1}")

@@ -88,7 +88,7 @@ class Demonstration:
         if bad.size:
             raise DemonstrationError(
                 f"{where}: field 't' must increase strictly; sample {int(bad[0]) + 1} "
-                f"({t[bad[0] + 1]!r} s) does not come after {t[bad[0]]!r} s")
+                f"({float(t[bad[0] + 1]):g} s) does not come after {float(t[bad[0]]):g} s")
         norms = np.linalg.norm(quat, axis=1)
         bad = np.nonzero(np.abs(norms - 1.0) > QUAT_NORM_TOL)[0]
         if bad.size:
