@@ -127,6 +127,29 @@ def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) 
     robot.move_to_joints(robot.q_posture, 2.0)
 
 
+def test_a_scenarios_force_reflex_is_the_arms(robot_ip: str, tmp_path: Path) -> None:
+    """[monitors] safety_force_n set in a scenario stops the arm, not only the simulator: a
+    5 mm setpoint step (12.5 N at 2500 N/m) trips a 6 N reflex and not the default 40 N."""
+    from assemblylearn.evaluation.cell import franka_backend
+    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.skill.trajectory import SetpointTrajectory
+
+    low = tmp_path / "low.toml"
+    low.write_text('base = "paper-fr3"\n[monitors]\nsafety_force_n = 6.0\n')
+    for scenario, trips in ((load_scenario(low), True), (load_scenario("paper-fr3"), False)):
+        robot = franka_backend(robot_ip, scenario)
+        assert robot.cfg.safety_force_n == scenario.monitors.safety_force_n
+        p0, q0 = robot.tcp_pose()
+        n = 1500
+        sp = SetpointTrajectory.from_samples(np.tile(p0 + np.array([0.0, 0.0, 0.005]), (n, 1)),
+                                             np.tile(q0, (n, 1)), 0.001)
+        rec = robot.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                                            stiffness=robot.control.stiffness()))
+        assert (rec.status == "failed" and rec.reason.startswith("safety stop")) == trips, rec.reason
+        robot.move_to_joints(robot.q_posture, 2.0)
+        del robot  # the arm takes one client at a time: this one lets go before the next
+
+
 def test_an_address_without_a_robot_is_a_clear_error() -> None:
     with pytest.raises(RobotConnectionError, match=r"robot at 127\.0\.0\.2: nothing accepts "
                                                    r"a connection on libfranka's port 1337"):

@@ -231,6 +231,13 @@ def franka_backend(ip: str, scenario: object, *, realtime: str = "ignore",
     return FrankaBackend(ip, control=scenario.control,
                          cfg=FrankaConfig(realtime=realtime,
                                           ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M,
-                                          connect_timeout_s=connect_timeout_s),
+                                          connect_timeout_s=connect_timeout_s,
+                                          # the scenario's reflex and posture spring, as the
+                                          # simulator's
+                                          safety_force_n=scenario.monitors.safety_force_n,
+                                          posture_stiffness_nm_per_rad=(
+                                              scenario.control.posture_stiffness_nm_per_rad),
+                                          posture_damping_nms_per_rad=(
+                                              scenario.control.posture_damping_nms_per_rad)),
                          load_kg=m, load_com_m=(0.0, 0.0, scenario.tcp_offset_m - h / 2),
                          load_inertia_kg_m2=(ixx, ixx, izz))

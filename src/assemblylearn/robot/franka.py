@@ -158,7 +158,8 @@ def probe_fci(ip: str, timeout_s: float) -> None:
     except subprocess.TimeoutExpired:
         raise RobotConnectionError(
             f"robot at {ip}: accepts the connection but does not answer libfranka's handshake "
-            f"within {timeout_s:g} s: is it a Franka arm with FCI enabled?") from None
+            f"within {timeout_s:g} s: is it a Franka arm with FCI enabled, with no other "
+            "program connected to it?") from None
     if res.returncode != 0:
         said = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
         raise RobotConnectionError(f"robot at {ip}: {said[-1] if said else 'the handshake failed'}")
