@@ -57,7 +57,13 @@ if [ "$mode" = locked ]; then
   "${pip[@]}" --no-deps --require-hashes -r requirements/lock.txt
   "${pip[@]}" --no-deps --no-build-isolation -e .
 else
-  "${pip[@]}" --upgrade --upgrade-strategy eager -e '.[test,ray,franka]'
+  # everything at its newest but torch, which stays the build installed above (a newer torch
+  # comes in on purpose, through requirements/torch.txt: an eager upgrade would swap the CPU
+  # build for PyPI's multi-GB CUDA one)
+  keep=$(mktemp)
+  .venv/bin/python -c 'import torch; print(f"torch=={torch.__version__}")' > "$keep"
+  "${pip[@]}" --upgrade --upgrade-strategy eager --constraint "$keep" -e '.[test,ray,franka]'
+  rm -f "$keep"
 fi
 .venv/bin/python -m pip check >&2 || { echo "the environment's requirements do not fit together" >&2; exit 1; }
 .venv/bin/python -m assemblylearn.provenance --versions >&2 || true
