@@ -193,3 +193,24 @@ def test_sigint_stops_a_campaign_at_once_keeps_what_finished_and_resumes_to_the_
     got = json.loads(again.stdout)
     assert {k: v for k, v in got.items() if k not in volatile} == \
         {k: v for k, v in ref.items() if k not in volatile}
+
+
+@pytest.mark.slow
+def test_thinning_the_trial_records_changes_no_result(tmp_path: Path) -> None:
+    """Keeping only the returned trials' full records (the default) against keeping all:
+    the same campaign result, and far less on disk."""
+    cfg = CampaignConfig.quick(subjects=1, reps=2, budgets=(4, 3, 3))
+    thin = run_campaign(cfg, tmp_path / "thin", workers=1).to_json()
+    full = run_campaign(CampaignConfig.quick(subjects=1, reps=2, budgets=(4, 3, 3),
+                                             keep_records="all"), tmp_path / "all",
+                        workers=1).to_json()
+    volatile = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance"}
+    assert {k: v for k, v in thin.items() if k not in volatile} == \
+        {k: v for k, v in full.items() if k not in volatile}
+
+    def records(root: Path) -> list[Path]:
+        return sorted((root / "optimization").rglob("trial-*.h5"))
+
+    kept, every = records(tmp_path / "thin"), records(tmp_path / "all")
+    assert len(every) == sum(thin["trials_per_subject"]) and 0 < len(kept) <= 3
+    assert sum(p.stat().st_size for p in kept) < sum(p.stat().st_size for p in every) / 2
