@@ -150,6 +150,53 @@ def test_a_scenarios_force_reflex_is_the_arms(robot_ip: str, tmp_path: Path) -> 
         del robot  # the arm takes one client at a time: this one lets go before the next
 
 
+SILENCED_MOTION = """
+import sys, time
+import numpy as np
+from assemblylearn.robot.franka import FrankaBackend, RobotConnectionError
+from assemblylearn.skill.plan import SubtaskPlan
+from assemblylearn.skill.trajectory import min_jerk
+
+robot = FrankaBackend(sys.argv[1])
+p0, q0 = robot.tcp_pose()
+sp = min_jerk(pos0=p0, quat0=q0, pos1=p0, quat1=q0, duration_s=1.0, dt_s=0.001, hold_s=9.0)
+print("moving", flush=True)
+t0 = time.monotonic()
+try:
+    robot.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                                  stiffness=robot.control.stiffness()))
+except RobotConnectionError as exc:
+    print(f"lost after {time.monotonic() - t0:.2f} s: {exc}", flush=True)
+    sys.exit(3)
+print("finished", flush=True)
+"""
+
+
+def test_an_arm_that_falls_silent_mid_motion_ends_the_motion(tmp_path: Path) -> None:
+    """The motion's watchdog: a server that stops answering in the middle of a 10 s motion
+    (SIGSTOP) ends it within libfranka's receive timeout with a RobotConnectionError, not a
+    hang. A server of its own, so that the stopped one harms no other test."""
+    ip = _loopback()
+    server = _start([str(FRANKY_SIM), "-s", "mujoco", "--hostname", ip], tmp_path / "server.log")
+    client = subprocess.Popen([sys.executable, "-c", SILENCED_MOTION, ip], stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        assert client.stdout is not None
+        assert client.stdout.readline().strip() == "moving", client.stderr.read()
+        time.sleep(1.0)
+        os.kill(server.pid, signal.SIGSTOP)
+        t0 = time.monotonic()
+        out, err = client.communicate(timeout=60)
+        assert client.returncode == 3, (out, err)
+        assert "lost after" in out and time.monotonic() - t0 < 5.0
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait()
+        os.kill(server.pid, signal.SIGCONT)
+        _stop(server)
+
+
 def test_an_address_without_a_robot_is_a_clear_error() -> None:
     with pytest.raises(RobotConnectionError, match=r"robot at 127\.0\.0\.2: nothing accepts "
                                                    r"a connection on libfranka's port 1337"):
