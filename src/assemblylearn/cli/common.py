@@ -1,21 +1,25 @@
-"""What every command shares: one plain error line and exit 2 for bad input, and the
+"""What every command shares: one plain error line and exit 2 for bad input, the
 checks of output paths that run before any work, so that a bad output never costs a file
-already saved.
+already saved, the consoles (messages on stderr, tables on stdout), the key/value result
+(``emit``: one JSON object or a table) and the options several commands take.
 """
 
 from __future__ import annotations
 
 import errno
 import functools
+import json
 import os
 import re
 import sys
 import tempfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import Annotated, Any, NoReturn, TypeVar
 
 import typer
+from rich.console import Console
+from rich.table import Table
 
 from assemblylearn.errors import AssemblyLearnError
 
@@ -176,3 +180,33 @@ def check_subject(subject: str, option: str = "--subject") -> str:
         raise AssemblyLearnError(f"{option} must be a subject ID of 1 to 32 letters, digits, "
                                  f"'_' or '-' like 00 or alice, got {subject!r}")
     return subject
+
+
+err_console = Console(stderr=True)
+out_console = Console()
+
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
+
+
+def emit(result: dict[str, Any], as_json: bool, title: str) -> None:
+    """A command's result: with ``--json`` one JSON object on stdout, else a table of its
+    keys and values titled ``title``."""
+    if as_json:
+        sys.stdout.write(json.dumps(result, sort_keys=True) + "\n")
+        return
+    from rich.markup import escape
+
+    table = Table(title=title)
+    table.add_column("key")
+    table.add_column("value")
+    def text(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        if isinstance(v, (dict, list)):  # JSON, not Python reprs
+            return json.dumps(v, sort_keys=True, default=str) if v else "none"
+        return str(v)
+
+    for k, v in result.items():  # values hold user paths: '[bold]' in one is not markup
+        table.add_row(escape(k), escape(text(v)))
+    out_console.print(table)

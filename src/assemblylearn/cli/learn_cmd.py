@@ -19,15 +19,11 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from assemblylearn.cli.common import FIGURE_SUFFIXES, check_output, guarded
+from assemblylearn.cli.common import FIGURE_SUFFIXES, JsonOpt, check_output, guarded
 from assemblylearn.errors import AssemblyLearnError
 
 _err = Console(stderr=True)
 _out = Console()
-
-JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
-
-
 
 
 def _write_json(result: dict[str, Any]) -> None:
