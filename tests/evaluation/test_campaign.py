@@ -172,12 +172,15 @@ def test_sigint_stops_a_campaign_at_once_keeps_what_finished_and_resumes_to_the_
     out = tmp_path / "run"
     args = [sys.executable, "-m", "assemblylearn.cli.app", "reproduce", "--quick", "--subjects",
             "3", "--reps", "1", "--budgets", "3,2,2", "--workers", "2", "--out", str(out), "--json"]
-    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a session of its own: the SIGINT goes to its whole process group, as a terminal's
+    # Ctrl-C does (the pool's workers get it too)
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     deadline = time.monotonic() + 600
     while not list(out.glob("subjects/*.json")):  # until the first subject has finished
         assert proc.poll() is None and time.monotonic() < deadline
         time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
+    os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
     _, err = proc.communicate(timeout=30)
     assert time.monotonic() - t0 < 5.0 and proc.returncode == 130

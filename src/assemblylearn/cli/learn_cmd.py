@@ -16,14 +16,17 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
-from assemblylearn.cli.common import FIGURE_SUFFIXES, JsonOpt, check_output, guarded
+from assemblylearn.cli.common import (
+    FIGURE_SUFFIXES,
+    JsonOpt,
+    check_output,
+    err_console,
+    guarded,
+    out_console,
+)
 from assemblylearn.errors import AssemblyLearnError
-
-_err = Console(stderr=True)
-_out = Console()
 
 
 def _write_json(result: dict[str, Any]) -> None:
@@ -66,7 +69,7 @@ def learn(
             raise AssemblyLearnError(f"--selection must be one of {list(SELECTIONS)}, "
                                      f"got {selection!r}")
         cfg = dataclasses.replace(cfg, selection=selection)
-    with _err.status(f"learning from {escape(str(demos))}"):
+    with err_console.status(f"learning from {escape(str(demos))}"):
         learning = learn_skill(demos, cfg)
     save_nominal_skill(learning.skill, out)
     result = learning.report()
@@ -74,12 +77,12 @@ def learn(
     if plot is not None:
         from assemblylearn.learning.plot import plot_learning
 
-        with _err.status(f"drawing {escape(str(plot))}"):
+        with err_console.status(f"drawing {escape(str(plot))}"):
             result["plot"] = str(plot_learning(learning, plot))
     for sub, dofs in result["smoothing"].items():
         for dof, s in dofs.items():
             if not s["acceleration_reduced"]:
-                _err.print(f"warning: {sub} {dof}: smoothing did not lower the peak acceleration "
+                err_console.print(f"warning: {sub} {dof}: smoothing did not lower the peak acceleration "
                            f"({s['peak_acc_smooth']:.3g} vs {s['peak_acc_raw']:.3g})")
     if as_json:
         _write_json(result)
@@ -93,8 +96,8 @@ def learn(
         for dof, idx in sel.items():
             lls = result["log_likelihood"][sub][dof]
             table.add_row(sub, dof, str(idx), "  ".join(f"{v:.1f}" for v in lls))
-    _out.print(table)
-    _err.print(f"learned in {result['seconds']:.2f} s")
+    out_console.print(table)
+    err_console.print(f"learned in {result['seconds']:.2f} s")
 
 
 def bench_learn(
@@ -104,7 +107,7 @@ def bench_learn(
     """Learning speed: 5 demonstrations × 6 DoF × 10 s at 1 kHz (target < 0.5 s, one core)."""
     from assemblylearn.bench.learn import run_learn_benchmark
 
-    with _err.status("benchmarking learning"):
+    with err_console.status("benchmarking learning"):
         res = run_learn_benchmark(repeats=repeats)
     if as_json:
         _write_json(res)
@@ -114,7 +117,7 @@ def bench_learn(
     table.add_column("value", justify="right")
     for k, v in res.items():
         table.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
-    _out.print(table)
+    out_console.print(table)
 
 
 def register(app: typer.Typer, bench_app: typer.Typer) -> None:
