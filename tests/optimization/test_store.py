@@ -66,6 +66,8 @@ def test_every_trial_is_journaled_before_and_after_with_its_record(tmp_path: Pat
     assert header["optimizer"] == "random" and header["seed"] == 0
     assert header["space"] == SPACE.to_json()
     assert header["config_hash"] == OptimizationConfig(optimizer="random").stage_digest("stage1")
+    # each end line keeps its record's summary, which outlives the record's arrays
+    assert all(line["summary"] == {} for line in lines if line["event"] == "end")
     assert res.best == max(res.trials, key=lambda t: t.value)
 
 

@@ -9,8 +9,10 @@ Layout of a store directory (e.g. ``RUN/optimization/ID/stage1/``)::
 
 Every trial writes two journal lines: ``{"event": "start", "index": i, "params": ...}``
 before it runs, and ``{"event": "end", "index": i, "value": J, "terms": ..., "status": ...,
-"reason": ..., "record": ...}`` after. Its record file is saved before the end line, so an end
-line always names a complete file. A start line without an end line is a trial that was
+"reason": ..., "record": ..., "record_sha256": ..., "summary": ...}`` after (the record's
+digest, and its summary, which stays when the record is thinned away). Its record file is
+saved before the end line, so an end line always names a complete file. Every line carries
+``chain``, the SHA-256 chain that finds a hand edit or damage at its line. A start line without an end line is a trial that was
 interrupted: resuming runs it again with the same parameters (its start line is then
 repeated, and ``attempts`` counts the starts). Nothing that has an end line is run again.
 
@@ -538,6 +540,9 @@ class TrialStore:
                       "status": entry.status, "reason": entry.reason, "penalized": entry.penalized,
                       "record": record_file,
                       **({} if record_sha is None else {"record_sha256": record_sha}),
+                      # the record's summary (a search's account: falls, paths) stays when
+                      # its arrays are thinned away
+                      **({} if outcome.record is None else {"summary": outcome.record.summary}),
                       "wall_time_s": entry.wall_time_s,
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._trials.append(entry)
