@@ -103,7 +103,6 @@ class RunDir:
             json.dump(info, fh, indent=2, sort_keys=True)
         os.replace(tmp, self.info_path)
 
-
     def check_scenario(self, scenario: Any, info: dict[str, Any] | None = None) -> None:
         """RecordError naming the changed fields if the run was made under a scenario that
         resolves otherwise than ``scenario`` now (a run.json older than digests passes)."""
@@ -125,8 +124,8 @@ class RunDir:
             "results aside and run it again")
 
     def set_aside(self) -> Path:
-        """Move everything of this run but run.json into ``superseded-N/`` (never deleted)
-        and remove run.json's scenario identity, so the run can start again; returns it."""
+        """Move everything of this run, run.json included, into ``superseded-N/`` (kept,
+        never deleted), so that the run starts again in an empty folder; returns it."""
         k = 1
         while (self.root / f"superseded-{k}").exists():
             k += 1
