@@ -14,7 +14,8 @@ digest, and its summary, which stays when the record is thinned away). Its recor
 saved before the end line, so an end line always names a complete file. Every line carries
 ``chain``, the SHA-256 chain that finds a hand edit or damage at its line. A start line
 without an end line is a trial that was interrupted: resuming runs it again with the same
-parameters (its start line is then repeated, and ``attempts`` counts the starts). Nothing that has an end line is run again.
+parameters (its start line is then repeated, and ``attempts`` counts the starts). Nothing
+that has an end line is run again.
 
 Damage, and what is done about it:
 
