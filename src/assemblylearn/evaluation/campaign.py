@@ -362,7 +362,7 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                    "recommend": recommend, "search": sc.search.enabled},
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
                             "recommend", "search"), scenario=sc)
-    wall0 = time.perf_counter()
+    wall0, started = time.perf_counter(), time.time()
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):
         raise ValueError(f"executor must be 'local' or 'ray', got {executor!r}")
@@ -382,13 +382,54 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     except KeyboardInterrupt:
         # what finished is kept (every step writes its results as it goes); the report
         # covers it, and the same command goes on from there
-        results.sort(key=lambda r: r.subject)
+        # a worker may have written its subject's file before its result reached this
+        # process: the files on disk are what finished
+        results = _finished_on_disk(rd, cfg, results, since=started)
         if results:
             write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)
         raise CampaignInterrupted(finished=len(results), subjects=cfg.subjects,
                                   report=rd.report() / "README.md" if results else None) from None
     results.sort(key=lambda r: r.subject)
     return write_report(rd, cfg, results, wall_time_s=time.perf_counter() - wall0)
+
+
+def _finished_on_disk(rd: RunDir, cfg: CampaignConfig, results: list[SubjectResult], *,
+                      since: float) -> list[SubjectResult]:
+    """``results`` and every other subject whose files are complete in ``rd`` (its
+    ``subjects/ID.json`` for these reps and, with curves asked for, each optimizer's curve),
+    in subject order; one whose file was written after ``since`` (epoch seconds) was
+    computed by this run."""
+    have = {r.subject: r for r in results}
+    points = None
+    if cfg.optimizers:
+        from assemblylearn.evaluation.curve import checkpoints
+
+        points = checkpoints(cfg.stage_budgets, cfg.curve_points_per_stage)
+    for i in range(cfg.subjects):
+        sid = subject_id(i)
+        if sid in have:
+            continue
+        path = rd.root / "subjects" / f"{sid}.json"
+        done = _json_load(path)
+        if done is None or done.get("reps") != cfg.reps:
+            continue
+        r = dataclasses.replace(SubjectResult.from_json(done, source=str(path)),
+                                recomputed=path.stat().st_mtime >= since)
+        if cfg.optimizers:
+            curves: dict[str, SuccessCurve] = {}
+            for name in cfg.optimizers:
+                cpath = rd.root / "curves" / name / f"{sid}.json"
+                cached = _json_load(cpath)
+                if cached is None or cached.get("trials") != points or \
+                        cached.get("reps") != cfg.reps:
+                    break
+                curves[name] = SuccessCurve.from_json(cached, source=str(cpath))
+            else:
+                r = dataclasses.replace(r, curves=curves)
+            if len(curves) != len(cfg.optimizers):
+                continue
+        have[sid] = r
+    return [have[k] for k in sorted(have)]
 
 
 class CampaignInterrupted(Exception):
@@ -424,8 +465,11 @@ def _run_on_pool(root: str, cfg: CampaignConfig, workers: int, results: list[Sub
             if progress:
                 progress(r)
     except KeyboardInterrupt:
-        for proc in list(getattr(pool, "_processes", {}).values()):
+        procs = list(getattr(pool, "_processes", {}).values())
+        for proc in procs:
             proc.terminate()
+        for proc in procs:  # gone before the caller looks at what finished
+            proc.join(timeout=2.0)
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
