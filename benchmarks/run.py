@@ -17,7 +17,7 @@ from assemblylearn.bench.demos import run_demos_benchmark
 from assemblylearn.bench.franka import run_franka_tick_benchmark
 from assemblylearn.bench.learn import run_learn_benchmark
 from assemblylearn.bench.sim import run_sim_benchmark
-from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.scenario.loader import load_scenario
 
 TARGETS = {  # docs/design.md's speed targets, one core
     "rtf_contact": 40.0,

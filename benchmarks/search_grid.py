@@ -24,10 +24,11 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from assemblylearn.sim.scenario import load_scenario
-from assemblylearn.sim.scripted import scripted_nominal_skill
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.scenario.search import SearchConfig, SearchParameters
+from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.search import SearchConfig, SearchParameters
+from assemblylearn.skill.nominal import nominal_from_plans
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
 OFFSETS_MM = ((-8.0, 0.0), (-8.0, 20.0), (-25.0, 0.0), (-25.0, 20.0))
@@ -56,7 +57,7 @@ def main() -> int:
     args = ap.parse_args()
     sc = load_scenario("paper")
     sim = Simulator(sc.sim_config(), sc.layout.nominal())
-    nominal = scripted_nominal_skill(sim, sc.trial)
+    nominal = nominal_from_plans(scripted_plans(sim, sc.trial))
     cases = list(itertools.product(PRESS_N, SPEED_M_S, PSI_DEG, OFFSETS_MM))
     rows: list[Search] = []
     with Progress(console=Console(stderr=True), transient=True) as bar:

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scenario import Scenario, load_scenario
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import Scenario, load_scenario
 
 
 @pytest.fixture(scope="session")

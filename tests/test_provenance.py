@@ -20,7 +20,7 @@ from assemblylearn.provenance import (
     scenario_digest,
     source_commit,
 )
-from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.scenario.loader import load_scenario
 
 
 def test_the_digest_is_of_the_resolved_values_not_of_the_name_or_the_file() -> None:

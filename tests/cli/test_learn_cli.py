@@ -11,9 +11,10 @@ import typer
 from typer.testing import CliRunner
 
 from assemblylearn.cli.learn_cmd import register
-from assemblylearn.demos.record import DOF_NAMES, SUBTASKS
+from assemblylearn.demos.record import SUBTASKS
 from assemblylearn.demos.storage import write_demonstrations
 from assemblylearn.learning.synthetic import synthetic_set
+from assemblylearn.seam.plan import DOF_NAMES
 from assemblylearn.skill.nominal import load_nominal_skill
 
 

@@ -7,7 +7,6 @@ import pytest
 
 from assemblylearn.config import from_mapping
 from assemblylearn.control.impedance import (
-    ImpedanceConfig,
     damping_matrix,
     damping_rule,
     force_estimate,
@@ -17,7 +16,8 @@ from assemblylearn.control.impedance import (
 )
 from assemblylearn.control.kernel import control_step
 from assemblylearn.errors import ConfigError
-from assemblylearn.robot import rotations
+from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.seam import rotations
 
 
 def test_damping_rule_is_critical_elementwise() -> None:

@@ -19,7 +19,7 @@ from assemblylearn.demos.importers import (
     pose_from_o_t_ee,
 )
 from assemblylearn.errors import DemonstrationError
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
 
 FRANKA_TOPIC = "/franka_state_controller/franka_states"
 MSG_DIR = Path(__file__).parents[2] / "src/assemblylearn/demos/msg"

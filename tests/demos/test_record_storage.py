@@ -16,7 +16,7 @@ from assemblylearn.demos.storage import (
     write_demonstrations,
 )
 from assemblylearn.errors import DemonstrationError, RecordError
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
 
 
 def make_demo(subject: str = "07", subtask: str = "insert", n: int = 200, seed: int = 0,

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from assemblylearn.demos.storage import read_demonstrations
-from assemblylearn.demos.synth import synthesize
+from assemblylearn.evaluation.synth import synthesize
 
 ARGS = ["demos", "synth", "--scenario", "paper", "--subjects", "3", "--per-subtask", "2",
         "--seed", "5", "--workers", "1"]

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from assemblylearn.demos.record import DOF_NAMES, Demonstration
-from assemblylearn.demos.synth import synthesize_subject
-from assemblylearn.demos.teacher import FLAWS, TeacherConfig, draw_flaw
-from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.demos.record import Demonstration
+from assemblylearn.evaluation.synth import synthesize_subject
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.seam.plan import DOF_NAMES
+from assemblylearn.sim.teacher import FLAWS, TeacherConfig, draw_flaw
 
 FLAW_RATE = 0.2
 

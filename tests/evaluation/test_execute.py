@@ -13,7 +13,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.execute import execute_skill, failure_kind
 from assemblylearn.evaluation.results import ExecutionResult
 from assemblylearn.evaluation.rundir import RunDir, run_of_demos_dir
-from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.skill import Skill, SubtaskParameters
 from tests.skill.test_skill import _scripted_nominal

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from assemblylearn.demos.synth import synthesize_subject
-from assemblylearn.demos.teacher import TeacherConfig
 from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.curve import anytime_parameters, checkpoints, load_stores
 from assemblylearn.evaluation.execute import execute_skill
@@ -17,9 +15,11 @@ from assemblylearn.evaluation.optimize_skill import (
     optimize_subject,
     stage_figure,
 )
+from assemblylearn.evaluation.synth import synthesize_subject
 from assemblylearn.learning.learner import learn_skill
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.store import TrialStore
+from assemblylearn.sim.teacher import TeacherConfig
 from assemblylearn.skill.skill import Skill
 
 SEED, SUBJECT, REPS = 1, 0, 8
@@ -95,12 +95,13 @@ def test_relocated_optimization_tunes_the_search_and_keeps_it(tmp_path: Path) ->
     the optimized skill keep the ones stage 1 chose; the trials' J reads the verified J#2."""
     from assemblylearn.config import from_mapping
     from assemblylearn.evaluation.optimize_skill import optimization_layout
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
 
     sc = load_scenario("relocated")
-    nominal = scripted_nominal_skill(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial)
+    nominal = nominal_from_plans(scripted_plans(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial))
     cfg = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": "random"}
                        ).with_budgets(4, 2, 3)
     res = optimize_subject(sc, nominal, seed=0, subject=2, cfg=cfg, directory=tmp_path / "o")

@@ -11,16 +11,15 @@ import dataclasses
 import numpy as np
 import pytest
 
-from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.optimization.config import OptimizationConfig
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import DOF_NAMES, SubtaskPlan
+from assemblylearn.seam.record import FailureKind, TrialRecord
+from assemblylearn.seam.trajectory import min_jerk
 from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import FailureKind, TrialRecord
 from assemblylearn.skill.skill import Skill
-from assemblylearn.skill.trajectory import min_jerk
 
 CAPTURE_M = 0.002
 TOP_RADIUS_M = 0.03  # the shaft's top around the hole: a gear off by less rests on it

@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assemblylearn.demos.record import DOF_NAMES, Demonstration
+from assemblylearn.demos.record import Demonstration
 from assemblylearn.demos.storage import write_demonstrations
 from assemblylearn.errors import DemonstrationError, LearningError
 from assemblylearn.learning.config import LearningConfig
 from assemblylearn.learning.learner import learn_skill, learn_subtask, quat_from_euler_series
 from assemblylearn.learning.synthetic import synthetic_set
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import DOF_NAMES
 
 
 def _set(seed: int = 0, *, flaw: str = "pause", duration_s: float = 4.0, subtask: str = "insert",

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.learning.config import LearningConfig
 from assemblylearn.learning.learner import select_subtask
 from assemblylearn.learning.selection import (
@@ -21,6 +20,7 @@ from assemblylearn.learning.selection import (
     select_dof,
 )
 from assemblylearn.learning.synthetic import FLAWS, synthetic_set
+from assemblylearn.seam.plan import DOF_NAMES
 
 N_SETS = 100
 MAX_RATE = 0.05   # the bar: a flawed demonstration selected in at most 5 % of sets

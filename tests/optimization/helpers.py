@@ -28,7 +28,7 @@ from assemblylearn.optimization import (
 from assemblylearn.optimization.engine import Engine
 from assemblylearn.optimization.loop import OptimizationResult
 from assemblylearn.optimization.space import SearchSpace
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.seam.record import TrialRecord
 
 SPACE = insertion_stage1_space(x_m=0.45, y_m=-0.02, psi_rad=0.1)
 OPTIMUM_UNIT = np.array([0.3, 0.7, 0.55])

@@ -23,8 +23,8 @@ from assemblylearn.optimization import (
     robot_failure,
 )
 from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
-from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
-from assemblylearn.skill.record import SimTruth, TrialRecord
+from assemblylearn.seam.record import SimTruth, TrialRecord
+from assemblylearn.seam.rotations import quat_from_rotvec, quat_multiply
 
 TOL = 1e-12
 T = np.array([0.0, 1.0, 2.0, 3.0])
@@ -277,8 +277,8 @@ def test_costs_read_only_what_the_robot_measured() -> None:
 
 def test_failure_kinds_tell_the_robots_failures_from_the_simulators() -> None:
     from assemblylearn.control import kernel
+    from assemblylearn.seam.record import FailureKind
     from assemblylearn.sim.simulator import reflex_kind
-    from assemblylearn.skill.record import FailureKind
 
     assert reflex_kind(kernel.FORCE) is reflex_kind(kernel.SATURATION) is FailureKind.SAFETY_STOP
     assert reflex_kind(kernel.SPEED) is reflex_kind(kernel.JUMP) is FailureKind.INSTABILITY
@@ -331,7 +331,7 @@ def test_verified_j2_adds_the_search_time_and_where_it_found_the_shaft() -> None
 
 
 def test_verified_j2_fails_a_free_probe_and_the_paper_j2_does_not_see_it() -> None:
-    from assemblylearn.skill.record import FailureKind
+    from assemblylearn.seam.record import FailureKind
 
     free = searched(kind=FailureKind.NOT_ENGAGED)
     verified = insertion_cost(free, InsertionCostConfig(variant="verified"))

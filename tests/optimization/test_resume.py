@@ -20,7 +20,7 @@ import pytest
 
 from assemblylearn.optimization import TrialOutcome, TrialStore
 from assemblylearn.optimization.store import JOURNAL_FILE
-from assemblylearn.skill.record import load_trial_record
+from assemblylearn.seam.record import load_trial_record
 from tests.optimization.helpers import run_into, smooth_objective
 
 ROOT = Path(__file__).resolve().parents[2]

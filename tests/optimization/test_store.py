@@ -20,8 +20,9 @@ from assemblylearn.optimization import (
     insertion_stage1_space,
     run_optimization,
 )
-from assemblylearn.optimization.store import CHAIN, HEADER_FILE, JOURNAL_FILE, _chained
-from assemblylearn.skill.record import load_trial_record
+from assemblylearn.optimization.journal import CHAIN, HEADER_FILE, JOURNAL_FILE
+from assemblylearn.optimization.journal import chained as next_link
+from assemblylearn.seam.record import load_trial_record
 from tests.optimization.helpers import SPACE, header_for, run_into, small_engine, smooth_objective
 
 
@@ -38,7 +39,7 @@ def chained(directory: Path, *events: dict[str, object]) -> bytes:
     itself would write them."""
     previous, out = str(journal_lines(directory)[-1][CHAIN]), b""
     for e in events:
-        previous = _chained(previous, e)
+        previous = next_link(previous, e)
         out += (json.dumps({**e, CHAIN: previous}) + "\n").encode()
     return out
 

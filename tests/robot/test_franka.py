@@ -19,10 +19,10 @@ import pytest
 
 pytest.importorskip("pylibfranka", reason="the [franka] extra")  # installed by .ci/run
 
+from assemblylearn.franka.backend import FrankaBackend, RobotConnectionError
 from assemblylearn.optimization.costs import insertion_cost
-from assemblylearn.robot.franka import FrankaBackend, RobotConnectionError
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.trajectory import min_jerk
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.trajectory import min_jerk
 
 FRANKY_SIM = Path(sys.executable).with_name("franky-sim")
 
@@ -89,8 +89,55 @@ def test_robot_check_connects_reads_and_holds(robot_ip: str) -> None:
     assert np.linalg.norm(robot.tcp_pose()[0] - out["tcp_pose"]["position_m"]) < 0.003
 
 
+def _no_mujoco(*args: str, stdin: str = "", timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    """``assemblylearn ARGS`` in a process where MuJoCo cannot be imported."""
+    return subprocess.run([sys.executable, "-m", "tests.support.no_mujoco", *args],
+                          capture_output=True, text=True, input=stdin, timeout=timeout,
+                          cwd=Path(__file__).resolve().parents[2])
+
+
+def test_the_real_arm_path_runs_with_mujoco_unimportable(tmp_path: Path) -> None:
+    """``robot check`` and ``execute --backend franka`` on a robot's computer, where MuJoCo
+    is not installed: nothing on the arm's path imports it (the protocol simulator serving
+    the arm is another process, a server of its own: the execution moves its arm)."""
+    blocked = _no_mujoco("sim", "trial", "--json")
+    assert blocked.returncode != 0 and "mujoco is not importable here" in blocked.stderr
+    robot_ip = _loopback()
+    server = _start([str(FRANKY_SIM), "-s", "mujoco", "--hostname", robot_ip],
+                    tmp_path / "server.log")
+    try:
+        _arm_path_without_mujoco(robot_ip, tmp_path)
+    finally:
+        _stop(server)
+
+
+def _arm_path_without_mujoco(robot_ip: str, tmp_path: Path) -> None:
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans, save_nominal_skill
+
+    res = _no_mujoco("robot", "check", "--robot-ip", robot_ip, "--scenario", "paper", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["connected"]
+    # a run directory made where MuJoCo is (the skill), executed where it is not
+    paper = load_scenario("paper")
+    rd = RunDir(tmp_path / "run")
+    rd.write_info({"scenario": "paper", "seed": 0, "search": False}, scenario=paper)
+    save_nominal_skill(nominal_from_plans(scripted_plans(
+        Simulator(paper.sim_config(), paper.layout.nominal()), paper.trial)), rd.skill("00"))
+    res = _no_mujoco("execute", str(rd.root), "--subject", "00", "--skill", "nominal",
+                     "--backend", "franka", "--robot-ip", robot_ip, "--reps", "1", "--json",
+                     stdin="\ny\n")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["successes"] == 1 and out["reps"] == 1, out
+    assert "is the gear on the shaft" in res.stderr
+
+
 def test_a_free_space_approach_tracks_its_setpoint_and_returns(robot_ip: str) -> None:
-    from assemblylearn.robot.franka_kernel import franka_tick
+    from assemblylearn.franka.kernel import franka_tick
 
     robot = FrankaBackend(robot_ip)
     compiled = len(franka_tick.signatures)  # the backend compiled its tick when it connected
@@ -117,7 +164,7 @@ def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) 
     p0, q0 = robot.tcp_pose()
     n = 1500
     far = np.tile(p0 + np.array([0.0, 0.0, -0.05]), (n, 1))  # a 5 cm step: 125 N at 2500 N/m
-    from assemblylearn.skill.trajectory import SetpointTrajectory
+    from assemblylearn.seam.trajectory import SetpointTrajectory
 
     sp = SetpointTrajectory.from_samples(far, np.tile(q0, (n, 1)), 0.001)
     rec = robot.run_subtask(SubtaskPlan(subtask="push", setpoint=sp, goal="reach",
@@ -130,9 +177,9 @@ def test_a_setpoint_the_arm_cannot_follow_trips_the_force_reflex(robot_ip: str) 
 def test_a_scenarios_force_reflex_is_the_arms(robot_ip: str, tmp_path: Path) -> None:
     """[monitors] safety_force_n set in a scenario stops the arm, not only the simulator: a
     5 mm setpoint step (12.5 N at 2500 N/m) trips a 6 N reflex and not the default 40 N."""
-    from assemblylearn.evaluation.cell import franka_backend
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.skill.trajectory import SetpointTrajectory
+    from assemblylearn.franka.cells import franka_backend
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.seam.trajectory import SetpointTrajectory
 
     low = tmp_path / "low.toml"
     low.write_text('base = "paper-fr3"\n[monitors]\nsafety_force_n = 6.0\n')
@@ -153,9 +200,9 @@ def test_a_scenarios_force_reflex_is_the_arms(robot_ip: str, tmp_path: Path) -> 
 SILENCED_MOTION = """
 import sys, time
 import numpy as np
-from assemblylearn.robot.franka import FrankaBackend, RobotConnectionError
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.trajectory import min_jerk
+from assemblylearn.franka.backend import FrankaBackend, RobotConnectionError
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.trajectory import min_jerk
 
 robot = FrankaBackend(sys.argv[1])
 p0, q0 = robot.tcp_pose()
@@ -265,7 +312,7 @@ def test_teaching_records_where_a_hand_guides_the_arm(tmp_path: Path) -> None:
     """A protocol simulator whose world pushes the arm's hand as a person would (8 N
     sideways for a second, once the recording has begun); the recording must follow."""
     from assemblylearn.demos.storage import append_demonstrations, read_demonstrations
-    from assemblylearn.robot.teach import record_demonstration
+    from assemblylearn.franka.teach import record_demonstration
 
     script, marker = tmp_path / "guided.py", tmp_path / "push-now"
     script.write_text(GUIDED_SERVER)
@@ -319,16 +366,17 @@ def test_demos_record_appends_a_demonstration(robot_ip: str, tmp_path: Path) -> 
 def test_a_skill_executes_on_the_arm_with_its_operator(robot_ip: str) -> None:
     """The execution's real-robot path: the operator re-places the parts, the arm moves to
     the skill's start, runs approach → insertion → push, and the operator judges."""
-    from assemblylearn.evaluation.cell import FrankaCell
     from assemblylearn.evaluation.execute import execute_skill
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.franka.cells import FrankaCell
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
     from assemblylearn.skill.skill import Skill
 
     paper = load_scenario("paper")
-    skill = Skill(nominal=scripted_nominal_skill(
-        Simulator(paper.sim_config(), paper.layout.nominal()), paper.trial))
+    skill = Skill(nominal=nominal_from_plans(scripted_plans(
+        Simulator(paper.sim_config(), paper.layout.nominal()), paper.trial)))
     asked: list[str] = []
     answers = iter(["", "maybe", "y", "", "n"])
 
@@ -351,8 +399,8 @@ def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
     import mujoco
     from franky_sim.mujoco_simulator import MujocoSimulator
 
+    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.franky_cell import HAND, TCP_SITE, add_cell, cell_truth
-    from assemblylearn.sim.scenario import load_scenario
     from assemblylearn.sim.simulator import Simulator
 
     sc = load_scenario("paper-fr3")
@@ -403,17 +451,18 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
     gear in its hand and the gearbox in its world), FrankaBackend set up for the scenario's
     gear (payload, end effector) through pylibfranka, FrankaCell with an operator whose eyes
     are the cell's truth file. The robot's records hold no simulator truth."""
-    from assemblylearn.evaluation.cell import FrankaCell, franka_backend
     from assemblylearn.evaluation.execute import execute_skill
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.franka.cells import FrankaCell, franka_backend
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.seam.record import load_trial_record
+    from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
-    from assemblylearn.skill.record import load_trial_record
+    from assemblylearn.skill.nominal import nominal_from_plans
     from assemblylearn.skill.skill import Skill
 
     sc = load_scenario("paper-fr3")
-    skill = Skill(nominal=scripted_nominal_skill(Simulator(sc.sim_config(),
-                                                           sc.layout.nominal()), sc.trial))
+    skill = Skill(nominal=nominal_from_plans(scripted_plans(Simulator(sc.sim_config(),
+                                                           sc.layout.nominal()), sc.trial)))
     truth, ip = tmp_path / "truth.json", _loopback()
     seen: list[dict] = []
 
@@ -454,15 +503,16 @@ def test_an_optimization_runs_its_trials_on_the_arm_in_a_simulated_cell(tmp_path
     robot's records alone, and the nominal insertion, the first trial, seats."""
     import dataclasses
 
-    from assemblylearn.evaluation.cell import FrankaTrialCell, franka_backend
     from assemblylearn.evaluation.optimize_skill import optimize_subject
+    from assemblylearn.franka.cells import FrankaTrialCell, franka_backend
     from assemblylearn.optimization.config import OptimizationConfig
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
 
     sc = load_scenario("paper-fr3")
-    nominal = scripted_nominal_skill(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial)
+    nominal = nominal_from_plans(scripted_plans(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial))
     base = OptimizationConfig(optimizer="random", seed=0)
     cfg = dataclasses.replace(base.with_budgets(2, 2, 3),
                               push=dataclasses.replace(base.push, budget=3, confirm_candidates=1,

@@ -10,8 +10,8 @@ import pytest
 
 from assemblylearn.control.impedance import damping_matrix, gain_matrix
 from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
-from assemblylearn.robot import rotations
-from assemblylearn.robot.franka_kernel import franka_tick, numpy_tick
+from assemblylearn.franka.kernel import franka_tick, numpy_tick
+from assemblylearn.seam import rotations
 
 N = 6
 
@@ -97,7 +97,7 @@ def test_the_tick_reports_force_stop_and_non_finite_states() -> None:
 def test_the_first_tick_has_no_jdot_and_the_warm_up_compiles_every_signature() -> None:
     """dt = 0 (libfranka's first tick, or a repeated one): J̇ is zero, not a division by
     zero; and ``warm_tick`` leaves nothing to compile for the loop's own argument types."""
-    from assemblylearn.robot.franka_kernel import warm_tick
+    from assemblylearn.franka.kernel import warm_tick
 
     c = _case(np.random.default_rng(1), True)
     code, out = _compiled(c, True, 0.0)

@@ -8,7 +8,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from assemblylearn.robot import rotations
 from assemblylearn.robot.ik import solve_tcp_ik
 from assemblylearn.robot.kinematics import flange_transform
 from assemblylearn.robot.panda import (
@@ -19,6 +18,7 @@ from assemblylearn.robot.panda import (
     PandaConfig,
     panda_model_xml,
 )
+from assemblylearn.seam import rotations
 
 FK_TOL_M = 1e-6
 

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from assemblylearn.robot import rotations as r
+from assemblylearn.seam import rotations as r
 
 angles = st.floats(-math.pi + 1e-3, math.pi - 1e-3)
 pitches = st.floats(-math.pi / 2 + 1e-3, math.pi / 2 - 1e-3)

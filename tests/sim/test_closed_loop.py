@@ -9,14 +9,14 @@ import mujoco
 import numpy as np
 import pytest
 
-from assemblylearn.robot.rotations import quat_from_rotvec, quat_multiply
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scenario import Scenario
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.record import FailureKind
+from assemblylearn.seam.rotations import quat_from_rotvec, quat_multiply
+from assemblylearn.seam.trajectory import hold, min_jerk
 from assemblylearn.sim.scripted import run_scripted_trial
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import FailureKind
-from assemblylearn.skill.trajectory import hold, min_jerk
 
 STEP_M = 0.01
 OVERSHOOT_TOL = 0.005  # of the step
@@ -165,7 +165,7 @@ def test_blocked_push_triggers_the_safety_stop(paper) -> None:
     sim = Simulator(paper.sim_config(), paper.sample_layout(3))
     p, q = sim.shaft_top_pose(height_m=0.0, dx_m=0.006)
     # sit on the shaft top, then command 30 mm into it: 2500 N/m × 30 mm = 75 N > 40 N
-    from assemblylearn.skill.trajectory import min_jerk
+    from assemblylearn.seam.trajectory import min_jerk
 
     p0, q0 = sim.tcp_pose()
     k = paper.control.stiffness()
@@ -188,7 +188,7 @@ def test_blocked_push_triggers_the_safety_stop(paper) -> None:
 def test_torque_saturation_is_a_safety_stop(paper) -> None:
     """A seated gear cannot tilt: commanding 5° of tilt about y holds the 12 N·m wrist
     joint 6 at its limit until the 50 ms reflex stops the robot."""
-    from assemblylearn.robot import rotations
+    from assemblylearn.seam import rotations
 
     sim = Simulator(paper.sim_config(), Layout(x_m=0.5, y_m=0.0, tooth_phase_rad=0.0))
     summary, _ = run_scripted_trial(sim, dataclasses.replace(paper.trial,

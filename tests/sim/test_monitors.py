@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from assemblylearn.robot import rotations
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.seam import rotations
 from assemblylearn.sim import monitors
-from assemblylearn.sim.layout import Layout
 from assemblylearn.sim.simulator import Simulator
 
 

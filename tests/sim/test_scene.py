@@ -12,11 +12,11 @@ import pytest
 from assemblylearn.errors import ConfigError, LayoutError
 from assemblylearn.robot.ik import solve_tcp_ik
 from assemblylearn.robot.panda import N_JOINTS
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scenario import load_scenario
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.trajectory import hold
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.trajectory import hold
 
 PAPER_TOML = Path(__file__).parents[2] / "src/assemblylearn/scenarios/paper.toml"
 

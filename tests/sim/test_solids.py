@@ -15,13 +15,13 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
-from assemblylearn.sim.layout import Layout
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.trajectory import min_jerk
 from assemblylearn.sim.scene import ENTRY_BIT, GEAR_BIT
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import TrialRecord
-from assemblylearn.skill.trajectory import min_jerk
 
 PENETRATION_MAX_M = 0.0005  # the bound on any pair, any step
 REST_TOL_M = 0.0005  # a gear stopped on a surface: its bottom face within this of it
@@ -151,7 +151,7 @@ def rec_stiffness(sim: Simulator) -> np.ndarray:
 
 
 def _hold_here(sim: Simulator):
-    from assemblylearn.skill.trajectory import hold
+    from assemblylearn.seam.trajectory import hold
     p, q = sim.tcp_pose()
     return hold(pos=p - np.array([0.0, 0.0, 0.01]), quat=q, duration_s=0.2, dt_s=sim.dt_s)
 

@@ -8,8 +8,8 @@ import h5py
 import numpy as np
 import pytest
 
-from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.errors import RecordError
+from assemblylearn.seam.plan import DOF_NAMES
 from assemblylearn.skill.nominal import (
     NominalSkill,
     NominalTrajectory,

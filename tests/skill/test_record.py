@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from assemblylearn.errors import RecordError
-from assemblylearn.skill.record import (
+from assemblylearn.seam.record import (
     FailureKind,
     SimTruth,
     TrialRecord,

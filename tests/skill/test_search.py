@@ -9,16 +9,17 @@ import math
 import numpy as np
 import pytest
 
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scenario import Scenario, load_scenario
-from assemblylearn.sim.scripted import scripted_nominal_skill
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import Scenario, load_scenario
+from assemblylearn.scenario.search import SearchConfig, SearchParameters
+from assemblylearn.seam.plan import StopCondition, SubtaskPlan
+from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
+from assemblylearn.seam.trajectory import min_jerk
+from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.nominal import NominalSkill
-from assemblylearn.skill.plan import StopCondition, SubtaskPlan
-from assemblylearn.skill.record import FailureKind, SimTruth, TrialRecord
-from assemblylearn.skill.search import SearchConfig, SearchParameters, spiral
+from assemblylearn.skill.nominal import NominalSkill, nominal_from_plans
+from assemblylearn.skill.search import spiral
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
-from assemblylearn.skill.trajectory import min_jerk
 
 NOMINAL = Layout(x_m=0.5, y_m=0.0, psi_rad=0.0, tooth_phase_rad=0.0)
 SEARCH = SearchConfig(enabled=True)
@@ -28,7 +29,7 @@ SEARCH = SearchConfig(enabled=True)
 def cell(paper: Scenario) -> tuple[Simulator, NominalSkill]:
     """The simulated cell at the nominal layout and the scripted skill taught there."""
     sim = Simulator(paper.sim_config(), NOMINAL)
-    return sim, scripted_nominal_skill(sim, paper.trial)
+    return sim, nominal_from_plans(scripted_plans(sim, paper.trial))
 
 
 def _insert(sc: Scenario, sim: Simulator, nominal: NominalSkill, *, dx_mm: float = 0.0,
@@ -211,7 +212,7 @@ def test_probe_tells_engaged_from_beside(paper, seed: int) -> None:
     free with the gear lowered beside it."""
     lay = paper.sample_layout(seed)
     sim = Simulator(paper.sim_config(), lay)
-    nominal = scripted_nominal_skill(sim, paper.trial)
+    nominal = nominal_from_plans(scripted_plans(sim, paper.trial))
     on = _insert(paper, sim, nominal)
     assert _search(on)["engaged"] is True and on.succeeded, on.reason
     assert max(_search(on)["probe_moved_m"]) < SEARCH.probe_free_m
@@ -359,7 +360,7 @@ def test_a_run_made_before_the_search_is_not_resumed_with_it(tmp_path) -> None:
 
 def test_the_push_follows_the_shaft_the_search_found() -> None:
     """After a search the push starts where the gear is (x, y, ψ), its shape and heights kept."""
-    from assemblylearn.robot import rotations
+    from assemblylearn.seam import rotations
     from assemblylearn.skill.skill import follow_shaft
 
     q = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0, 0, 0.1),

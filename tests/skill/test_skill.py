@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from assemblylearn.robot import rotations
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scripted import scripted_nominal_skill
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.seam import rotations
+from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.nominal import NominalSkill
+from assemblylearn.skill.nominal import NominalSkill, nominal_from_plans
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill, shifted_setpoint
 
 
@@ -42,7 +42,7 @@ def test_wiggle_is_added_over_the_subtask() -> None:
 
 
 def _scripted_nominal(sim: Simulator, paper) -> NominalSkill:
-    return scripted_nominal_skill(sim, paper.trial)
+    return nominal_from_plans(scripted_plans(sim, paper.trial))
 
 
 @pytest.mark.slow

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from assemblylearn.robot import rotations
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.trajectory import SetpointTrajectory, hold, min_jerk, with_psi_wiggle
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.trajectory import SetpointTrajectory, hold, min_jerk, with_psi_wiggle
 
 DT = 1e-3
 DOWN = rotations.euler_to_quat_wxyz(math.pi, 0, 0)

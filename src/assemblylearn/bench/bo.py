@@ -66,14 +66,15 @@ def run_trials_benchmark(*, scenario: str = "paper", n_trials: int = 6, seed: in
     from assemblylearn.evaluation.optimize_skill import SubjectOptimization
     from assemblylearn.optimization.config import OptimizationConfig
     from assemblylearn.optimization.space import insertion_stage2_space, pushing_space
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.scripted import scripted_nominal_skill
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
 
     sc = load_scenario(scenario)
     cfg = OptimizationConfig()
     sim = Simulator(sc.sim_config(), sc.teaching_layout(seed, 0))
-    opt = SubjectOptimization(sc, scripted_nominal_skill(sim, sc.trial), seed=seed, subject=0,
+    opt = SubjectOptimization(sc, nominal_from_plans(scripted_plans(sim, sc.trial)), seed=seed, subject=0,
                               cfg=cfg)
     xf = opt.insert_final
     s2 = insertion_stage2_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], z_f_m=xf[2], cfg=cfg.stage2)

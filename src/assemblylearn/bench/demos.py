@@ -6,7 +6,7 @@ import tempfile
 import time
 from typing import Any
 
-from assemblylearn.demos.synth import synthesize
+from assemblylearn.evaluation.synth import synthesize
 
 
 def run_demos_benchmark(*, scenario: str = "paper", subjects: int = 2, per_subtask: int = 5,

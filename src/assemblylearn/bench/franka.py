@@ -19,17 +19,18 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from assemblylearn.control.impedance import ImpedanceConfig, damping_matrix, gain_matrix
-from assemblylearn.robot import rotations
-from assemblylearn.robot.franka_kernel import franka_tick, numpy_tick
-from assemblylearn.skill.trajectory import min_jerk
+from assemblylearn.control.impedance import damping_matrix, gain_matrix
+from assemblylearn.franka.kernel import franka_tick, numpy_tick
+from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.seam import rotations
+from assemblylearn.seam.trajectory import min_jerk
 
 
 def _libfranka_states(ticks: int) -> list[tuple[list[float], ...]]:
     """(O_T_EE, zero Jacobian, mass, Coriolis, q, q̇) per tick as Python lists, column-major,
     of the simulator's arm moving its joints slowly (the law's cost does not depend on the
     values, but they are a real arm's)."""
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.simulator import Simulator
 
     sc = load_scenario("paper")

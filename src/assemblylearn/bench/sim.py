@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.robot.panda import N_JOINTS
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.scene import TOOTH_MODELS
 from assemblylearn.sim import fastloop
-from assemblylearn.sim.scenario import Scenario
-from assemblylearn.sim.scene import TOOTH_MODELS
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
 

@@ -25,7 +25,7 @@ def bench_sim(
     """Real-time factors: free motion, contact, and the physics floor, per law and per
     tooth model."""
     from assemblylearn.bench.sim import run_sim_benchmark
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     sc = load_scenario(scenario)
     with err_console.status("benchmarking") as status:

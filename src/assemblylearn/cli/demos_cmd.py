@@ -56,7 +56,7 @@ def demos_synth(
     """Simulated kinesthetic teaching; resumable (finished subjects are kept and skipped)."""
     from rich.progress import Progress
 
-    from assemblylearn.demos.synth import synthesize
+    from assemblylearn.evaluation.synth import synthesize
 
     if out is None:
         fail("--out is required: the folder for the subject files, e.g. runs/mine/demos")
@@ -76,7 +76,7 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
             scenario: str) -> None:
     from assemblylearn.demos.storage import append_demonstrations
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     check_subject(subject)
     check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"),
@@ -154,8 +154,8 @@ def demos_record(
 
     from assemblylearn.demos.record import SUBTASKS
     from assemblylearn.demos.storage import append_demonstrations
-    from assemblylearn.robot.franka import FrankaBackend
-    from assemblylearn.robot.teach import record_demonstration
+    from assemblylearn.franka.backend import FrankaBackend
+    from assemblylearn.franka.teach import record_demonstration
 
     check_subject(subject)
     if subtask not in SUBTASKS:
@@ -171,7 +171,7 @@ def demos_record(
             fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     sc = load_scenario(scenario)
     run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None

@@ -34,14 +34,14 @@ def robot_check_cmd(
 ) -> None:
     """Connect, read the state, print the TCP pose, hold it in gravity-compensated
     Cartesian impedance for a while; the control rate, tracking error and any reflex."""
-    from assemblylearn.robot.franka import robot_check
-    from assemblylearn.skill.search import SearchConfig
+    from assemblylearn.franka.backend import robot_check
+    from assemblylearn.scenario.search import SearchConfig
 
     speed = SearchConfig().descent_speed_m_s
     backend = None
     if scenario is not None:
-        from assemblylearn.evaluation.cell import franka_backend
-        from assemblylearn.sim.scenario import load_scenario
+        from assemblylearn.franka.cells import franka_backend
+        from assemblylearn.scenario.loader import load_scenario
 
         sc = load_scenario(scenario)
         speed = sc.search.descent_speed_m_s

@@ -114,7 +114,7 @@ def optimize(
     total = b1 + b2 + b3
     trial_cell = None
     if backend == "franka":  # before the progress bar, which would redraw over the prompt
-        from assemblylearn.evaluation.cell import FrankaTrialCell, franka_backend
+        from assemblylearn.franka.cells import FrankaTrialCell, franka_backend
 
         robot = franka_backend(str(robot_ip), sc)
         _ask_operator("place the parts for autonomous work, keep clear of the arm, "
@@ -275,7 +275,7 @@ def reproduce(
 
     from assemblylearn.evaluation.campaign import CampaignConfig, CampaignInterrupted, run_campaign
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     if executor not in ("local", "ray"):
         raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
@@ -392,7 +392,7 @@ def execute(
     try:
         cell = None
         if backend == "franka":
-            from assemblylearn.evaluation.cell import FrankaCell, franka_backend
+            from assemblylearn.franka.cells import FrankaCell, franka_backend
 
             cell = FrankaCell(franka_backend(str(robot_ip), sc), ask=_ask_operator)
             ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=subject_number(subject),

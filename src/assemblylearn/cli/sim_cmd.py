@@ -42,7 +42,7 @@ def sim_trial(
     as_json: JsonOpt = False,
 ) -> None:
     """Scripted minimum-jerk approach → insertion → push (ψ wiggle) toward the taught location."""
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.scripted import run_scripted_trial
     from assemblylearn.sim.simulator import Simulator
 
@@ -96,8 +96,8 @@ def sim_scene(
 
     import mujoco
 
-    from assemblylearn.sim.scenario import load_scenario
-    from assemblylearn.sim.simulator import truth_scene_xml
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scene import truth_scene_xml
     from assemblylearn.storage import temp_beside
 
     if layout_seed < 0:
@@ -148,8 +148,8 @@ def sim_serve(
     import ipaddress
 
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
+    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.franky_cell import check_servable, serve
-    from assemblylearn.sim.scenario import load_scenario
 
     try:
         loopback = ipaddress.ip_address(hostname).is_loopback

@@ -1,1 +1,1 @@
-"""Demonstrations: records, HDF5 storage, importers (CSV, ROS bags), a simulated teacher."""
+"""Demonstrations: records, HDF5 storage, importers (CSV, ROS 1/2 bags)."""

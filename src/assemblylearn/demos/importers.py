@@ -31,7 +31,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 from assemblylearn.demos.record import QUAT_NORM_TOL, RATE_RANGE_HZ, Demonstration
 from assemblylearn.errors import DemonstrationError
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
 
 FloatArray = NDArray[np.float64]
 QUAT_COLUMNS = ("t", "x", "y", "z", "qw", "qx", "qy", "qz")

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from assemblylearn.demos.record import DOF_NAMES, SUBTASKS, Demonstration
+from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.figures import pyplot, save_figure
+from assemblylearn.seam.plan import DOF_NAMES
 
 _UNITS = ("mm", "mm", "mm", "deg", "deg", "deg")
 

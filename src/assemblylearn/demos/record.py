@@ -1,6 +1,6 @@
 """``Demonstration``: one recorded kinesthetic demonstration of one subtask.
 
-Pose conventions are those of ``assemblylearn.robot.rotations``: positions [m] in the
+Pose conventions are those of ``assemblylearn.seam.rotations``: positions [m] in the
 robot base frame, quaternions ``wxyz``, Euler angles (φ, θ, ψ) extrinsic x-y-z
 (``R = Rz(ψ) Ry(θ) Rx(φ)``), unwrapped along time.
 """
@@ -16,12 +16,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.errors import DemonstrationError
-from assemblylearn.robot import rotations
-from assemblylearn.skill.plan import SUBTASKS
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import SUBTASKS
 
 FloatArray = NDArray[np.float64]
 
-DOF_NAMES = ("x", "y", "z", "phi", "theta", "psi")
 QUAT_NORM_TOL = 1e-6
 
 

@@ -22,10 +22,7 @@ from typing import Any
 
 from assemblylearn.config import require
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
-from assemblylearn.demos.synth import subject_id, synthesize_subject
-from assemblylearn.demos.teacher import TeacherConfig
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.cell import SimCell
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     optimize_subject,
@@ -39,7 +36,10 @@ from assemblylearn.evaluation.results import (
     SuccessCurve,
 )
 from assemblylearn.evaluation.rundir import RunDir
-from assemblylearn.sim.scenario import Scenario, load_scenario
+from assemblylearn.evaluation.synth import subject_id, synthesize_subject
+from assemblylearn.scenario.loader import Scenario, load_scenario
+from assemblylearn.sim.cells import SimCell
+from assemblylearn.sim.teacher import TeacherConfig
 from assemblylearn.workers import die_with_parent
 
 PAPER_HMM_SUCCESS = 0.19

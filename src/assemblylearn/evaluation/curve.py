@@ -18,7 +18,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.evaluation.cell import Cell, TrialCell
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     CONFIRM,
@@ -33,7 +32,8 @@ from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
 from assemblylearn.optimization.trial import TrialEntry
-from assemblylearn.sim.scenario import Scenario
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.seam.cell import Cell, TrialCell
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters
 

@@ -9,10 +9,10 @@ from pathlib import Path
 from typing import Any
 
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.cell import Cell, SimCell
 from assemblylearn.evaluation.results import ExecutionResult, Repetition
-from assemblylearn.sim.scenario import Scenario
-from assemblylearn.skill.record import TrialRecord, save_trial_record
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.seam.cell import Cell
+from assemblylearn.seam.record import TrialRecord, save_trial_record
 from assemblylearn.skill.skill import Skill, run_skill
 
 
@@ -47,7 +47,11 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
         meshed, no safety stop); a ``FrankaCell`` runs on a real arm and asks its operator.
     Each repetition's subtask records go to ``out_dir/rep-NN-SUBTASK.h5`` when given.
     """
-    cell = cell or SimCell(scenario, seed=seed, subject=subject)
+    if cell is None:
+        # imported here: the real arm's path runs where MuJoCo is not installed
+        from assemblylearn.sim.cells import SimCell
+
+        cell = SimCell(scenario, seed=seed, subject=subject)
     wall0 = time.perf_counter()
     outcomes: list[Repetition] = []
     sim_time = 0.0
@@ -75,9 +79,9 @@ def render_repetition(scenario: Scenario, records_dir: str | Path, *, seed: int,
     ``records_dir`` (``rep-NN-SUBTASK.h5``), replayed at that repetition's layout, every
     subtask as it ran (the insertion's search by touch included); returns the frames."""
     from assemblylearn.demos.record import SUBTASKS
+    from assemblylearn.seam.record import load_trial_record
     from assemblylearn.sim.simulator import Simulator
     from assemblylearn.sim.video import render_records
-    from assemblylearn.skill.record import load_trial_record
 
     files = [Path(records_dir) / f"rep-{rep:02d}-{sub}.h5" for sub in SUBTASKS]
     records = [load_trial_record(f) for f in files if f.exists()]

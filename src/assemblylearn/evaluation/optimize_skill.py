@@ -42,7 +42,6 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.evaluation.cell import SimTrialCell, TrialCell
 from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.optimization.config import OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
@@ -64,10 +63,11 @@ from assemblylearn.optimization.space import (
 from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStore
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
 from assemblylearn.provenance import provenance
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.scenario import Scenario
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.search import SearchParameters
+from assemblylearn.seam.cell import TrialCell
 from assemblylearn.skill.nominal import NominalSkill
-from assemblylearn.skill.search import SearchParameters
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
 STAGES = ("stage1", "stage2", "push")
@@ -82,8 +82,11 @@ def optimization_layout(scenario: Scenario, seed: int, subject: int) -> Layout:
     return scenario.execution_layout(seed, subject, OPTIMIZATION_REPETITION)
 
 
-def sim_trial_cell(scenario: Scenario, seed: int, subject: int) -> SimTrialCell:
+def sim_trial_cell(scenario: Scenario, seed: int, subject: int) -> TrialCell:
     """The simulated cell a subject optimizes in: its optimization layout."""
+    # imported here: the real arm's path runs where MuJoCo is not installed
+    from assemblylearn.sim.cells import SimTrialCell
+
     return SimTrialCell(scenario, optimization_layout(scenario, seed, subject))
 
 

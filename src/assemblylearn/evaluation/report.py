@@ -41,7 +41,7 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         PAPER_HMM_SUCCESS,
         PAPER_UNCERTAINTY,
     )
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     n = sum(r.reps for r in results)
     hmm = sum(r.hmm_successes for r in results)
@@ -223,7 +223,7 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
     where the gear can rest on its top: a few repetitions of the first subjects. False
     if no execution searched."""
     from assemblylearn.evaluation.results import ExecutionResult
-    from assemblylearn.sim.scene import GearboxConfig
+    from assemblylearn.scenario.scene import GearboxConfig
 
     plt = pyplot()
     gear = GearboxConfig()
@@ -277,7 +277,7 @@ def run_provenance(rd: RunDir, scenario_ref: str) -> dict[str, Any]:
     """What makes the report now (the scenario as resolved now: ``run_campaign`` has held
     it to the run's digest), and under ``mixed`` every other commit or set of versions that
     run.json says made part of the run (a resumed run)."""
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     now = provenance(load_scenario(scenario_ref))
     key = (now["commit"], now["dirty"], now["versions"])
@@ -302,7 +302,7 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                                   provenance=run_provenance(rd, cfg.scenario))
     if getattr(cfg, "videos", False):
         from assemblylearn.evaluation.videos import worst_subject_videos
-        from assemblylearn.sim.scenario import load_scenario
+        from assemblylearn.scenario.loader import load_scenario
 
         videos = worst_subject_videos(rd, load_scenario(cfg.scenario), seed=cfg.seed,
                                       subject=summary.worst_subject.subject,

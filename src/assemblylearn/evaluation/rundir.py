@@ -144,7 +144,7 @@ MADE_BY_KEPT = 50
 def run_scenario(rd: RunDir) -> Any:
     """The scenario the run in ``rd`` was made with; RecordError if its file now searches
     by touch and the run did not (or the reverse): its results would mix both."""
-    from assemblylearn.sim.scenario import load_scenario
+    from assemblylearn.scenario.loader import load_scenario
 
     info = rd.read_info()
     sc = load_scenario(info["scenario"])

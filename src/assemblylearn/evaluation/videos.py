@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from assemblylearn.demos.record import subject_number
 from assemblylearn.evaluation.execute import execute_skill, render_repetition
 from assemblylearn.evaluation.rundir import RunDir
-from assemblylearn.sim.scenario import Scenario
+from assemblylearn.scenario.loader import Scenario
 from assemblylearn.skill.nominal import load_nominal_skill
 from assemblylearn.skill.optimized import load_optimized_parameters
 from assemblylearn.skill.skill import Skill

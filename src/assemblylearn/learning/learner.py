@@ -12,7 +12,7 @@ unwrapped extrinsic x-y-z Euler angles (``Demonstration.pose``); since φ sits n
 the tool pointing down, each demonstration's angles are shifted by whole turns so that
 they start within half a turn of the first demonstration's, or the same orientation could
 read as two angles 2π apart. The smoothed angles are turned back into quaternions through
-``assemblylearn.robot.rotations``. Demonstration indices are 0-based, in the given order
+``assemblylearn.seam.rotations``. Demonstration indices are 0-based, in the given order
 (file order for ``learn_skill``). The ground truth that synthetic demonstrations carry in
 their metadata is never read.
 """
@@ -29,12 +29,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.config import to_mapping
-from assemblylearn.demos.record import DOF_NAMES, SUBTASKS, Demonstration
+from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.errors import LearningError
 from assemblylearn.learning.config import LearningConfig, Selection
 from assemblylearn.learning.selection import DofSelection, select_dof
 from assemblylearn.learning.smoothing import SmoothedSignal, smooth_signal
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import DOF_NAMES
 from assemblylearn.skill.nominal import NominalSkill, NominalTrajectory
 
 FloatArray = NDArray[np.float64]

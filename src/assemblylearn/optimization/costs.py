@@ -60,8 +60,8 @@ from numpy.typing import NDArray
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.config import InsertionCostConfig, PushCostConfig
-from assemblylearn.robot.rotations import rotvec_error
-from assemblylearn.skill.record import FailureKind, TrialRecord
+from assemblylearn.seam.record import FailureKind, TrialRecord
+from assemblylearn.seam.rotations import rotvec_error
 
 FloatArray = NDArray[np.float64]
 

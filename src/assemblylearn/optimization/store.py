@@ -36,298 +36,40 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import fcntl
-import hashlib
 import json
 import math
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.optimization.space import SearchSpace
+from assemblylearn.optimization.journal import (
+    CHAIN,
+    HEADER_FILE,
+    JOURNAL_FILE,
+    KEEP_RECORDS,
+    LOCK_FILE,
+    THINNED,
+    JournalState,
+    PendingTrial,
+    StoreHeader,
+    chained,
+    check_records,
+    dumps,
+    file_sha256,
+    free_name,
+    fsync_dir,
+    parse_journal,
+    read_header,
+    read_journal,
+    record_file_name,
+    write_atomic,
+)
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, best_entry
-from assemblylearn.skill.record import save_trial_record
-from assemblylearn.storage import temp_beside
-
-STORE_SCHEMA = "assemblylearn.TrialStore"
-STORE_SCHEMA_VERSION = 1
-HEADER_FILE = "store.json"
-JOURNAL_FILE = "trials.jsonl"
-LOCK_FILE = ".lock"
-# a journal line that says which trials' records were deleted on purpose (``thin_records``)
-THINNED = "thinned"
-_REPAIR_HINT = ("; 'assemblylearn optimize ... --resume --repair' keeps the lines before it and "
-                "sets the rest aside")
-# which trial records a store keeps (``TrialStore.open``)
-KEEP_RECORDS = ("all", "returned", "none")
-
-
-def record_file_name(index: int) -> str:
-    return f"trial-{index:04d}.h5"
-
-
-def _fsync_dir(path: Path) -> None:
-    """Make a rename or a new file in ``path`` durable."""
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file, fsync and rename: all or nothing."""
-    fd, tmp = temp_beside(path)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
-
-
-def _dumps(obj: Any) -> str:
-    # allow_nan=False: NaN is not JSON; floats are written with repr, so they read back exactly
-    return json.dumps(obj, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-
-
-# Each journal line carries ``chain``: the SHA-256 of the chain before it and the line's own
-# content, so that an edited value, a deleted or reordered line, or bit rot is found on
-# load, at its line (it is for damage and hand edits, not for attackers: no key). Lines of
-# journals written before the chain carry none; they enter the chain all the same.
-CHAIN = "chain"
-
-
-def _chained(previous: str, obj: Mapping[str, Any]) -> str:
-    content = json.dumps({k: v for k, v in obj.items() if k != CHAIN}, sort_keys=True,
-                         ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-    return hashlib.sha256((previous + content).encode("utf-8")).hexdigest()
-
-
-def _file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-@dataclass(frozen=True, kw_only=True)
-class StoreHeader:
-    """What identifies an optimization: a store only accepts the run it was made for.
-
-    optimizer, seed: the engine's name and seed.
-    space: the search space (names, bounds, units), which fixes the parameters' meaning.
-    config_hash: a digest of the config that determines the trials (e.g.
-        ``OptimizationConfig.stage_digest``), chosen by the caller.
-    label: free text for people (e.g. ``subject 3, stage 1``); not compared.
-    """
-
-    optimizer: str
-    seed: int
-    space: SearchSpace
-    config_hash: str
-    label: str = ""
-    # what made the store (``assemblylearn.provenance``): for people and reports; not compared
-    provenance: dict[str, Any] | None = None
-
-    def to_json(self) -> dict[str, Any]:
-        return {"schema": STORE_SCHEMA, "schema_version": STORE_SCHEMA_VERSION,
-                "optimizer": self.optimizer, "seed": self.seed, "space": self.space.to_json(),
-                "config_hash": self.config_hash, "label": self.label,
-                "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                **({} if self.provenance is None else {"provenance": self.provenance})}
-
-    @classmethod
-    def from_json(cls, data: Any, *, source: str) -> StoreHeader:
-        if not isinstance(data, dict) or data.get("schema") != STORE_SCHEMA:
-            raise OptimizationError(f"{source}: not a trial store header")
-        if data.get("schema_version") != STORE_SCHEMA_VERSION:
-            raise OptimizationError(f"{source}: trial store schema_version {data.get('schema_version')!r}, "
-                                    f"this version reads {STORE_SCHEMA_VERSION}")
-        try:
-            return cls(optimizer=str(data["optimizer"]), seed=int(data["seed"]),
-                       space=SearchSpace.from_json(data["space"]), config_hash=str(data["config_hash"]),
-                       label=str(data.get("label", "")),
-                       provenance=data.get("provenance") if isinstance(data.get("provenance"), dict)
-                       else None)
-        except (KeyError, TypeError, ValueError, OptimizationError) as exc:
-            raise OptimizationError(f"{source}: malformed trial store header ({exc})") from exc
-
-    def differences(self, other: StoreHeader) -> list[str]:
-        """Human-readable differences that make ``other`` another run (label ignored)."""
-        out = []
-        if self.optimizer != other.optimizer:
-            out.append(f"optimizer {self.optimizer!r} ≠ {other.optimizer!r}")
-        if self.seed != other.seed:
-            out.append(f"engine seed {self.seed} ≠ {other.seed}")
-        if self.space.to_json() != other.space.to_json():
-            out.append(f"search space {self.space.to_json()} ≠ {other.space.to_json()}")
-        if self.config_hash != other.config_hash:
-            out.append(f"config hash {self.config_hash[:12]}… ≠ {other.config_hash[:12]}…")
-        return out
-
-
-@dataclass(frozen=True, kw_only=True)
-class PendingTrial:
-    """A trial whose start line has no end line: it was interrupted."""
-
-    index: int
-    params: dict[str, float]
-    attempts: int
-
-
-@dataclass(frozen=True, kw_only=True)
-class JournalState:
-    """What a journal holds: finished trials in order, an interrupted one, a torn tail."""
-
-    trials: list[TrialEntry] = field(default_factory=list)
-    pending: PendingTrial | None = None
-    torn_tail: bytes = b""
-    complete_bytes: int = 0
-    chain: str = ""  # the last complete line's chain value (what the next line continues)
-    # per finished trial with a record, the SHA-256 its end line gives for it (journals
-    # written before record digests give none)
-    record_sha256: dict[int, str] = field(default_factory=dict)
-
-
-def _params_from_json(obj: Any, where: str) -> dict[str, float]:
-    if not isinstance(obj, dict) or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
-                                            for v in obj.values()):
-        raise OptimizationError(f"{where}: 'params' must map names to numbers, got {obj!r}")
-    return {str(k): float(v) for k, v in obj.items()}
-
-
-def read_journal(path: Path) -> JournalState:
-    """Parse a journal; OptimizationError (file, line) on anything but a torn final line."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        return JournalState()
-    return parse_journal(data, path)
-
-
-def parse_journal(data: bytes, path: Path) -> JournalState:
-    """``read_journal`` of the bytes ``data`` (``path`` names them in errors)."""
-    cut = data.rfind(b"\n") + 1
-    record_sha: dict[int, str] = {}
-    body, torn = data[:cut], data[cut:]
-    trials: list[TrialEntry] = []
-    pending: PendingTrial | None = None
-    lines = body.split(b"\n")[:-1] if body else []
-    chain, chained_from = "", 0
-    for lineno, raw in enumerate(lines, start=1):
-        where = f"{path}: line {lineno}"
-        try:
-            obj = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise OptimizationError(f"{where} is not valid JSON ({exc}); the journal is damaged "
-                                    "(only a final line cut short is taken as an unfinished write)"
-                                    f"{_REPAIR_HINT}") from exc
-        if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED):
-            raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}{_REPAIR_HINT}")
-        expected = _chained(chain, obj)
-        if CHAIN in obj:
-            if obj[CHAIN] != expected:
-                raise OptimizationError(
-                    f"{where}: its checksum does not match its content and the lines before "
-                    f"it: the journal was edited or damaged at or before this line{_REPAIR_HINT}")
-            chained_from = chained_from or lineno
-        elif chained_from:
-            raise OptimizationError(f"{where}: no checksum after checksummed lines: the "
-                                    f"journal was edited{_REPAIR_HINT}")
-        chain = expected
-        if obj["event"] == THINNED:
-            dropped = obj.get("dropped")
-            if (not isinstance(dropped, list)
-                    or not all(isinstance(i, int) and 0 <= i < len(trials) for i in dropped)):
-                raise OptimizationError(f"{where}: 'dropped' must list finished trials, got {dropped!r}")
-            trials = [dataclasses.replace(t, record_file=None) if t.index in dropped else t
-                      for t in trials]
-            for i in dropped:
-                record_sha.pop(i, None)
-            continue
-        index = obj.get("index")
-        if not isinstance(index, int) or isinstance(index, bool):
-            raise OptimizationError(f"{where}: 'index' must be an integer, got {index!r}")
-        if obj["event"] == "start":
-            params = _params_from_json(obj.get("params"), where)
-            if pending is not None:
-                if index != pending.index or params != pending.params:
-                    raise OptimizationError(f"{where}: trial {index} starts while trial {pending.index} "
-                                            "started with other parameters and never ended")
-                pending = PendingTrial(index=index, params=params, attempts=pending.attempts + 1)
-            else:
-                if index != len(trials):
-                    raise OptimizationError(f"{where}: trial {index} starts, but trial {len(trials)} "
-                                            "is the next one")
-                pending = PendingTrial(index=index, params=params, attempts=1)
-            continue
-        if pending is None or pending.index != index:
-            raise OptimizationError(f"{where}: trial {index} ends without having started")
-        try:
-            value = obj["value"]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise TypeError(f"'value' must be a finite number, got {value!r}")
-            terms = obj.get("terms", {})
-            if not isinstance(terms, dict):
-                raise TypeError(f"'terms' must be an object, got {terms!r}")
-            record = obj.get("record")
-            if record is not None and not isinstance(record, str):
-                raise TypeError(f"'record' must be a file name or null, got {record!r}")
-            entry = TrialEntry(index=index, params=pending.params, value=float(value),
-                               terms={str(k): float(v) for k, v in terms.items()},
-                               status=str(obj["status"]), reason=str(obj.get("reason", "")),
-                               penalized=bool(obj.get("penalized", False)), record_file=record,
-                               attempts=pending.attempts, wall_time_s=float(obj.get("wall_time_s", 0.0)))
-        except (KeyError, TypeError, ValueError) as exc:
-            raise OptimizationError(f"{where}: malformed end of trial {index} ({exc})") from exc
-        digest = obj.get("record_sha256")
-        if record is not None and isinstance(digest, str):
-            record_sha[index] = digest
-        trials.append(entry)
-        pending = None
-    return JournalState(trials=trials, pending=pending, torn_tail=torn, complete_bytes=cut,
-                        chain=chain, record_sha256=record_sha)
-
-
-def _free_name(path: Path, what: str) -> Path:
-    """``path`` with ``.WHAT-N`` added, for the first N that is not taken."""
-    k = 1
-    while (candidate := path.with_name(f"{path.name}.{what}-{k}")).exists():
-        k += 1
-    return candidate
-
-
-def check_records(directory: Path, state: JournalState) -> None:
-    """OptimizationError naming the trial if a record its journal names is missing, or
-    differs from the digest the journal gives for it."""
-    for t in state.trials:
-        if t.record_file is None:
-            continue
-        path = directory / t.record_file
-        if not path.exists():
-            raise OptimizationError(f"{path}: trial {t.index}'s record is missing (the journal "
-                                    f"names it and did not drop it){_REPAIR_HINT}")
-        want = state.record_sha256.get(t.index)
-        if want is not None and _file_sha256(path) != want:
-            raise OptimizationError(f"{path}: trial {t.index}'s record differs from the digest "
-                                    f"its journal gives for it (edited or damaged){_REPAIR_HINT}")
-
-
-def _read_header(path: Path) -> StoreHeader:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise OptimizationError(f"{path}: trial store header is not valid JSON ({exc})") from exc
-    return StoreHeader.from_json(data, source=str(path))
+from assemblylearn.seam.record import save_trial_record
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -394,12 +136,12 @@ class TrialStore:
         lock = cls._acquire_lock(directory)
         try:
             if not header_path.exists():
-                _write_atomic(header_path, (json.dumps(header.to_json(), indent=2, ensure_ascii=False)
+                write_atomic(header_path, (json.dumps(header.to_json(), indent=2, ensure_ascii=False)
                                             + "\n").encode("utf-8"))
                 store = cls(directory, header, JournalState(), lock)
                 store.keep_records = keep_records
                 return store
-            stored = _read_header(header_path)
+            stored = read_header(header_path)
             state = read_journal(journal_path)
             check_records(directory, state)
             if not resume:
@@ -426,7 +168,7 @@ class TrialStore:
         header_path = directory / HEADER_FILE
         if not header_path.exists():
             raise OptimizationError(f"{directory}: no trial store here (no {HEADER_FILE})")
-        header = _read_header(header_path)
+        header = read_header(header_path)
         state = read_journal(directory / JOURNAL_FILE)
         check_records(directory, state)
         return StoreSnapshot(directory=directory, header=header, trials=state.trials,
@@ -455,8 +197,8 @@ class TrialStore:
         k = 1
         while (aside := journal_path.with_name(f"{journal_path.name}.torn-{k}")).exists():
             k += 1
-        _write_atomic(aside, state.torn_tail)
-        _write_atomic(journal_path, journal_path.read_bytes()[:state.complete_bytes])
+        write_atomic(aside, state.torn_tail)
+        write_atomic(journal_path, journal_path.read_bytes()[:state.complete_bytes])
 
     # ------------------------------------------------------------------ state
     @property
@@ -482,8 +224,8 @@ class TrialStore:
         """Append one line and make it durable before returning."""
         if self._lock is None:
             raise OptimizationError(f"{self.directory}: the trial store is closed")
-        chain = _chained(self._chain, obj)
-        data = (_dumps({**obj, CHAIN: chain}) + "\n").encode("utf-8")
+        chain = chained(self._chain, obj)
+        data = (dumps({**obj, CHAIN: chain}) + "\n").encode("utf-8")
         if self._journal is None:
             path = self.directory / JOURNAL_FILE
             if self._torn is not None:
@@ -492,7 +234,7 @@ class TrialStore:
             new = not path.exists()
             self._journal = open(path, "ab", buffering=0)  # closed in close()
             if new:
-                _fsync_dir(self.directory)
+                fsync_dir(self.directory)
         view = memoryview(data)
         while view:
             n = self._journal.write(view)
@@ -532,7 +274,7 @@ class TrialStore:
             # an earlier, interrupted attempt of this trial may have left a file: replaced
             # atomically, and no end line ever named it
             save_trial_record(outcome.record, self.directory / record_file)
-            record_sha = _file_sha256(self.directory / record_file)
+            record_sha = file_sha256(self.directory / record_file)
         entry = TrialEntry(index=index, params=dict(self._pending.params), value=outcome.value,
                            terms=dict(outcome.terms), status=outcome.status, reason=outcome.reason,
                            penalized=outcome.penalized, record_file=record_file,
@@ -557,7 +299,7 @@ class TrialStore:
         if not (directory / HEADER_FILE).exists():
             return []
         lock = cls._acquire_lock(directory)
-        store = cls(directory, _read_header(directory / HEADER_FILE),
+        store = cls(directory, read_header(directory / HEADER_FILE),
                     read_journal(directory / JOURNAL_FILE), lock)
         with store:
             return store.thin_records(keep)
@@ -590,9 +332,9 @@ class TrialStore:
                     good = k
                     break
                 keep = b"".join(ln + b"\n" for ln in lines[:good])
-                aside = _free_name(journal, "damaged")
-                _write_atomic(aside, data[len(keep):])
-                _write_atomic(journal, keep)
+                aside = free_name(journal, "damaged")
+                write_atomic(aside, data[len(keep):])
+                write_atomic(journal, keep)
                 done.append(f"{journal}: kept lines 1-{good}; lines {good + 1}-{len(lines)} "
                             f"set aside in {aside.name}")
                 state = parse_journal(keep, journal)
@@ -605,16 +347,16 @@ class TrialStore:
                     bad.append(t.index)
                     done.append(f"{path}: trial {t.index}'s record is missing: dropped")
                 elif (t.index in state.record_sha256
-                      and _file_sha256(path) != state.record_sha256[t.index]):
+                      and file_sha256(path) != state.record_sha256[t.index]):
                     bad.append(t.index)
-                    kept_as = _free_name(path, "damaged")
+                    kept_as = free_name(path, "damaged")
                     os.replace(path, kept_as)
                     done.append(f"{path}: trial {t.index}'s record differs from its digest: "
                                 f"kept as {kept_as.name}, dropped")
         except BaseException:
             cls._release(lock)
             raise
-        with cls(directory, _read_header(directory / HEADER_FILE), state, lock) as store:
+        with cls(directory, read_header(directory / HEADER_FILE), state, lock) as store:
             if bad:
                 store.thin_records({t.index for t in state.trials
                                     if t.record_file is not None and t.index not in bad})

@@ -9,7 +9,7 @@ from typing import Any
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.costs import CostResult
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.seam.record import TrialRecord
 
 STATUSES = ("success", "failed")
 

@@ -1,1 +1,1 @@
-"""The Panda arm: its model (MJCF from published facts), kinematics and pose conventions."""
+"""The Panda and FR3 arms: their models (MJCF from published facts) and kinematics."""

@@ -12,8 +12,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.robot import rotations
 from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD
+from assemblylearn.seam import rotations
 
 FloatArray = NDArray[np.float64]
 

@@ -3,7 +3,7 @@
 The hand is an impedance (a person's arm: stiffness and damping, a few hundred N/m)
 pulling the TCP toward the person's intended pose, plus physiological tremor, plus the
 search a person makes by feel when the part is blocked. What it intends, and how each
-subject differs, is decided by ``assemblylearn.demos.teacher``; this module only holds
+subject differs, is decided by ``assemblylearn.sim.teacher``; this module only holds
 the numbers the 1 kHz loop needs.
 """
 
@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.config import require
-from assemblylearn.skill.trajectory import SetpointTrajectory
+from assemblylearn.seam.trajectory import SetpointTrajectory
 
 FloatArray = NDArray[np.float64]
 

@@ -12,38 +12,35 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.config import require
 from assemblylearn.control.impedance import (
-    ImpedanceConfig,
     cartesian_inertia,
     damping_matrix,
     force_estimate,
     gain_matrix,
 )
 from assemblylearn.errors import LayoutError
-from assemblylearn.robot import rotations
 from assemblylearn.robot.ik import solve_tcp_ik
-from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD, PandaConfig, arm_spec
+from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD, arm_spec
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.sim import SimConfig
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
+from assemblylearn.seam.trajectory import SetpointTrajectory, hold
 from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.hand import HandPlan
-from assemblylearn.sim.layout import Layout
-from assemblylearn.sim.monitors import GearboxGeometry, MonitorConfig
+from assemblylearn.sim.monitors import gearbox_geometry
 from assemblylearn.sim.scene import (
-    GearboxConfig,
     controller_model_xml,
-    installed_gear_phase_offset_rad,
-    scene_xml,
+    truth_panda,
+    truth_scene_xml,
 )
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import FailureKind, SimTruth, TrialRecord
-from assemblylearn.skill.trajectory import SetpointTrajectory, hold
 
 FloatArray = NDArray[np.float64]
 Failure = tuple[int, str, FailureKind]  # (step, reason, kind) of a trial that failed
@@ -52,79 +49,10 @@ Failure = tuple[int, str, FailureKind]  # (step, reason, kind) of a trial that f
 TOOL_DOWN_QUAT = rotations.euler_to_quat_wxyz(math.pi, 0.0, 0.0)
 
 
-@dataclass(frozen=True, kw_only=True)
-class MismatchConfig:
-    """How the controller's model differs from the simulated truth (docs/design.md's defaults).
-
-    joint_frictionloss_nm: dry friction in every joint of the truth [N·m].
-    joint_damping_nms: viscous friction in every joint of the truth [N·m·s/rad].
-    payload_mass_error_fraction: the controller's gear mass is (1 + this) × the truth.
-    """
-
-    enabled: bool = True
-    joint_frictionloss_nm: float = 0.3
-    joint_damping_nms: float = 0.0
-    payload_mass_error_fraction: float = -0.15
-
-    def __post_init__(self) -> None:
-        require(self.joint_frictionloss_nm >= 0, "mismatch.joint_frictionloss_nm must be >= 0, "
-                f"got {self.joint_frictionloss_nm}")
-        require(self.joint_damping_nms >= 0, "mismatch.joint_damping_nms must be >= 0")
-        require(self.payload_mass_error_fraction > -1,
-                f"mismatch.payload_mass_error_fraction must be > -1, "
-                f"got {self.payload_mass_error_fraction}")
-
-
-@dataclass(frozen=True, kw_only=True)
-class SimConfig:
-    """The simulated cell: scene, model mismatch, controller defaults, monitors."""
-
-    scene: GearboxConfig = field(default_factory=GearboxConfig)
-    mismatch: MismatchConfig = field(default_factory=MismatchConfig)
-    control: ImpedanceConfig = field(default_factory=ImpedanceConfig)
-    monitors: MonitorConfig = field(default_factory=MonitorConfig)
-    tcp_offset_m: float = 0.11
-    robot: str = "panda"
-
-
 SCENE_SPEED_LIMIT_RAD_S = 50.0  # a hand-turned shaft or meshed gear never spins this fast
 TOUCH_GAP_M = 1e-4  # a gear this close to a surface at a trial's end rests on it
 
 _WARNING_NAMES = {int(v): k for k, v in mujoco.mjtWarning.__members__.items() if k != "mjNWARNING"}
-
-
-def _truth_panda(cfg: SimConfig) -> PandaConfig:
-    """The simulated arm (Panda or FR3) with the joint friction the controller does not know."""
-    mm = cfg.mismatch
-    return PandaConfig(frictionloss_nm=mm.joint_frictionloss_nm if mm.enabled else 0.0,
-                       damping_nms=mm.joint_damping_nms if mm.enabled else 0.0,
-                       tcp_offset_m=cfg.tcp_offset_m, robot=cfg.robot)
-
-
-def truth_scene_xml(cfg: SimConfig, layout: Layout) -> str:
-    """The simulated cell at ``layout`` (the truth the Simulator steps) as one MJCF document."""
-    return scene_xml(cfg.scene, layout, _truth_panda(cfg))
-
-
-def gearbox_geometry(sc: GearboxConfig, lay: Layout) -> GearboxGeometry:
-    """What the monitors need to know of the gearbox at layout ``lay``, in the world frame."""
-    base_z = sc.housing.height_m
-    g, s = sc.gear, sc.shaft
-    capture = sc.gear.hole_clearance_m + g.hole_chamfer_m + s.tip_chamfer_m
-    return GearboxGeometry(
-        shaft_xy_m=(lay.x_m, lay.y_m),
-        shaft_top_z_m=base_z + sc.shaft_top_z_m,
-        seat_z_m=base_z + sc.seat_z_m,
-        teeth_top_z_m=base_z + sc.seat_z_m + g.thickness_m,
-        hole_half_m=sc.hole_half_m,
-        capture_radius_m=capture,
-        shaft_half_diag_m=s.side_m / math.sqrt(2),
-        gear_tip_radius_m=g.tip_radius_m,
-        pitch_rad=g.pitch_angle_rad,
-        line_of_centres_rad=lay.psi_rad + math.pi / 2,
-        installed_offset_rad=lay.psi_rad
-        + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
-    )
 
 
 class Simulator:
@@ -138,14 +66,14 @@ class Simulator:
         self.layout = layout
         mm = cfg.mismatch
         on = mm.enabled
-        truth_panda = _truth_panda(cfg)
+        arm_truth = truth_panda(cfg)
         self._arm = arm_spec(cfg.robot)
         gear_mass = cfg.scene.gear.mass_kg
         believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
         self.model = mujoco.MjModel.from_xml_string(truth_scene_xml(cfg, layout))
         self.data = mujoco.MjData(self.model)
         self.ctrl_model = mujoco.MjModel.from_xml_string(
-            controller_model_xml(cfg.scene, truth_panda, gear_mass_kg=believed_mass))
+            controller_model_xml(cfg.scene, arm_truth, gear_mass_kg=believed_mass))
         self.ctrl_data = mujoco.MjData(self.ctrl_model)
         self._tcp = self.model.site("tcp").id
         self._ctcp = self.ctrl_model.site("tcp").id

@@ -16,8 +16,8 @@ import numpy as np
 
 from assemblylearn.errors import RenderError
 from assemblylearn.robot.panda import N_JOINTS
+from assemblylearn.seam.record import TrialRecord
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.record import TrialRecord
 
 COLLISION_GROUP = 3  # the scene's collision geoms (shaft, hole, teeth) are in group 3
 

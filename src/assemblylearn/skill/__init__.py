@@ -1,1 +1,2 @@
-"""Skills: subtask plans, setpoint trajectories, trial records and the backend seam."""
+"""Skills: the subtask sequence and its parameters, the search by touch, and running a skill
+on any backend (``seam.backend.Backend``)."""

@@ -16,7 +16,7 @@ to a temporary file beside the target, renamed over it only once complete.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,11 +25,10 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.demos.record import DOF_NAMES
 from assemblylearn.errors import RecordError
-from assemblylearn.robot import rotations
-from assemblylearn.skill.plan import SUBTASKS
-from assemblylearn.skill.trajectory import SetpointTrajectory
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import DOF_NAMES, SUBTASKS, SubtaskPlan
+from assemblylearn.seam.trajectory import SetpointTrajectory
 from assemblylearn.storage import atomic_h5
 
 FloatArray = NDArray[np.float64]
@@ -216,3 +215,18 @@ def load_nominal_skill(path: str | Path) -> NominalSkill:
                                 provenance=json.loads(str(f.attrs.get("provenance_json", "{}"))))
         except (KeyError, ValueError) as exc:
             raise RecordError(f"{path}: {exc}") from exc
+
+
+def nominal_from_plans(plans: Sequence[SubtaskPlan], *, subject: str = "scripted") -> NominalSkill:
+    """Subtask plans (a scripted robot program's, say) as a nominal skill, with no
+    demonstrations and no learning: a reference skill for tests and benchmarks of what runs
+    on top of a nominal skill."""
+    trajs = {}
+    for p in plans:
+        sp = p.setpoint
+        trajs[p.subtask] = NominalTrajectory(
+            subtask=p.subtask, rate_hz=1 / sp.dt_s,
+            t_s=np.arange(sp.n_samples, dtype=np.float64) * sp.dt_s,
+            pos_m=sp.pos, quat_wxyz=sp.quat, selected=dict.fromkeys(DOF_NAMES, 0),
+            log_likelihood={d: (0.0,) for d in DOF_NAMES}, details={"source": "scripted"})
+    return NominalSkill(subject=subject, subtasks=trajs)

@@ -23,13 +23,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.config import require
-from assemblylearn.robot import rotations
-from assemblylearn.skill.backend import Backend
+from assemblylearn.scenario.search import SearchConfig, SearchParameters
+from assemblylearn.seam import rotations
+from assemblylearn.seam.backend import Backend
+from assemblylearn.seam.plan import SUBTASKS, SubtaskPlan
+from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk, with_psi_wiggle
 from assemblylearn.skill.nominal import NominalSkill
-from assemblylearn.skill.plan import SUBTASKS, SubtaskPlan
-from assemblylearn.skill.record import TrialRecord
-from assemblylearn.skill.search import SearchConfig, SearchParameters, run_search_insertion
-from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, with_psi_wiggle
+from assemblylearn.skill.search import run_search_insertion
 
 FloatArray = NDArray[np.float64]
 

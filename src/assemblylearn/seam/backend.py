@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Protocol
 
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import TrialRecord
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.record import TrialRecord
 
 
 class Backend(Protocol):

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
 
 FloatArray = NDArray[np.float64]
 

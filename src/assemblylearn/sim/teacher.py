@@ -27,11 +27,11 @@ from numpy.typing import NDArray
 
 from assemblylearn.config import require
 from assemblylearn.demos.record import SUBTASKS, Demonstration
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
+from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk_profile, slerp
 from assemblylearn.sim.hand import HandPlan
 from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.record import TrialRecord
-from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk_profile, slerp
 
 FloatArray = NDArray[np.float64]
 FLAWS = ("pause", "overshoot", "wobble")

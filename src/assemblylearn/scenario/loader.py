@@ -19,14 +19,14 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.config import from_mapping, merged, read_toml, require
-from assemblylearn.control.impedance import ImpedanceConfig
 from assemblylearn.errors import ConfigError
-from assemblylearn.sim.layout import Layout, LayoutSampling
-from assemblylearn.sim.monitors import MonitorConfig
-from assemblylearn.sim.scene import GearboxConfig
-from assemblylearn.sim.scripted import ScriptedTrialConfig
-from assemblylearn.sim.simulator import MismatchConfig, SimConfig
-from assemblylearn.skill.search import SearchConfig
+from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.scenario.layout import Layout, LayoutSampling
+from assemblylearn.scenario.monitors import MonitorConfig
+from assemblylearn.scenario.scene import GearboxConfig
+from assemblylearn.scenario.search import SearchConfig
+from assemblylearn.scenario.sim import MismatchConfig, SimConfig
+from assemblylearn.scenario.trial import ScriptedTrialConfig
 
 
 @dataclass(frozen=True, kw_only=True)

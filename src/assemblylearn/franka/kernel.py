@@ -33,7 +33,7 @@ from assemblylearn.control.kernel import (
     force_exceeds,
     stop_condition,
 )
-from assemblylearn.robot import rotations
+from assemblylearn.seam import rotations
 
 FloatArray = NDArray[np.float64]
 N_JOINTS = 7

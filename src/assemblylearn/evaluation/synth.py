@@ -21,11 +21,11 @@ import numpy as np
 
 from assemblylearn.demos.record import SUBTASKS, Demonstration
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
-from assemblylearn.demos.teacher import TeacherConfig, demonstrate, sample_style
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.rundir import run_of_demos_dir
-from assemblylearn.sim.scenario import Scenario, load_scenario
+from assemblylearn.scenario.loader import Scenario, load_scenario
 from assemblylearn.sim.simulator import Simulator
+from assemblylearn.sim.teacher import TeacherConfig, demonstrate, sample_style
 from assemblylearn.workers import die_with_parent
 
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.skill.trajectory import SetpointTrajectory
+from assemblylearn.seam.trajectory import SetpointTrajectory
 
 FloatArray = NDArray[np.float64]
 
@@ -95,3 +95,6 @@ class SubtaskPlan:
         if self.stop is not None:
             return self.stop.as_array(self.setpoint.dt_s)
         return np.array([math.inf, -math.inf, float(self.setpoint.n_samples)])
+
+
+DOF_NAMES = ("x", "y", "z", "phi", "theta", "psi")

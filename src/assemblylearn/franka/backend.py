@@ -38,7 +38,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.control.impedance import (
-    ImpedanceConfig,
     cartesian_inertia,
     damping_matrix,
     force_estimate,
@@ -46,18 +45,13 @@ from assemblylearn.control.impedance import (
 )
 from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
-from assemblylearn.robot import rotations
-from assemblylearn.robot.franka_kernel import (
-    franka_tick,
-    jacobian_of,
-    jbinv_of,
-    pose_of,
-    warm_tick,
-)
-from assemblylearn.skill.plan import SubtaskPlan
-from assemblylearn.skill.record import FailureKind, TrialRecord
-from assemblylearn.skill.search import SearchConfig
-from assemblylearn.skill.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
+from assemblylearn.franka.kernel import franka_tick, jacobian_of, jbinv_of, pose_of, warm_tick
+from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.scenario.search import SearchConfig
+from assemblylearn.seam import rotations
+from assemblylearn.seam.plan import SubtaskPlan
+from assemblylearn.seam.record import FailureKind, TrialRecord
+from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
 
 FloatArray = NDArray[np.float64]
 N_JOINTS = 7

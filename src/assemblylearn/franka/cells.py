@@ -1,0 +1,113 @@
+"""The real cells (``seam.cell``'s protocols on a Franka arm) and the arm set up for a
+scenario's cell."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConfig
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.seam.backend import Backend
+from assemblylearn.seam.record import TrialRecord
+
+FloatArray = NDArray[np.float64]
+
+
+LIFT_M = 0.045  # above a 30 mm shaft with margin: the held gear is clear of it
+
+
+def lift(robot: FrankaBackend, lift_m: float = LIFT_M) -> None:
+    """Raise the TCP straight up by ``lift_m`` at its orientation (so that a gear on the
+    shaft comes off along the shaft's axis before any other motion), ~30 mm/s."""
+    pos, quat = robot.tcp_pose()
+    robot.move_to_pose(pos + np.array([0.0, 0.0, lift_m]), quat,
+                       duration_s=max(1.0, lift_m / 0.03))
+
+
+class FrankaTrialCell:
+    """A real arm: a trial's start is its joint configuration, which the arm moves back to
+    between trials, first lifting the held gear straight off the shaft (``lift``); the
+    installed gear stays where the last push left it."""
+
+    def __init__(self, backend: FrankaBackend, *, move_s: float = 4.0) -> None:
+        self.robot = backend
+        self.backend: Backend = backend
+        self.move_s = move_s
+        self.layout: dict[str, float] = {}
+
+    def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
+        self.robot.move_to_pose(start_pos, start_quat, duration_s=max(self.move_s, 3.0))
+
+    def checkpoint(self) -> object:
+        return self.robot.joint_positions()
+
+    def restore(self, token: object) -> None:
+        lift(self.robot)
+        self.robot.move_to_joints(np.asarray(token, dtype=float), self.move_s)
+
+    def before_push(self, params: dict[str, float]) -> None:
+        """Nothing to do: the real installed gear is where it is."""
+
+
+class FrankaCell:
+    """A real arm and a person. The operator re-places the parts when asked, the arm moves
+    slowly to the skill's start, and success is the robot's own check (no reflex, every
+    subtask ran) and then the operator's answer: nobody else can see whether the gear went on.
+
+    ask: shows a question to the operator and returns the answer (the CLI: a terminal prompt;
+        tests: scripted answers).
+    move_s: how long the slow move to the skill's start takes [s].
+    """
+
+    name = "franka"
+
+    def __init__(self, backend: FrankaBackend, ask: Callable[[str], str], *,
+                 move_s: float = 5.0) -> None:
+        self.backend, self.ask, self.move_s = backend, ask, move_s
+
+    def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
+                         ) -> tuple[Backend, dict[str, float]]:
+        lift(self.backend)  # the gear may still be on the shaft: off it along its axis first
+        self.ask(f"repetition {rep}: re-place the parts as for autonomous work, keep clear of "
+                 "the arm, then press Enter")
+        self.backend.move_to_pose(start_pos, start_quat, duration_s=self.move_s)
+        return self.backend, {}
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        last = records[-1]
+        if len(records) < n_subtasks or not last.succeeded:
+            return False, f"{last.subtask}: {last.reason}"
+        while True:
+            answer = self.ask("is the gear on the shaft, seated and meshed? [y/n]").strip().lower()
+            if answer in ("y", "yes"):
+                return True, ""
+            if answer in ("n", "no"):
+                return False, "the operator saw it not assembled"
+
+
+def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",
+                   connect_timeout_s: float = 10.0) -> FrankaBackend:
+    """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, the gear as
+    the payload libfranka compensates (its mass, centre of mass and inertia, held as the
+    scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
+    gear's bottom face as the end effector, with a Franka Hand's nominal end effector
+    (Desk's default) beneath it."""
+    g = scenario.scene.gear
+    m, r, h = g.mass_kg, g.tip_radius_m, g.thickness_m
+    ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2  # a solid disc
+    return FrankaBackend(ip, control=scenario.control,
+                         cfg=FrankaConfig(realtime=realtime,
+                                          ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M,
+                                          connect_timeout_s=connect_timeout_s,
+                                          # the scenario's reflex and posture spring, as the
+                                          # simulator's
+                                          safety_force_n=scenario.monitors.safety_force_n,
+                                          posture_stiffness_nm_per_rad=(
+                                              scenario.control.posture_stiffness_nm_per_rad),
+                                          posture_damping_nms_per_rad=(
+                                              scenario.control.posture_damping_nms_per_rad)),
+                         load_kg=m, load_com_m=(0.0, 0.0, scenario.tcp_offset_m - h / 2),
+                         load_inertia_kg_m2=(ixx, ixx, izz))

@@ -1,0 +1,63 @@
+"""The cell: what an execution needs from the world besides a robot.
+
+A backend runs subtasks (``run_subtask(plan) -> TrialRecord``); a ``Cell`` does the rest of an
+experiment: it places the parts for each repetition and brings the robot to where the skill
+starts, and it judges whether the assembly succeeded. A ``TrialCell`` is what an optimization
+needs: one backend whose subtask trials each start where the subtask starts.
+
+The implementations are peers: ``sim.cells`` (the simulated cell, judged by the simulator's
+monitors) and ``franka.cells`` (a real arm and its operator, judged by the robot's own check
+and the operator's answer).
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from assemblylearn.seam.backend import Backend
+from assemblylearn.seam.record import TrialRecord
+
+FloatArray = NDArray[np.float64]
+
+
+class Cell(Protocol):
+    """Places the parts, brings the robot to the start, judges the result."""
+
+    name: str
+
+    def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
+                         ) -> tuple[Backend, dict[str, float]]:
+        """The parts placed for repetition ``rep`` and the robot near the skill's start pose;
+        the backend to run on, and what is known of the layout (empty on a real cell)."""
+        ...
+
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        """Whether the repetition assembled the gear, and why not ("" on success)."""
+        ...
+
+
+class TrialCell(Protocol):
+    """What an optimization needs from the world: one backend whose subtask trials each
+    start where the subtask starts.
+
+    prepare: bring the robot near the skill's start pose before the first subtask
+        (simulator: it starts there; robot: a slow move).
+    checkpoint / restore: remember the state a subtask starts from, and bring the cell back
+        to it (simulator: its state; robot: a joint motion back, the gear held).
+    before_push: set up the installed gear for a pushing trial with ``params``.
+    layout: what is known of where the parts are (empty on a real cell).
+    """
+
+    backend: Backend
+    layout: dict[str, float]
+
+    def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None: ...
+
+    def checkpoint(self) -> object: ...
+
+    def restore(self, token: object) -> None: ...
+
+    def before_push(self, params: dict[str, float]) -> None: ...
