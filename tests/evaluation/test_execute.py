@@ -65,8 +65,15 @@ def test_execute_skill_counts_successes_and_saves_records(paper, tmp_path: Path)
     res = execute_skill(paper, good, seed=0, subject=0, reps=2, out_dir=tmp_path)
     assert res.reps == 2 and res.successes + sum(res.failure_reasons.values()) == 2
     assert len(list(tmp_path.glob("rep-00-*.h5"))) >= 2
-    bad = good.with_parameters("insert", SubtaskParameters(dx_m=0.008))
+    # 8 mm off: the insertion rests on the shaft's top, which only the simulator's monitor
+    # sees; the push runs as on the arm, 8 mm off too, and the reason is the first failure
+    bad = good.with_parameters("insert", SubtaskParameters(dx_m=0.008)).with_parameters(
+        "push", SubtaskParameters(dx_m=0.008, stiffness=push_k))
     res = execute_skill(paper, bad, seed=0, subject=0, reps=2)
     assert res.successes == 0
     assert res.failure_reasons == {"insert: blocked: gear rests on the shaft top": 2}
+    # only the insertion off: the push moves from the shaft's top to its own setpoint,
+    # over the shaft, and assembles, as a real arm would
+    half = good.with_parameters("insert", SubtaskParameters(dx_m=0.008))
+    assert execute_skill(paper, half, seed=0, subject=0, reps=1).successes == 1
     assert ExecutionResult.from_json(json.loads(json.dumps(res.to_json()))) == res

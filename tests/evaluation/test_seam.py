@@ -81,6 +81,9 @@ class PointCell:
     def before_push(self, params: dict[str, float]) -> None:
         pass
 
+    def redraw(self, params: dict[str, float], draw: int) -> None:
+        pass
+
     def start_repetition(self, rep: int, start_pos: np.ndarray, start_quat: np.ndarray
                          ) -> tuple[PointArm, dict[str, float]]:
         self.prepare(start_pos, start_quat)
@@ -138,3 +141,34 @@ def test_the_chain_runs_through_the_seam_alone(paper, tmp_path, monkeypatch: pyt
     ex = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters), seed=0,
                        subject=0, reps=2, cell=cell)
     assert ex.successes == 2 and all(r.layout == {} for r in ex.repetitions)
+
+
+class Verdicts(PointArm):
+    """The point arm whose insertion a simulator-like monitor calls failed with ``kind``."""
+
+    def __init__(self, kind: FailureKind, hole_xy: np.ndarray, top_z: float) -> None:
+        super().__init__(hole_xy, top_z)
+        self.kind = kind
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        rec = super().run_subtask(plan)
+        if plan.subtask == "insert":
+            rec = dataclasses.replace(rec, status="failed", reason=f"{self.kind.value}: x",
+                                      failure_kind=self.kind)
+        return rec
+
+
+@pytest.mark.parametrize("kind", list(FailureKind))
+def test_the_sequence_stops_only_on_what_the_robot_sees(kind: FailureKind) -> None:
+    from assemblylearn.skill.skill import run_skill
+
+    arm = Verdicts(kind, np.array([0.5, 0.0]), 0.13)
+    arm.pos, arm.quat = np.array([0.5, 0.0, 0.30]), rotations.euler_to_quat_wxyz(np.pi, 0, 0)
+    records = run_skill(Skill(nominal=_vertical_skill()), arm,
+                        default_stiffness=np.array([2500.0] * 3 + [500.0] * 3))
+    ran = [r.subtask for r in records]
+    if kind.robot_sees or kind is FailureKind.SIMULATION:
+        assert ran == ["approach", "insert"]
+    else:  # the simulator's verdict on the true state: recorded, and the push runs
+        assert kind is FailureKind.GOAL and ran == ["approach", "insert", "push"]
+        assert records[1].failure_kind is FailureKind.GOAL

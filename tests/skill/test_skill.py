@@ -9,6 +9,7 @@ import pytest
 
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.seam import rotations
+from assemblylearn.seam.record import FailureKind
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.nominal import NominalSkill, nominal_from_plans
@@ -57,6 +58,10 @@ def test_skill_runs_on_the_simulator_and_offsets_matter(paper) -> None:
     assert [r.status for r in recs] == ["success"] * 3, recs[-1].reason
     assert recs[-1].truth.final["seated"] and recs[-1].truth.final["meshed"]
     sim.reset()
-    off = skill.with_parameters("insert", SubtaskParameters(dx_m=0.006))
+    off = skill.with_parameters("insert", SubtaskParameters(dx_m=0.006)).with_parameters(
+        "push", SubtaskParameters(dx_m=0.006, stiffness=push_k))
     recs = run_skill(off, sim, default_stiffness=k)
-    assert recs[-1].subtask == "insert" and "blocked" in recs[-1].reason
+    # the monitor's verdict on the insertion is recorded, and the push runs, as on the arm
+    assert [r.subtask for r in recs] == ["approach", "insert", "push"]
+    assert recs[1].failure_kind is FailureKind.GOAL and "blocked" in recs[1].reason
+    assert not recs[-1].truth.final["seated"]

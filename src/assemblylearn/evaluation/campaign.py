@@ -249,6 +249,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         stage_values={s: v.values for s, v in opt.stages.items()},
         stage_penalized={s: v.penalized for s, v in opt.stages.items()},
         stage_statuses={s: v.statuses for s, v in opt.stages.items()},
+        abandoned_trials={s: v.abandoned for s, v in opt.stages.items() if v.abandoned},
         skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s
         + (hmm_search.sim_time_s if hmm_search else 0.0),
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,

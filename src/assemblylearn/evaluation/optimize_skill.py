@@ -97,6 +97,7 @@ class SubjectOptimization:
     def __init__(self, scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                  cfg: OptimizationConfig, cell: TrialCell | None = None) -> None:
         self.scenario, self.nominal, self.cfg = scenario, nominal, cfg
+        self._draw = 0
         self.cell: TrialCell = cell or sim_trial_cell(scenario, seed, subject)
         self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
@@ -150,8 +151,15 @@ class SubjectOptimization:
             wiggle_omega_rad_s=self.cfg.push.omega_rad_per_s)
 
     # --------------------------------------------------------------- objectives
+    def redraw(self, draw: int) -> None:
+        """The next trial is the ``draw``-th new attempt of one the simulator's own trouble
+        ended (0: a first attempt); the cell draws anew for it (``TrialCell.redraw``)."""
+        self._draw = draw
+
     def insert_objective(self, params: dict[str, float]) -> TrialOutcome:
         self.cell.restore(self.insert_start)
+        if self._draw:
+            self.cell.redraw(params, self._draw)
         skill = self.skill.with_parameters("insert", self.insert_parameters(params))
         rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
@@ -176,6 +184,8 @@ class SubjectOptimization:
         def objective(params: dict[str, float]) -> TrialOutcome:
             self.cell.restore(start)
             self.cell.before_push(params)
+            if self._draw:
+                self.cell.redraw(params, self._draw)
             skill = self.skill.with_parameters("push", self.push_parameters(params, insert_best))
             rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                             subtasks=["push"])[-1]
@@ -234,13 +244,15 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                subject: int, progress: Callable[[str, LoopProgress], None] | None,
                initial: list[dict[str, float]], superseded: dict[str, str],
                start: Mapping[str, object] | None = None,
-               made_by: dict[str, object] | None = None) -> OptimizationResult:
+               made_by: dict[str, object] | None = None,
+               redraw: Callable[[int], None] | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
     start: what the stage's trials depend on beyond their space (the push: the insertion it
         starts from and takes x, y, ψ and stiffness from); part of the store's identity.
-    made_by: the provenance a new store's header records (not part of its identity)."""
+    made_by: the provenance a new store's header records (not part of its identity).
+    redraw: the cell's new draw for a trial run again (``run_optimization``)."""
     if stage == CONFIRM:
         seed = derived_seed(cfg.seed, subject, len(STAGES))
         digest = config_digest({"push": cfg.stage_digest("push"), "points": initial,
@@ -261,7 +273,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                          keep_records=cfg.keep_records) as store:
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
-                                  else (lambda p: progress(stage, p)))
+                                  else (lambda p: progress(stage, p)), redraw=redraw)
     picked = recommend(result.trials, space, cfg.recommend, seed=seed)
     return dataclasses.replace(result, best=picked)
 
@@ -327,7 +339,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
                                    progress=progress, initial=[first1], superseded=superseded,
-                                   made_by=made_by)
+                                   made_by=made_by, redraw=opt.redraw)
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
                                 z_f_m=xf[2], cfg=cfg.stage2)
@@ -340,7 +352,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    subject=subject, progress=progress, initial=[first2],
                                    superseded=superseded,
                                    made_by=made_by,
-                                   start={"search": searched} if searched else None)
+                                   start={"search": searched} if searched else None, redraw=opt.redraw)
     best2 = {**searched, **_best(results["stage2"], "stage2")}
     start, insert_failure = opt.push_start(best2)
     if insert_failure:
@@ -362,7 +374,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
                                  initial=[first3], superseded=superseded, start=best2,
-                                 made_by=made_by)
+                                 made_by=made_by, redraw=opt.redraw)
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
@@ -371,7 +383,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
                           len(points), resume=resume, subject=subject, progress=progress,
                           initial=points, superseded=superseded, start=best2,
-                          made_by=made_by)
+                          made_by=made_by, redraw=opt.redraw)
         pick = confirmed(candidates, conf.trials, label=REPEAT)
         results[CONFIRM] = dataclasses.replace(conf, best=None)
         results["push"] = dataclasses.replace(results["push"], best=pick)
@@ -395,6 +407,8 @@ class StageSummary:
     best_index: int | None
     n_resumed: int
     n_rerun: int
+    # attempts the simulator's own trouble ended, run again with a new draw (never scored)
+    abandoned: int = 0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -437,7 +451,8 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
                                 best_value=r.best.value if r.best else None,
                                 best_params=dict(r.best.params) if r.best else None,
                                 best_index=r.best.index if r.best else None,
-                                n_resumed=r.n_resumed, n_rerun=r.n_rerun)
+                                n_resumed=r.n_resumed, n_rerun=r.n_rerun,
+                                abandoned=r.n_abandoned)
                 for s, r in results.items()},
         trials=sum(len(r.trials) for r in results.values()),
         layout=dict(opt.cell.layout))

@@ -76,7 +76,8 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         sim_time_s=sum(r.sim_time_s for r in results), wall_time_s=wall_time_s,
         step_wall_s=_step_totals(results),
         recomputed_subjects=[r.subject for r in results if r.recomputed],
-        success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results))
+        success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results),
+        abandoned_trials=sum(sum(r.abandoned_trials.values()) for r in results))
 
 
 def search_times(results: list[SubjectResult]) -> dict[str, dict[str, float]]:
@@ -339,7 +340,9 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                 f"({v['executions']:.0f} executions)" for m, v in summary.search_time_s.items()),
             "", "Failure reasons, HMM+search: "
             + (json.dumps(summary.hmm_search_failure_reasons) or "none"), ""]),
-        f"Trials per subject: {summary.trials_per_subject}. Simulated time "
+        f"Trials per subject: {summary.trials_per_subject}; attempts abandoned (the "
+        f"simulator's own trouble, run again with a new draw, never scored): "
+        f"{summary.abandoned_trials}. Simulated time "
         f"{summary.sim_time_s:.0f} s, wall time {summary.wall_time_s:.0f} s.", "",
         "Failure reasons, HMM: " + (json.dumps(summary.hmm_failure_reasons) or "none"), "",
         "Failure reasons, HMM+BO: " + (json.dumps(summary.hmm_bo_failure_reasons) or "none"),

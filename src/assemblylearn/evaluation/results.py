@@ -124,6 +124,9 @@ class SubjectResult:
     hmm_search_successes: int | None = None
     hmm_search_failure_reasons: dict[str, int] = field(default_factory=dict)
     search_time_s: dict[str, list[float]] = field(default_factory=dict)
+    # per stage, optimization attempts the simulator's own trouble ended (run again, never
+    # scored; absent in results older than abandoned trials)
+    abandoned_trials: dict[str, int] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -206,6 +209,9 @@ class CampaignSummary:
     provenance: dict[str, Any] | None = None
     # the report's videos of the worst subject, one per method (``evaluation.videos``)
     videos: list[dict[str, Any]] = field(default_factory=list)
+    # optimization attempts the simulator's own trouble ended, over all subjects (each run
+    # again with a new draw, never scored)
+    abandoned_trials: int = 0
 
     @property
     def worst_subject(self) -> SubjectLine:

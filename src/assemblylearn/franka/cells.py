@@ -51,6 +51,9 @@ class FrankaTrialCell:
     def before_push(self, params: dict[str, float]) -> None:
         """Nothing to do: the real installed gear is where it is."""
 
+    def redraw(self, params: dict[str, float], draw: int) -> None:
+        """Nothing to draw: a real arm's trials are never abandoned."""
+
 
 class FrankaCell:
     """A real arm and a person. The operator re-places the parts when asked, the arm moves

@@ -38,6 +38,7 @@ LOCK_FILE = ".lock"
 
 # a journal line that says which trials' records were deleted on purpose (``thin_records``)
 THINNED = "thinned"
+ABANDONED_EVENT = "abandoned"  # a trial the simulator's own trouble ended: run again
 
 
 _REPAIR_HINT = ("; 'assemblylearn optimize ... --resume --repair' keeps the lines before it and "
@@ -179,6 +180,8 @@ class JournalState:
     # per finished trial with a record, the SHA-256 its end line gives for it (journals
     # written before record digests give none)
     record_sha256: dict[int, str] = field(default_factory=dict)
+    # per trial index, the reasons of its attempts that were abandoned (in order)
+    abandoned: dict[int, list[str]] = field(default_factory=dict)
 
 
 def _params_from_json(obj: Any, where: str) -> dict[str, float]:
@@ -204,6 +207,7 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
     body, torn = data[:cut], data[cut:]
     trials: list[TrialEntry] = []
     pending: PendingTrial | None = None
+    abandoned: dict[int, list[str]] = {}
     lines = body.split(b"\n")[:-1] if body else []
     chain, chained_from = "", 0
     for lineno, raw in enumerate(lines, start=1):
@@ -214,7 +218,8 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
             raise OptimizationError(f"{where} is not valid JSON ({exc}); the journal is damaged "
                                     "(only a final line cut short is taken as an unfinished write)"
                                     f"{_REPAIR_HINT}") from exc
-        if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED):
+        if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED,
+                                                                  ABANDONED_EVENT):
             raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}{_REPAIR_HINT}")
         expected = chained(chain, obj)
         if CHAIN in obj:
@@ -255,6 +260,9 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
             continue
         if pending is None or pending.index != index:
             raise OptimizationError(f"{where}: trial {index} ends without having started")
+        if obj["event"] == ABANDONED_EVENT:  # the trial stays to be run again
+            abandoned.setdefault(index, []).append(str(obj.get("reason", "")))
+            continue
         try:
             value = obj["value"]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -278,7 +286,7 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
         trials.append(entry)
         pending = None
     return JournalState(trials=trials, pending=pending, torn_tail=torn, complete_bytes=cut,
-                        chain=chain, record_sha256=record_sha)
+                        chain=chain, record_sha256=record_sha, abandoned=abandoned)
 
 
 def free_name(path: Path, what: str) -> Path:

@@ -18,21 +18,31 @@ with the same seed reaches the same result as one that was never interrupted.
 
 An exception from the objective (or KeyboardInterrupt) propagates: the trial stays
 journaled as started and is run again on resume.
+
+A trial whose outcome is ``abandoned`` (the simulator's own trouble ended it, which a real
+arm would not have had) is journaled as such, never scored nor told to the engine, and run
+again with the same parameters after ``redraw(k)`` gave the cell its k-th new draw (the
+draw depends only on how often the trial was abandoned, so a resumed run makes the same
+ones). After ``MAX_DRAWS`` abandoned attempts the next outcome is scored as it is: the
+optimizer then moves away from parameters that break the simulation every time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.engine import Engine
 from assemblylearn.optimization.space import SearchSpace
 from assemblylearn.optimization.store import TrialStore
-from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, best_entry
+from assemblylearn.optimization.trial import ABANDONED, TrialEntry, TrialOutcome, best_entry
 
 Objective = Callable[[dict[str, float]], TrialOutcome]
+Redraw = Callable[[int], None]
+MAX_DRAWS = 3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -55,12 +65,18 @@ class OptimizationResult:
 
     n_resumed: trials that were already finished in the store when the loop started.
     n_rerun: interrupted trials run again (0 or 1).
+    abandoned: per trial index, the reasons of its abandoned attempts (all in the store).
     """
 
     trials: list[TrialEntry]
     best: TrialEntry | None
     n_resumed: int
     n_rerun: int
+    abandoned: dict[int, list[str]] = field(default_factory=dict)
+
+    @property
+    def n_abandoned(self) -> int:
+        return sum(len(v) for v in self.abandoned.values())
 
     @property
     def values(self) -> list[float]:
@@ -88,7 +104,8 @@ def _check_run(space: SearchSpace, engine: Engine, store: TrialStore, budget: in
 
 
 def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, store: TrialStore,
-                     budget: int, progress: ProgressCallback | None = None) -> OptimizationResult:
+                     budget: int, progress: ProgressCallback | None = None,
+                     redraw: Redraw | None = None) -> OptimizationResult:
     """Run (or resume) an optimization of ``objective`` over ``space`` until ``budget`` trials.
 
     space: the search space; the objective gets absolute values in its units.
@@ -99,6 +116,9 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
         a store holding more finished trials runs none, and the result holds its first
         ``budget`` (what an optimization with that budget would have run).
     progress: called with a ``LoopProgress`` after every trial this call finishes.
+    redraw: ``redraw(k)`` before each attempt of a trial, k its abandoned attempts so far
+        (0 normally); without it an abandoned outcome is scored as it is (nothing would
+        differ in a new attempt).
     """
     _check_run(space, engine, store, budget)
     finished = store.trials
@@ -117,13 +137,23 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
                     "another engine version; it is left as it is")
             params = dict(pending.params)
             n_rerun += 1
-        store.begin(index, params)
-        t0 = time.perf_counter()
-        outcome = objective(dict(params))
-        wall = time.perf_counter() - t0
-        if not isinstance(outcome, TrialOutcome):
-            raise OptimizationError(f"the objective must return a TrialOutcome, got {type(outcome).__name__} "
-                                    f"for trial {index}")
+        while True:
+            draws = store.abandoned_of(index)
+            if redraw is not None:
+                redraw(draws)
+            store.begin(index, params)
+            t0 = time.perf_counter()
+            outcome = objective(dict(params))
+            wall = time.perf_counter() - t0
+            if not isinstance(outcome, TrialOutcome):
+                raise OptimizationError(f"the objective must return a TrialOutcome, got "
+                                        f"{type(outcome).__name__} for trial {index}")
+            if outcome.status != ABANDONED:
+                break
+            if redraw is None or draws >= MAX_DRAWS:
+                outcome = dataclasses.replace(outcome, status="failed")
+                break
+            store.abandon(index, outcome, wall_time_s=wall)
         entry = store.finish(index, outcome, wall_time_s=wall)
         engine.tell(params, outcome.value)
         best = store.best
@@ -132,4 +162,4 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
                                   resumed=n_resumed > 0))
     trials = store.trials[:budget]
     return OptimizationResult(trials=trials, best=best_entry(trials), n_resumed=min(n_resumed, budget),
-                              n_rerun=n_rerun)
+                              n_rerun=n_rerun, abandoned=store.abandoned)

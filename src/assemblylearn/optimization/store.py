@@ -47,6 +47,7 @@ from typing import IO, Any
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.journal import (
+    ABANDONED_EVENT,
     CHAIN,
     HEADER_FILE,
     JOURNAL_FILE,
@@ -100,6 +101,7 @@ class TrialStore:
         self.header = header
         self._trials = list(state.trials)
         self._pending = state.pending
+        self._abandoned = {k: list(v) for k, v in state.abandoned.items()}
         self._lock: IO[bytes] | None = lock
         self._journal: IO[bytes] | None = None
         # a torn final line is set aside only when something is written, so that a run
@@ -291,6 +293,26 @@ class TrialStore:
         self._trials.append(entry)
         self._pending = None
         return entry
+
+    def abandon(self, index: int, outcome: TrialOutcome, *, wall_time_s: float = 0.0) -> None:
+        """Journal that the running trial ``index`` was abandoned (the simulator's own
+        trouble ended it): it is not scored, keeps no record, and stays to be run again."""
+        if self._pending is None or self._pending.index != index:
+            raise OptimizationError(f"{self.directory}: trial {index} is abandoned without "
+                                    "having started")
+        self._append({"event": ABANDONED_EVENT, "index": index, "reason": outcome.reason,
+                      "wall_time_s": float(wall_time_s),
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        self._abandoned.setdefault(index, []).append(outcome.reason)
+
+    def abandoned_of(self, index: int) -> int:
+        """How many attempts of trial ``index`` were abandoned."""
+        return len(self._abandoned.get(index, []))
+
+    @property
+    def abandoned(self) -> dict[int, list[str]]:
+        """Per trial index, the reasons of its abandoned attempts."""
+        return {k: list(v) for k, v in self._abandoned.items()}
 
     @classmethod
     def thin(cls, directory: str | Path, keep: set[int]) -> list[int]:

@@ -9,9 +9,12 @@ from typing import Any
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.costs import CostResult
-from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.record import FailureKind, TrialRecord
 
-STATUSES = ("success", "failed")
+# "abandoned": ended by the simulator's own trouble (``FailureKind.SIMULATION``), which a
+# real arm would not have had: never scored, and run again with a new draw (the loop)
+STATUSES = ("success", "failed", "abandoned")
+ABANDONED = "abandoned"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,9 +51,12 @@ class TrialOutcome:
 
 
 def outcome_from_record(record: TrialRecord, cost: Callable[[TrialRecord], CostResult]) -> TrialOutcome:
-    """Score a backend's record with ``cost`` (e.g. ``insertion_cost``) and keep the record."""
+    """Score a backend's record with ``cost`` (e.g. ``insertion_cost``) and keep the record.
+    A record ended by the simulator's own trouble is ``abandoned`` (its cost is kept for
+    the journal; the loop does not score it)."""
     res = cost(record)
-    return TrialOutcome(value=res.value, terms=res.terms, status=record.status, reason=record.reason,
+    status = ABANDONED if record.failure_kind is FailureKind.SIMULATION else record.status
+    return TrialOutcome(value=res.value, terms=res.terms, status=status, reason=record.reason,
                         penalized=res.penalized, record=record)
 
 

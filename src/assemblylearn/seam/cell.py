@@ -48,6 +48,9 @@ class TrialCell(Protocol):
     checkpoint / restore: remember the state a subtask starts from, and bring the cell back
         to it (simulator: its state; robot: a joint motion back, the gear held).
     before_push: set up the installed gear for a pushing trial with ``params``.
+    redraw: a new draw (the ``draw``-th, ≥ 1) of what the cell leaves to chance in a trial
+        with ``params``, for a trial run again after the simulator's own trouble ended it
+        (simulator: the installed gear's tooth phase; robot: nothing, it has no such trouble).
     layout: what is known of where the parts are (empty on a real cell).
     """
 
@@ -61,3 +64,5 @@ class TrialCell(Protocol):
     def restore(self, token: object) -> None: ...
 
     def before_push(self, params: dict[str, float]) -> None: ...
+
+    def redraw(self, params: dict[str, float], draw: int) -> None: ...

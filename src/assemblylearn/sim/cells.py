@@ -40,6 +40,9 @@ class SimTrialCell:
     def before_push(self, params: dict[str, float]) -> None:
         self.sim.set_tooth_phase(phase_of(params, self.pitch_rad))
 
+    def redraw(self, params: dict[str, float], draw: int) -> None:
+        self.sim.set_tooth_phase(phase_of({**params, "draw": float(draw)}, self.pitch_rad))
+
 
 def phase_of(params: dict[str, float], pitch_rad: float) -> float:
     """A tooth phase in [-pitch/2, pitch/2) that depends only on the trial's parameters."""
@@ -64,8 +67,12 @@ class SimCell:
         return Simulator(self.scenario.sim_config(), layout), dataclasses.asdict(layout)
 
     def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+        """Assembled: every subtask ran and the last left the gear seated and meshed with
+        no reflex. Why not: the first subtask that failed (a simulator's verdict on an
+        earlier subtask does not stop the sequence, as it would not on the arm)."""
         last = records[-1]
         final = last.truth.final if last.truth is not None else {}
         ok = (len(records) == n_subtasks and last.succeeded
               and bool(final.get("seated")) and bool(final.get("meshed")))
-        return ok, "" if ok else f"{last.subtask}: {last.reason}"
+        first = next((r for r in records if not r.succeeded), last)
+        return ok, "" if ok else f"{first.subtask}: {first.reason}"

@@ -214,10 +214,15 @@ class Simulator:
 
     # ----------------------------------------------------------------- queries
     def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
-        """Measured TCP position [m] and orientation ``wxyz`` (from joint encoders)."""
+        """Measured TCP position [m] and orientation ``wxyz``: the controller's own
+        kinematics at the joint encoders' reading, as the arm computes it (never the
+        simulated world's pose of the gear)."""
+        mc, dc = self.ctrl_model, self.ctrl_data
+        dc.qpos[:N_JOINTS] = self.data.qpos[:N_JOINTS]
+        mujoco.mj_kinematics(mc, dc)
         quat = np.empty(4)
-        mujoco.mju_mat2Quat(quat, self.data.site_xmat[self._tcp])
-        return self.data.site_xpos[self._tcp].copy(), quat
+        mujoco.mju_mat2Quat(quat, dc.site_xmat[self._ctcp])
+        return dc.site_xpos[self._ctcp].copy(), quat
 
     @property
     def dt_s(self) -> float:

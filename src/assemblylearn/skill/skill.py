@@ -27,16 +27,16 @@ from assemblylearn.scenario.search import SearchConfig, SearchParameters
 from assemblylearn.seam import rotations
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.plan import SUBTASKS, SubtaskPlan
-from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk, with_psi_wiggle
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.search import run_search_insertion
 
 FloatArray = NDArray[np.float64]
 
-# what each subtask must achieve for the sequence to go on (checked by the backend's
-# state monitors): the approach only has to finish, the insertion to put the gear on the
-# shaft by 5 mm, the push to seat and mesh it
+# what each subtask should achieve, as a simulator's monitors judge it on the true state
+# (recorded, never acted on: ``run_skill``): the approach only has to finish, the insertion
+# to put the gear on the shaft by 5 mm, the push to seat and mesh it
 GOALS = {"approach": ("reach", 0.0), "insert": ("engage", 0.005), "push": ("seat", 0.0)}
 
 
@@ -174,8 +174,10 @@ def follow_shaft(traj: SetpointTrajectory, start_pos: FloatArray, start_quat: Fl
 
 def run_skill(skill: Skill, backend: Backend, *, default_stiffness: FloatArray,
               subtasks: list[str] | None = None) -> list[TrialRecord]:
-    """Execute the skill's subtasks in order from the robot's current state; stop at the
-    first failed one. Returns the records of the subtasks that ran. With a search
+    """Execute the skill's subtasks in order from the robot's current state, as the arm
+    would: stop at the first failure the robot itself sees (``stops_the_sequence``); a
+    simulator's verdict on the true state (an insertion it calls not engaged) is recorded
+    and the sequence goes on. Returns the records of the subtasks that ran. With a search
     (``Skill.search``), the insertion is a search by touch (``skill.search``)."""
     records = []
     for sub in subtasks or skill.subtasks():
@@ -189,6 +191,16 @@ def run_skill(skill: Skill, backend: Backend, *, default_stiffness: FloatArray,
         else:
             rec = backend.run_subtask(plan)
         records.append(rec)
-        if not rec.succeeded:
+        if stops_the_sequence(rec):
             break
     return records
+
+
+def stops_the_sequence(record: TrialRecord) -> bool:
+    """Whether a subtask's failure ends the sequence: one the robot sees (a reflex, its
+    instability, a timeout, the search's own verdicts), and the simulator's own trouble (its
+    state cannot go on). A failure of unknown kind (a record written before kinds) stops it."""
+    if record.succeeded:
+        return False
+    kind = record.failure_kind
+    return kind is None or kind.robot_sees or kind is FailureKind.SIMULATION
