@@ -78,6 +78,11 @@ def _convert(value: Any, tp: Any, where: str, source: str) -> Any:
     return value
 
 
+# a dataclass field's metadata key: the value follows from other fields (the metadata says
+# from what); configs never set it, ``to_mapping`` leaves it out
+DERIVED = "derived"
+
+
 def from_mapping(cls: type[T], data: Mapping[str, Any], *, source: str = "<config>",
                  prefix: str = "") -> T:
     """Build config ``cls`` from a mapping; unknown keys and bad values raise ConfigError.
@@ -88,6 +93,12 @@ def from_mapping(cls: type[T], data: Mapping[str, Any], *, source: str = "<confi
         raise TypeError(f"{cls!r} is not a dataclass")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    derived = sorted(k for k in data if k in fields and DERIVED in fields[k].metadata)
+    if derived:
+        k = derived[0]
+        raise ConfigError(f"{source}: '{prefix + '.' if prefix else ''}{k}' is not set but "
+                          f"derived ({fields[k].metadata[DERIVED]})")
+    fields = {k: f for k, f in fields.items() if DERIVED not in f.metadata}
     unknown = sorted(set(data) - set(fields))
     if unknown:
         dotted = ", ".join(f"'{prefix + '.' if prefix else ''}{k}'" for k in unknown)
@@ -150,6 +161,8 @@ def to_mapping(cfg: Any) -> dict[str, Any]:
     """Config dataclass → plain dict (tuples become lists), the inverse of ``from_mapping``."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(cfg):
+        if DERIVED in f.metadata:  # follows from the fields that are written
+            continue
         v = getattr(cfg, f.name)
         if dataclasses.is_dataclass(v):
             out[f.name] = to_mapping(v)

@@ -34,3 +34,8 @@ class LearningError(AssemblyLearnError):
 class OptimizationError(AssemblyLearnError):
     """An optimization cannot start or go on: bad space or budget, unknown optimizer, or a
     trial store that belongs to another run or is damaged; the message says which and where."""
+
+
+class MotionError(AssemblyLearnError):
+    """A move between trials (to a skill's start, back to a subtask's start) was stopped by a
+    reflex: the robot is not where the next trial needs it."""

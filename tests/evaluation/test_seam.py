@@ -7,6 +7,7 @@ stops it; it exists only here."""
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.seam import rotations
+from assemblylearn.seam.backend import Backend, RobotState
 from assemblylearn.seam.plan import DOF_NAMES, SubtaskPlan
 from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import min_jerk
@@ -33,8 +35,30 @@ class PointArm:
         self.pos, self.quat = np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0])
         self.runs = 0
 
+    def connect(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def recover(self) -> None:
+        pass
+
     def tcp_pose(self) -> tuple[np.ndarray, np.ndarray]:
         return self.pos.copy(), self.quat.copy()
+
+    def read_state(self) -> RobotState:
+        return RobotState(q=np.zeros(7), dq=np.zeros(7), tcp_pos=self.pos.copy(),
+                          tcp_quat=self.quat.copy())
+
+    def joint_positions(self) -> np.ndarray:
+        return np.zeros(7)
+
+    def move_to_pose(self, pos: np.ndarray, quat: np.ndarray, *, duration_s: float = 5.0) -> None:
+        self.pos, self.quat = np.array(pos, dtype=float), np.array(quat, dtype=float)
+
+    def move_to_joints(self, q_goal: np.ndarray, duration_s: float = 4.0) -> None:
+        raise NotImplementedError("a point has no joints")
 
     def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
         self.runs += 1
@@ -172,3 +196,26 @@ def test_the_sequence_stops_only_on_what_the_robot_sees(kind: FailureKind) -> No
     else:  # the simulator's verdict on the true state: recorded, and the push runs
         assert kind is FailureKind.GOAL and ran == ["approach", "insert", "push"]
         assert records[1].failure_kind is FailureKind.GOAL
+
+
+def _methods(cls: type) -> dict[str, inspect.Signature]:
+    return {n: inspect.signature(getattr(cls, n)) for n in dir(cls)
+            if not n.startswith("_") and callable(getattr(cls, n))}
+
+
+def test_every_backend_implements_the_whole_protocol() -> None:
+    """The simulator, the arm and the test double: each of the protocol's methods, with
+    its parameters by name and kind (mypy checks the types where they are used)."""
+    from assemblylearn.franka.backend import FrankaBackend
+    from assemblylearn.sim.simulator import Simulator
+
+    wanted = _methods(Backend)
+    assert {"connect", "read_state", "run_subtask", "move_to_pose", "move_to_joints",
+            "recover", "close"} <= set(wanted)
+    for cls in (Simulator, FrankaBackend, PointArm):
+        have = _methods(cls)
+        for name, sig in wanted.items():
+            assert name in have, f"{cls.__name__} lacks {name}"
+            got = [(p.name, p.kind) for p in have[name].parameters.values()]
+            assert got == [(p.name, p.kind) for p in sig.parameters.values()], \
+                f"{cls.__name__}.{name}{have[name]} is not the protocol's {name}{sig}"

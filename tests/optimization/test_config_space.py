@@ -195,3 +195,27 @@ def test_search_ranges_must_be_positive_but_the_sweep() -> None:
         Stage1Config(search_pitch_m=(0.0, 0.004))
     assert Stage1Config(search_psi_sweep_deg=(0.0, 4.0)).search_ranges() == \
         {"psi_sweep_deg": (0.0, 4.0)}
+
+
+def test_the_search_parameters_have_one_list() -> None:
+    """Stage 1's ranges, the search space's names and units and a stored skill's search
+    parameters all follow ``SearchParameters``' fields."""
+    import dataclasses as dc
+
+    from assemblylearn.optimization.config import Stage1Config
+    from assemblylearn.optimization.space import insertion_stage1_space, search_parameter_name
+    from assemblylearn.scenario.search import (
+        SearchParameters,
+        config_name,
+        search_parameter_names,
+    )
+
+    names = search_parameter_names()
+    assert set(SearchParameters().to_dict()) == set(names)
+    ranged = {f.name for f in dc.fields(Stage1Config) if f.name.startswith("search_")}
+    assert ranged == {f"search_{config_name(n)}" for n in names}
+    cfg = Stage1Config(**{f: (0.001, 0.002) for f in ranged})
+    space = insertion_stage1_space(x_m=0.5, y_m=0.0, psi_rad=0.0, cfg=cfg, search=True)
+    units = {p.name: p.unit for p in space.parameters}
+    assert {search_parameter_name(config_name(n)) for n in names} <= set(units)
+    assert units["search_speed_m_s"] == "m/s" and units["search_psi_sweep_rad"] == "rad"

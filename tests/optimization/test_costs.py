@@ -278,7 +278,7 @@ def test_costs_read_only_what_the_robot_measured() -> None:
 def test_failure_kinds_tell_the_robots_failures_from_the_simulators() -> None:
     from assemblylearn.control import kernel
     from assemblylearn.seam.record import FailureKind
-    from assemblylearn.sim.simulator import reflex_kind
+    from assemblylearn.sim.fastloop import reflex_kind
 
     assert reflex_kind(kernel.FORCE) is reflex_kind(kernel.SATURATION) is FailureKind.SAFETY_STOP
     assert reflex_kind(kernel.SPEED) is reflex_kind(kernel.JUMP) is FailureKind.INSTABILITY

@@ -296,3 +296,23 @@ def test_meshed_gears_turn_together_without_jamming(paper, tooth_model: str) -> 
     assert rec.truth is not None
     assert rec.truth.final["seated"] and rec.truth.final["meshed"]  # back in mesh
     assert all(w.number == 0 for w in sim.data.warning)
+
+
+def test_the_simulators_moves_between_trials_go_there_and_back(paper) -> None:
+    """The Backend's slow moves on the simulator, as on the arm: a Cartesian move to a pose
+    5 cm away under the default impedance, then a joint move back to where it started."""
+    sim = Simulator(paper.sim_config(), paper.layout.nominal())
+    sim.connect()
+    start = sim.read_state()
+    goal = start.tcp_pos + np.array([0.03, -0.02, 0.02])
+    sim.move_to_pose(goal, start.tcp_quat, duration_s=1.5)
+    moved = sim.read_state()
+    # the impedance leaves a static error against the arm's unmodelled joint friction
+    assert np.linalg.norm(moved.tcp_pos - goal) < 2e-3
+    sim.move_to_joints(start.q, duration_s=1.5)
+    back = sim.read_state()
+    assert np.max(np.abs(back.q - start.q)) < math.radians(0.5)
+    assert np.linalg.norm(back.tcp_pos - start.tcp_pos) < 3e-3
+    assert np.max(np.abs(back.dq)) < 0.05  # settled
+    sim.recover()
+    sim.close()

@@ -43,9 +43,9 @@ import numpy as np
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.figures import pyplot, save_figure
-from assemblylearn.optimization.config import OptimizationConfig, config_digest
+from assemblylearn.optimization.config import STAGES, OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
-from assemblylearn.optimization.engine import Engine, derived_seed, make_engine
+from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed, make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
 from assemblylearn.optimization.recommend import confirmed, rank, recommend
 from assemblylearn.optimization.space import (
@@ -70,7 +70,6 @@ from assemblylearn.seam.cell import TrialCell
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
-STAGES = ("stage1", "stage2", "push")
 CONFIRM = "confirm"  # the push's re-runs of its best candidates
 REPEAT = "repeat"  # the confirmation's extra parameter: the re-run's number
 # the repetition index of the layout the optimization runs at: the parts as placed for
@@ -207,19 +206,6 @@ class SubjectOptimization:
         """The nominal push's depth, K_z and α (before they are brought into the box)."""
         return {"z_m": float(self.push_final[2]), "k_z_n_per_m": float(self.k_default[2]),
                 "alpha_rad": 0.0}
-
-
-class FixedEngine(Engine):
-    """Hands out its given points and nothing else: the push's confirmation re-runs."""
-
-    name = "fixed"
-    history_determines_state = True
-
-    def _suggest(self) -> dict[str, float]:
-        raise OptimizationError("fixed: all given points were handed out")
-
-    def _observe(self, params: dict[str, float], value: float) -> None:
-        """Nothing to learn."""
 
 
 def search_values(params: dict[str, float]) -> dict[str, float]:
@@ -499,8 +485,6 @@ def stage_figure(summary: OptimizationSummary, path: str | Path, *, title: str =
     if title:
         fig.suptitle(title)
     return save_figure(fig, path, dpi=100)
-
-
 
 
 def _six(k: np.ndarray) -> tuple[float, float, float, float, float, float]:

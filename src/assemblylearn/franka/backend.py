@@ -49,9 +49,19 @@ from assemblylearn.franka.kernel import franka_tick, jacobian_of, jbinv_of, pose
 from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.seam import rotations
+from assemblylearn.seam.backend import (
+    JOINT_MOVE_SETTLE_S,
+    RobotState,
+    joint_move_gains,
+)
 from assemblylearn.seam.plan import SubtaskPlan
 from assemblylearn.seam.record import FailureKind, TrialRecord
-from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk, min_jerk_profile
+from assemblylearn.seam.trajectory import (
+    SetpointTrajectory,
+    min_jerk,
+    min_jerk_profile,
+    move_duration_s,
+)
 
 FloatArray = NDArray[np.float64]
 N_JOINTS = 7
@@ -212,19 +222,33 @@ class FrankaBackend:
         return (pf.NetworkException, pf.FrankaException, pf.CommandException,
                 pf.RealtimeException, pf.InvalidOperationException)
 
-    def read_state(self) -> Any:
+    def connect(self) -> None:
+        """Connected by the constructor (libfranka's ``Robot``); nothing more to do."""
+
+    def close(self) -> None:
+        """libfranka's connection ends with its ``Robot``; dropped here."""
+        self.__dict__.pop("robot", None)
+
+    def _read(self) -> Any:
+        """libfranka's ``RobotState`` now."""
         try:
             self._last_state = self.robot.read_once()
         except self._lost as exc:
             raise RobotConnectionError(f"robot at {self.ip}: {exc}") from exc
         return self._last_state
 
+    def read_state(self) -> RobotState:
+        state = self._read()
+        pos, quat = _pose(state)
+        return RobotState(q=np.asarray(state.q, dtype=float), dq=np.asarray(state.dq, dtype=float),
+                          tcp_pos=pos, tcp_quat=quat)
+
     def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
-        """Measured TCP (position [m], quaternion wxyz)."""
-        return _pose(self.read_state())
+        """Measured TCP (position [m], quaternion wxyz): libfranka's ``O_T_EE``."""
+        return _pose(self._read())
 
     def joint_positions(self) -> FloatArray:
-        return np.asarray(self.read_state().q, dtype=float)
+        return np.asarray(self._read().q, dtype=float)
 
     def recover(self) -> None:
         """Clear a reflex so that the next motion can start (libfranka's error recovery)."""
@@ -261,10 +285,9 @@ class FrankaBackend:
         q_goal = np.asarray(q_goal, dtype=float)
         n = max(2, int(round(duration_s * 1000)))
         s, ds, _ = min_jerk_profile(n)
-        kq = np.array([600.0, 600.0, 600.0, 600.0, 250.0, 150.0, 50.0])
-        dq_gain = 2.0 * np.sqrt(kq) * np.array([1.0, 1.0, 1.0, 1.0, 0.6, 0.5, 0.3])
+        kq, dq_gain = joint_move_gains()
         t = 0.0
-        ticks = n + 500  # the motion, then half a second to settle
+        ticks = n + int(round(JOINT_MOVE_SETTLE_S * 1000))  # the motion, then it settles
         with gc_paused():
             try:
                 ctrl = self.robot.start_torque_control()
@@ -277,7 +300,7 @@ class FrankaBackend:
                     q, dq = np.asarray(state.q), np.asarray(state.dq)
                     tau = kq * (qd - q) + dq_gain * (dqd - dq) + np.asarray(self.model.coriolis(state))
                     cmd = pf.Torques(tau.tolist())
-                    done = t >= duration_s + 0.5 or j == ticks - 1
+                    done = t >= duration_s + JOINT_MOVE_SETTLE_S or j == ticks - 1
                     cmd.motion_finished = done
                     ctrl.writeOnce(cmd)
                     if done:
@@ -301,7 +324,7 @@ class FrankaBackend:
         law = plan.law or self.control.law
         shaped = law == "shaped"
         stiff = np.ascontiguousarray(plan.stiffness, dtype=float)
-        state = self.read_state()
+        state = self._read()
         jac0 = self._jacobian(state)
         jbinv0 = self._jbinv(state, jac0)
         mass = (cartesian_inertia(jac0, jbinv0) if self.control.desired_inertia == "arm"
@@ -451,7 +474,7 @@ def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,
         start = backend.tcp_pose()
         low = start[0] - np.array([0.0, 0.0, descent_m])
         sp = min_jerk(pos0=start[0], quat0=start[1], pos1=low, quat1=start[1],
-                      duration_s=max(0.2, 1.875 * descent_m / descent_speed_m_s), dt_s=0.001,
+                      duration_s=move_duration_s(descent_m, descent_speed_m_s), dt_s=0.001,
                       hold_s=0.3)
         down = backend.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
                                                stiffness=backend.control.stiffness()))

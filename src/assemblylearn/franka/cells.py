@@ -12,19 +12,21 @@ from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConf
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.trajectory import move_duration_s
 
 FloatArray = NDArray[np.float64]
 
 
 LIFT_M = 0.045  # above a 30 mm shaft with margin: the held gear is clear of it
+LIFT_SPEED_M_S = 0.05  # the lift's peak speed
 
 
 def lift(robot: FrankaBackend, lift_m: float = LIFT_M) -> None:
     """Raise the TCP straight up by ``lift_m`` at its orientation (so that a gear on the
-    shaft comes off along the shaft's axis before any other motion), ~30 mm/s."""
+    shaft comes off along the shaft's axis before any other motion), at up to 50 mm/s."""
     pos, quat = robot.tcp_pose()
     robot.move_to_pose(pos + np.array([0.0, 0.0, lift_m]), quat,
-                       duration_s=max(1.0, lift_m / 0.03))
+                       duration_s=move_duration_s(lift_m, LIFT_SPEED_M_S, at_least_s=1.0))
 
 
 class FrankaTrialCell:

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from assemblylearn.config import load_toml, require, to_mapping
+from assemblylearn.scenario.search import config_name, search_parameter_names
 
 Optimizer = Literal["bo", "random", "cma", "tpe"]
 OPTIMIZERS: tuple[Optimizer, ...] = ("bo", "random", "cma", "tpe")
@@ -97,7 +98,7 @@ class Stage1Config:
     def search_ranges(self) -> dict[str, tuple[float, float]]:
         """The searched parameters of the search by touch, by their config names (without
         ``search_``), in their config units."""
-        names = ("pitch_m", "speed_m_s", "press_n", "radius_m", "psi_sweep_deg", "probe_m")
+        names = [config_name(n) for n in search_parameter_names()]
         return {n: r for n in names if (r := getattr(self, f"search_{n}")) is not None}
 
 

@@ -199,3 +199,16 @@ def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
     from assemblylearn.optimization.tpe_engine import TpeEngine
     return TpeEngine(space, seed=seed, initial=initial,
                      options=options if isinstance(options, TpeConfig) else None)
+
+
+class FixedEngine(Engine):
+    """Hands out its given points and nothing else: the push's confirmation re-runs."""
+
+    name = "fixed"
+    history_determines_state = True
+
+    def _suggest(self) -> dict[str, float]:
+        raise OptimizationError("fixed: all given points were handed out")
+
+    def _observe(self, params: dict[str, float], value: float) -> None:
+        """Nothing to learn."""

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.config import PushConfig, Stage1Config, Stage2Config
+from assemblylearn.scenario.search import unit_of
 
 FloatArray = NDArray[np.float64]
 
@@ -143,8 +144,7 @@ def _around(name: str, centre: float, offsets: tuple[float, float], unit: str,
 
 
 SEARCH_PREFIX = "search_"  # stage 1's parameters of the search by touch
-_SEARCH_UNITS = {"pitch_m": "m", "speed_m_s": "m/s", "press_n": "N", "radius_m": "m",
-                 "psi_sweep_deg": "rad", "probe_m": "m"}
+
 
 
 def search_parameter_name(config_name: str) -> str:
@@ -165,7 +165,7 @@ def insertion_stage1_space(*, x_m: float, y_m: float, psi_rad: float,
         for name, (lo, hi) in cfg.search_ranges().items():
             scale = deg if name.endswith("_deg") else 1.0
             extra.append(Parameter(name=search_parameter_name(name), low=lo * scale,
-                                   high=hi * scale, unit=_SEARCH_UNITS[name]))
+                                   high=hi * scale, unit=unit_of(search_parameter_name(name))))
     return SearchSpace((
         _around("x_m", x_m, cfg.x_offset_m, "m"),
         _around("y_m", y_m, cfg.y_offset_m, "m"),

@@ -76,6 +76,9 @@ class Scenario:
     optimization: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        if self.search.capture_radius_m != self.scene.capture_radius_m:  # one definition
+            object.__setattr__(self, "search", dataclasses.replace(
+                self.search, capture_radius_m=self.scene.capture_radius_m))
         require(self.robot in ("panda", "fr3"),
                 f"robot must be 'panda' or 'fr3', got {self.robot!r}")
         require(self.teach_layout in ("sampled", "nominal"),

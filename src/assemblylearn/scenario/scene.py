@@ -261,6 +261,12 @@ class GearboxConfig:
     def hole_half_m(self) -> float:
         return self.shaft.side_m / 2 + self.gear.hole_clearance_m
 
+    @property
+    def capture_radius_m(self) -> float:
+        """How far off the shaft's axis the hole still captures its tip [m]: the clearance
+        plus the hole's and the tip's chamfers (3.3 mm for the default parts)."""
+        return self.gear.hole_clearance_m + self.gear.hole_chamfer_m + self.shaft.tip_chamfer_m
+
 
 # pin teeth: the chords per quarter of the round web's outline (its flats 0.14 mm inside)
 WEB_ARC_SEGMENTS = 8

@@ -3,17 +3,15 @@ optimization may tune in it; the search itself is ``skill.search``."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from assemblylearn.config import require
+from assemblylearn.config import DERIVED, require
+from assemblylearn.scenario.scene import GearboxConfig
 from assemblylearn.seam.plan import StopCondition
-
-# The hole captures the shaft's tip from this far off its axis: clearance 0.3 mm + hole
-# chamfer 1 mm + tip chamfer 2 mm (docs/design.md's gearbox). The defaults below follow from it.
-CAPTURE_RADIUS_M = 0.0033
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -47,15 +45,15 @@ class SearchParameters:
     probe_m: float = 0.002
 
     def __post_init__(self) -> None:
-        for name in ("pitch_m", "speed_m_s", "press_n", "radius_m", "probe_m"):
+        for name in search_parameter_names():
             v = getattr(self, name)
-            require(math.isfinite(v) and v > 0, f"search {name} must be > 0, got {v}")
-        require(math.isfinite(self.psi_sweep_rad) and self.psi_sweep_rad >= 0,
-                f"search psi_sweep_rad must be >= 0, got {self.psi_sweep_rad}")
+            if name == "psi_sweep_rad":  # no sweep is a sweep
+                require(math.isfinite(v) and v >= 0, f"search {name} must be >= 0, got {v}")
+            else:
+                require(math.isfinite(v) and v > 0, f"search {name} must be > 0, got {v}")
 
     def to_dict(self) -> dict[str, float]:
-        return {k: float(getattr(self, k)) for k in
-                ("pitch_m", "speed_m_s", "press_n", "radius_m", "psi_sweep_rad", "probe_m")}
+        return {k: float(getattr(self, k)) for k in search_parameter_names()}
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SearchParameters:
@@ -70,6 +68,29 @@ class SearchParameters:
             return cls(**{k: float(v) for k, v in data.items()})
         except (TypeError, ValueError) as exc:
             raise ValueError(f"search parameters: {exc}") from None
+
+
+def search_parameter_names() -> tuple[str, ...]:
+    """The tunable parameters of the search, as ``SearchParameters`` names them (its one
+    list: configs, search spaces and stored skills derive theirs from it)."""
+    return tuple(f.name for f in dataclasses.fields(SearchParameters))
+
+
+def config_name(name: str) -> str:
+    """A parameter's name in configs, where angles are in degrees (``psi_sweep_rad`` →
+    ``psi_sweep_deg``)."""
+    return name[:-4] + "_deg" if name.endswith("_rad") else name
+
+
+_UNITS = (("_m_s", "m/s"), ("_m", "m"), ("_n", "N"), ("_rad", "rad"))
+
+
+def unit_of(name: str) -> str:
+    """A parameter's unit, from the suffix of its name (``speed_m_s`` → ``m/s``)."""
+    for suffix, unit in _UNITS:
+        if name.endswith(suffix):
+            return unit
+    raise ValueError(f"no unit in the name {name!r}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -145,6 +166,9 @@ class SearchConfig:
     descent_speed_m_s: float = 0.02
     spiral_ramp_s: float = 0.3
     defaults: SearchParameters = field(default_factory=SearchParameters)
+    # the scene's (``GearboxConfig.capture_radius_m``): a scenario sets it from its own
+    capture_radius_m: float = field(default=GearboxConfig().capture_radius_m,
+                                    metadata={DERIVED: "the scene's capture radius"})
 
     def __post_init__(self) -> None:
         require(self.press_depth_m > self.drop_m > self.mouth_m,

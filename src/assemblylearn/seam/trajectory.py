@@ -100,6 +100,13 @@ def slerp(q0: FloatArray, q1: FloatArray, s: FloatArray) -> FloatArray:
     return rotations.quat_multiply(rotations.quat_from_rotvec(np.outer(s, rv)), q0)
 
 
+def move_duration_s(distance_m: float, speed_m_s: float, *, at_least_s: float = 0.2) -> float:
+    """How long a minimum-jerk move over ``distance_m`` takes whose peak speed is
+    ``speed_m_s`` (a minimum-jerk move peaks at 1.875 times its mean speed), and at least
+    ``at_least_s`` [s]: the one move-time rule of every guarded or slow move."""
+    return max(at_least_s, 1.875 * float(distance_m) / float(speed_m_s))
+
+
 def min_jerk(*, pos0: FloatArray, quat0: FloatArray, pos1: FloatArray, quat1: FloatArray,
              duration_s: float, dt_s: float, hold_s: float = 0.0) -> SetpointTrajectory:
     """A minimum-jerk move from (pos0, quat0) to (pos1, quat1), then a hold, analytically

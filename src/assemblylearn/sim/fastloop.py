@@ -41,6 +41,9 @@ from assemblylearn.control.kernel import (
     rotvec_of_product,
     stop_condition,
 )
+from assemblylearn.seam.backend import JOINT_MOVE_SETTLE_S, joint_move_gains
+from assemblylearn.seam.record import FailureKind
+from assemblylearn.seam.trajectory import min_jerk_profile
 
 
 def _libmujoco() -> ctypes.CDLL:
@@ -324,3 +327,42 @@ def run_guided_steps(k0: int, k1: int, m_addr: int, d_addr: int, mc_addr: int, d
     for r in range(6):
         xfrc[r] = 0.0
     return OK, k1, -1
+
+
+def reflex_kind(code: int, *, scene_joint: bool = False, warned: bool = False) -> FailureKind:
+    """The kind of a failure the 1 kHz loop reported by its code (``control.kernel``).
+
+    A force or torque reflex is the robot's safety stop, a joint beyond its speed limit or
+    jumping the robot's instability; a non-finite state, a jump of a scene joint (the shaft,
+    the installed gear) or one that came with MuJoCo's warnings is the simulation's own
+    trouble, which a real arm would not have had.
+    """
+    if code in (FORCE, SATURATION):
+        return FailureKind.SAFETY_STOP
+    if code == SPEED or (code == JUMP and not (scene_joint or warned)):
+        return FailureKind.INSTABILITY
+    return FailureKind.SIMULATION
+
+
+def joint_move(m: mujoco.MjModel, d: mujoco.MjData, mc: mujoco.MjModel, dc: mujoco.MjData,
+               q_goal: np.ndarray, *, duration_s: float, tau_max: np.ndarray) -> None:
+    """A minimum-jerk joint path from the arm's joints to ``q_goal`` under joint impedance
+    (``seam.backend.joint_move_gains``), then ``JOINT_MOVE_SETTLE_S`` to settle, as the arm's
+    joint moves run: the torque is K_q (q_d − q) + D_q (q̇_d − q̇) plus the controller model's
+    Coriolis and gravity, saturated at the arm's limits. A plain Python loop on the
+    bindings: the moves between trials are short and rare."""
+    n_arm = len(q_goal)
+    kq, dq_gain = joint_move_gains()
+    q0 = d.qpos[:n_arm].copy()
+    n = max(2, int(round(duration_s / m.opt.timestep)))
+    s, ds, _ = min_jerk_profile(n)
+    for k in range(n + int(round(JOINT_MOVE_SETTLE_S / m.opt.timestep))):
+        i = min(k, n - 1)
+        qd = q0 + s[i] * (q_goal - q0)
+        dqd = ds[i] * (q_goal - q0) / duration_s
+        q, dq = d.qpos[:n_arm], d.qvel[:n_arm]
+        dc.qpos[:n_arm], dc.qvel[:n_arm] = q, dq
+        mujoco.mj_forward(mc, dc)
+        tau = kq * (qd - q) + dq_gain * (dqd - dq) + dc.qfrc_bias[:n_arm]
+        d.ctrl[:n_arm] = np.clip(tau, -tau_max, tau_max)
+        mujoco.mj_step(m, d)

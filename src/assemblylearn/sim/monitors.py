@@ -158,14 +158,13 @@ def gearbox_geometry(sc: GearboxConfig, lay: Layout) -> GearboxGeometry:
     """What the monitors need to know of the gearbox at layout ``lay``, in the world frame."""
     base_z = sc.housing.height_m
     g, s = sc.gear, sc.shaft
-    capture = sc.gear.hole_clearance_m + g.hole_chamfer_m + s.tip_chamfer_m
     return GearboxGeometry(
         shaft_xy_m=(lay.x_m, lay.y_m),
         shaft_top_z_m=base_z + sc.shaft_top_z_m,
         seat_z_m=base_z + sc.seat_z_m,
         teeth_top_z_m=base_z + sc.seat_z_m + g.thickness_m,
         hole_half_m=sc.hole_half_m,
-        capture_radius_m=capture,
+        capture_radius_m=sc.capture_radius_m,
         shaft_half_diag_m=s.side_m / math.sqrt(2),
         gear_tip_radius_m=g.tip_radius_m,
         pitch_rad=g.pitch_angle_rad,
@@ -173,3 +172,21 @@ def gearbox_geometry(sc: GearboxConfig, lay: Layout) -> GearboxGeometry:
         installed_offset_rad=lay.psi_rad
         + installed_gear_phase_offset_rad(sc, lay.tooth_phase_rad),
     )
+
+
+def goal_met(geo: GearboxGeometry, mon: MonitorConfig, goal: str, engagement_m: float,
+             final: dict[str, float | bool]) -> tuple[bool, str]:
+    """Whether a subtask met its ``goal`` by the true state ``final`` (``assess_final``),
+    and why not: the simulator's verdict, recorded and never acted on."""
+    if goal == "reach":
+        return True, ""
+    if goal == "engage":
+        ok = (float(final["axis_error_m"]) <= mon.axis_tolerance_m
+              and float(final["engagement_m"]) >= engagement_m - mon.engage_tolerance_m)
+        return ok, "" if ok else why_not_assembled(geo, final)
+    if final["seated"] and final["meshed"]:
+        return True, ""
+    if final["seated"]:
+        return False, (f"not meshed: seated but tooth phase error "
+                       f"{math.degrees(float(final['phase_error_rad'])):.1f}°")
+    return False, why_not_assembled(geo, final)

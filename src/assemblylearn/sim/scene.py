@@ -46,6 +46,8 @@ from __future__ import annotations
 
 import math
 
+import mujoco
+
 from assemblylearn.robot.panda import (
     PandaConfig,
     panda_actuators_xml,
@@ -424,3 +426,28 @@ def truth_panda(cfg: SimConfig) -> PandaConfig:
 def truth_scene_xml(cfg: SimConfig, layout: Layout) -> str:
     """The simulated cell at ``layout`` (the truth the Simulator steps) as one MJCF document."""
     return scene_xml(cfg.scene, layout, truth_panda(cfg))
+
+
+def support_labels(m: mujoco.MjModel) -> tuple[frozenset[int], list[str | None]]:
+    """The compiled scene's gear bodies, and per geom which of ``monitors.SUPPORTS`` it
+    belongs to (by the names the scene gives them)."""
+    gear = m.body("gear").id
+    gear_bodies = frozenset(b for b in range(m.nbody)
+                            if b == gear or m.body_parentid[b] == gear)
+    installed = m.body("installed_gear").id
+    by_geom: list[str | None] = []
+    for i in range(m.ngeom):
+        name, body = m.geom(i).name, int(m.geom_bodyid[i])
+        if name == "shaft_tip":
+            by_geom.append("shaft_top")
+        elif name == "shaft_body":
+            by_geom.append("shaft_side")
+        elif name == "shoulder":
+            by_geom.append("shoulder")
+        elif name == "housing":
+            by_geom.append("housing")
+        elif body == installed or m.body_parentid[body] == installed:
+            by_geom.append("installed_gear")
+        else:
+            by_geom.append(None)
+    return gear_bodies, by_geom

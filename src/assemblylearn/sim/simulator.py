@@ -24,20 +24,22 @@ from assemblylearn.control.impedance import (
     force_estimate,
     gain_matrix,
 )
-from assemblylearn.errors import LayoutError
+from assemblylearn.errors import LayoutError, MotionError
 from assemblylearn.robot.ik import solve_tcp_ik
 from assemblylearn.robot.panda import N_JOINTS, Q_READY_RAD, arm_spec
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.sim import SimConfig
 from assemblylearn.seam import rotations
+from assemblylearn.seam.backend import RobotState
 from assemblylearn.seam.plan import SubtaskPlan
 from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
-from assemblylearn.seam.trajectory import SetpointTrajectory, hold
+from assemblylearn.seam.trajectory import SetpointTrajectory, hold, min_jerk
 from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.hand import HandPlan
 from assemblylearn.sim.monitors import gearbox_geometry
 from assemblylearn.sim.scene import (
     controller_model_xml,
+    support_labels,
     truth_panda,
     truth_scene_xml,
 )
@@ -81,7 +83,7 @@ class Simulator:
         self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
         self._bearing_qadr = self.model.joint("bearing").qposadr[0]
         self.geometry = gearbox_geometry(cfg.scene, layout)
-        self._gear_bodies, self._support_of_geom = self._support_labels()
+        self._gear_bodies, self._support_of_geom = support_labels(self.model)
         self._gear_geoms = np.array([i for i in range(self.model.ngeom)
                                      if self.model.geom_bodyid[i] in self._gear_bodies
                                      and self.model.geom_contype[i]])
@@ -114,30 +116,6 @@ class Simulator:
         self.reset()
 
     # ----------------------------------------------------------------- set-up
-    def _support_labels(self) -> tuple[frozenset[int], list[str | None]]:
-        """The gear's bodies, and per geom which of monitors.SUPPORTS it belongs to."""
-        m = self.model
-        gear = m.body("gear").id
-        gear_bodies = frozenset(b for b in range(m.nbody)
-                                if b == gear or m.body_parentid[b] == gear)
-        installed = m.body("installed_gear").id
-        by_geom: list[str | None] = []
-        for i in range(m.ngeom):
-            name, body = m.geom(i).name, int(m.geom_bodyid[i])
-            if name == "shaft_tip":
-                by_geom.append("shaft_top")
-            elif name == "shaft_body":
-                by_geom.append("shaft_side")
-            elif name == "shoulder":
-                by_geom.append("shoulder")
-            elif name == "housing":
-                by_geom.append("housing")
-            elif body == installed or m.body_parentid[body] == installed:
-                by_geom.append("installed_gear")
-            else:
-                by_geom.append(None)
-        return gear_bodies, by_geom
-
     def touching(self, gap_m: float = TOUCH_GAP_M) -> frozenset[str]:
         """What the gear touches now (monitors.SUPPORTS): every support geom within
         ``gap_m`` [m] of a geom of the gear (MuJoCo's geom distance, after a bounding-sphere
@@ -211,6 +189,42 @@ class Simulator:
     def restore(self, state: FloatArray) -> None:
         mujoco.mj_setState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(self.model, self.data)
+
+    # ----------------------------------------------------------------- the Backend lifecycle
+    def connect(self) -> None:
+        """Ready from construction."""
+
+    def close(self) -> None:
+        """Nothing to release (the models are freed with the object)."""
+
+    def recover(self) -> None:
+        """No reflex latches in the simulator: the next motion starts as it is."""
+
+    def read_state(self) -> RobotState:
+        pos, quat = self.tcp_pose()
+        return RobotState(q=self.data.qpos[:N_JOINTS].copy(), dq=self.data.qvel[:N_JOINTS].copy(),
+                          tcp_pos=pos, tcp_quat=quat)
+
+    def joint_positions(self) -> FloatArray:
+        return self.data.qpos[:N_JOINTS].copy()
+
+    def move_to_pose(self, pos: FloatArray, quat: FloatArray, *, duration_s: float = 5.0) -> None:
+        """A slow minimum-jerk Cartesian move of the TCP to (pos, quat) under the default
+        impedance, as the arm's; MotionError if a reflex stops it."""
+        p0, q0 = self.tcp_pose()
+        sp = min_jerk(pos0=p0, quat0=q0, pos1=np.asarray(pos, dtype=float),
+                      quat1=np.asarray(quat, dtype=float), duration_s=duration_s,
+                      dt_s=self.dt_s, hold_s=0.3)
+        rec = self.run_subtask(SubtaskPlan(subtask="approach", setpoint=sp, goal="reach",
+                                           stiffness=self.cfg.control.stiffness()))
+        if not rec.succeeded:
+            raise MotionError(f"the move to {np.round(pos, 4).tolist()} stopped: {rec.reason}")
+
+    def move_to_joints(self, q_goal: FloatArray, duration_s: float = 4.0) -> None:
+        """A minimum-jerk joint motion under joint impedance, as the arm's (``fastloop.joint_move``)."""
+        fastloop.joint_move(self.model, self.data, self.ctrl_model, self.ctrl_data,
+                            np.asarray(q_goal, dtype=float), duration_s=duration_s,
+                            tau_max=np.asarray(self._arm.tau_max_nm))
 
     # ----------------------------------------------------------------- queries
     def tcp_pose(self) -> tuple[FloatArray, FloatArray]:
@@ -399,11 +413,11 @@ class Simulator:
         if code == fastloop.FORCE:
             f = float(np.linalg.norm(stiff[:3] * (sp.pos[i] - log_x[i, :3])))
             return (f"safety stop: estimated force {f:.1f} N above "
-                    f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s"), reflex_kind(code)
+                    f"{self.cfg.monitors.safety_force_n:.0f} N at t={t:.3f} s"), fastloop.reflex_kind(code)
         if code == fastloop.SATURATION:
             return (f"safety stop: joint {joint + 1} torque saturated at "
                     f"{self._arm.tau_max_nm[joint]:.0f} N·m for {sat_limit * self.dt_s * 1000:.0f} ms "
-                    f"at t={t:.3f} s"), reflex_kind(code)
+                    f"at t={t:.3f} s"), fastloop.reflex_kind(code)
         if code == fastloop.JUMP:
             warn = self._warnings_since(self._warn_at_start, i)
             scene = joint >= N_JOINTS
@@ -411,12 +425,12 @@ class Simulator:
                 "the shaft" if joint == self._bearing_qadr else "the installed gear")
             return (f"instability: the physics state jumped ({which}) at t={t:.3f} s"
                     + ("" if warn is None else f"; {warn[1].split(': ', 1)[1]}"),
-                    reflex_kind(code, scene_joint=scene, warned=warn is not None))
+                    fastloop.reflex_kind(code, scene_joint=scene, warned=warn is not None))
         if code == fastloop.SPEED:
             return (f"instability: joint {joint + 1} speed {abs(log_dq[i, joint]):.2f} rad/s "
                     f"beyond the {self._arm.name.upper() if self._arm.name == 'fr3' else 'Panda'}'s "
-                    f"{self._arm.dq_max_rad_s[joint]:.2f} rad/s at t={t:.3f} s"), reflex_kind(code)
-        return f"instability: non-finite joint state or torque at t={t:.3f} s", reflex_kind(code)
+                    f"{self._arm.dq_max_rad_s[joint]:.2f} rad/s at t={t:.3f} s"), fastloop.reflex_kind(code)
+        return f"instability: non-finite joint state or torque at t={t:.3f} s", fastloop.reflex_kind(code)
 
     def _warnings_since(self, warn0: list[int], i: int) -> Failure | None:
         """MuJoCo's warnings (bad accelerations reset the state): the simulation's trouble."""
@@ -444,7 +458,8 @@ class Simulator:
             status, reason, t_fail = "failed", failure[1], failure[0] * self.dt_s
             kind = failure[2]
         else:
-            goal_met, why = self._goal_met(plan, final)
+            goal_met, why = monitors.goal_met(self.geometry, self.cfg.monitors, plan.goal,
+                                             plan.engagement_m, final)
             if not goal_met:
                 status, reason, t_fail = "failed", why, (n_done - 1) * self.dt_s
                 kind = FailureKind.GOAL
@@ -465,33 +480,5 @@ class Simulator:
                            phase_error_rad=phase, final=final),
         )
 
-    def _goal_met(self, plan: SubtaskPlan | HandPlan, final: dict[str, float | bool]) -> tuple[bool, str]:
-        mon = self.cfg.monitors
-        geo = self.geometry
-        if plan.goal == "reach":
-            return True, ""
-        if plan.goal == "engage":
-            ok = (float(final["axis_error_m"]) <= mon.axis_tolerance_m
-                  and float(final["engagement_m"]) >= plan.engagement_m - mon.engage_tolerance_m)
-            return ok, "" if ok else monitors.why_not_assembled(geo, final)
-        if final["seated"] and final["meshed"]:
-            return True, ""
-        if final["seated"]:
-            return False, (f"not meshed: seated but tooth phase error "
-                           f"{math.degrees(float(final['phase_error_rad'])):.1f}°")
-        return False, monitors.why_not_assembled(geo, final)
 
 
-def reflex_kind(code: int, *, scene_joint: bool = False, warned: bool = False) -> FailureKind:
-    """The kind of a failure the 1 kHz loop reported by its code (``control.kernel``).
-
-    A force or torque reflex is the robot's safety stop, a joint beyond its speed limit or
-    jumping the robot's instability; a non-finite state, a jump of a scene joint (the shaft,
-    the installed gear) or one that came with MuJoCo's warnings is the simulation's own
-    trouble, which a real arm would not have had.
-    """
-    if code in (fastloop.FORCE, fastloop.SATURATION):
-        return FailureKind.SAFETY_STOP
-    if code == fastloop.SPEED or (code == fastloop.JUMP and not (scene_joint or warned)):
-        return FailureKind.INSTABILITY
-    return FailureKind.SIMULATION

@@ -40,11 +40,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.scenario.search import CAPTURE_RADIUS_M, SearchConfig, SearchParameters
+from assemblylearn.scenario.search import SearchConfig, SearchParameters
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.plan import StopCondition, SubtaskPlan
 from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
-from assemblylearn.seam.trajectory import SetpointTrajectory, hold, min_jerk, with_psi_wiggle
+from assemblylearn.seam.trajectory import (
+    SetpointTrajectory,
+    hold,
+    min_jerk,
+    move_duration_s,
+    with_psi_wiggle,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -105,7 +111,7 @@ def _move(pos0: FloatArray, quat0: FloatArray, pos1: FloatArray, quat1: FloatArr
           speed_m_s: float, dt_s: float, hold_s: float = 0.1) -> SetpointTrajectory:
     dist = float(np.linalg.norm(np.asarray(pos1) - np.asarray(pos0)))
     return min_jerk(pos0=pos0, quat0=quat0, pos1=pos1, quat1=quat1,
-                    duration_s=max(0.2, 1.875 * dist / speed_m_s), dt_s=dt_s, hold_s=hold_s)
+                    duration_s=move_duration_s(dist, speed_m_s), dt_s=dt_s, hold_s=hold_s)
 
 
 def _plan(base: SubtaskPlan, setpoint: SetpointTrajectory, *, goal: str = "reach",
@@ -244,7 +250,7 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
                             pos1=rest.pos[0], quat1=rest.quat[0], duration_s=0.2, dt_s=dt)
             n_lead = lead.n_samples - 1
             # the spiral first leaves the mouth it found empty (a capture diameter)
-            away_s = 2 * CAPTURE_RADIUS_M / p.speed_m_s
+            away_s = 2 * cfg.capture_radius_m / p.speed_m_s
             rec = seg.run(backend, "spiral", _plan(pressing, lead.then(rest), stop=StopCondition(
                 below_z_m=z_ref - cfg.mouth_m, after_s=0.2 + away_s)))
             info["paths_xy_m"][-1]["xy"] += _thin(rec.x_pos[:, :2])

@@ -37,7 +37,7 @@ FloatArray = NDArray[np.float64]
 # what each subtask should achieve, as a simulator's monitors judge it on the true state
 # (recorded, never acted on: ``run_skill``): the approach only has to finish, the insertion
 # to put the gear on the shaft by 5 mm, the push to seat and mesh it
-GOALS = {"approach": ("reach", 0.0), "insert": ("engage", 0.005), "push": ("seat", 0.0)}
+SUBTASK_GOALS = {"approach": ("reach", 0.0), "insert": ("engage", 0.005), "push": ("seat", 0.0)}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -147,7 +147,7 @@ class Skill:
                         duration_s=self.transition_s, dt_s=traj.dt_s)
         p = self.params(subtask)
         k = np.asarray(default_stiffness if p.stiffness is None else p.stiffness, dtype=float)
-        goal, engagement = GOALS[subtask]
+        goal, engagement = SUBTASK_GOALS[subtask]
         return SubtaskPlan(subtask=subtask, setpoint=lead.then(traj), stiffness=k, goal=goal,
                            engagement_m=engagement)
 
