@@ -174,6 +174,7 @@ def to_mapping(cfg: Any) -> dict[str, Any]:
 
 
 def require(cond: bool, message: str) -> None:
-    """Raise ValueError(message) unless ``cond``: the one validator used in __post_init__."""
+    """Raise ConfigError(message) unless ``cond``: the one validator used in __post_init__
+    (a user's error, with its one line; a ValueError too)."""
     if not cond:
-        raise ValueError(message)
+        raise ConfigError(message)

@@ -7,8 +7,9 @@ class AssemblyLearnError(Exception):
     """Base of every error this package raises on purpose."""
 
 
-class ConfigError(AssemblyLearnError):
-    """A configuration file or value is wrong; the message names file, field and value."""
+class ConfigError(AssemblyLearnError, ValueError):
+    """A configuration file or value is wrong; the message names file, field and value.
+    A ValueError too: the configs' own checks (``config.require``) raise it."""
 
 
 class LayoutError(AssemblyLearnError):

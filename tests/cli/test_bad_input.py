@@ -314,8 +314,23 @@ def test_json_errors_stay_off_stdout(tmp_path: Path) -> None:
 def test_execute_backend_options(tmp_path: Path) -> None:
     refused("execute", tmp_path, "--subject", "00", "--backend", "franka",
             says=("--backend franka needs --robot-ip",))
-    refused("execute", tmp_path, "--subject", "00", "--backend", "ros",
-            says=("--backend must be 'sim' or 'franka'",))
+    code, _, err = run("execute", tmp_path, "--subject", "00", "--backend", "ros")
+    assert code == 2 and "'ros' is not one of 'sim', 'franka'" in " ".join(err.split())
+
+
+def test_help_lists_every_choice() -> None:
+    """Choices are enums: --help names them, and they are the library's own."""
+    from assemblylearn.cli.common import KeepRecords, OptimizerName
+    from assemblylearn.optimization.config import OPTIMIZERS
+    from assemblylearn.optimization.journal import KEEP_RECORDS
+
+    assert tuple(OptimizerName) == OPTIMIZERS and set(KeepRecords) == set(KEEP_RECORDS)
+    _, out, _ = run("reproduce", "--help")
+    flat = " ".join(out.split())
+    for choices in ("<local|ray>", "<bo|random|cma|tpe>", "<returned|all|none>"):
+        assert choices in flat, out
+    _, out, _ = run("execute", "--help")
+    assert "<sim|franka>" in " ".join(out.split()) and "<nominal|optimized>" in out
 
 
 def test_demos_record_refuses_its_output_before_anyone_teaches(demos_file: Path) -> None:

@@ -203,7 +203,7 @@ def test_bench_demos_json() -> None:
     (("--budgets", "40,35"), "--budgets: expected three positive trial counts"),
     (("--budgets", "40,0,25"), "--budgets: expected three positive trial counts"),
     (("--optimizers", "bo,gradient"), "--optimizers: expected a comma-separated list"),
-    (("--executor", "slurm"), "--executor must be 'local' or 'ray'"),
+    (("--executor", "slurm"), "'slurm' is not one of 'local', 'ray'"),
 ])
 def test_reproduce_refuses_bad_options_before_any_work(tmp_path: Path, args: tuple[str, ...],
                                                        message: str) -> None:

@@ -57,12 +57,12 @@ def test_optimize_resume_and_execute(run_dir: Path) -> None:
 @pytest.mark.parametrize(("extra", "message"), [
     (("--budgets", "3,0,2"), "budgets"),
     (("--budgets", "3,2"), "--budgets: expected three positive trial counts"),
-    (("--optimizer", "sgd"), "unknown optimizer"),
+    (("--optimizer", "sgd"), "'sgd' is not one of 'bo', 'random', 'cma', 'tpe'"),
 ])
 def test_optimize_bad_input_is_one_line(run_dir: Path, extra: tuple[str, ...], message: str) -> None:
     res = run_cli("optimize", str(run_dir), "--subject", "00", *extra, "--json")
     assert res.returncode == 2, res.stderr
-    assert message in res.stderr and "Traceback" not in res.stderr
+    assert message in " ".join(res.stderr.split()) and "Traceback" not in res.stderr
 
 
 def test_skill_file_missing_a_subtask(run_dir: Path, tmp_path: Path) -> None:

@@ -6,6 +6,7 @@ already saved, the consoles (messages on stderr, tables on stdout), the key/valu
 
 from __future__ import annotations
 
+import enum
 import errno
 import functools
 import json
@@ -186,6 +187,40 @@ err_console = Console(stderr=True)
 out_console = Console()
 
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object on stdout.")]
+
+
+# the options' choices, so that --help lists them and a wrong one is refused by name
+class BackendName(enum.StrEnum):
+    sim = "sim"
+    franka = "franka"
+
+
+class ExecutorName(enum.StrEnum):
+    local = "local"
+    ray = "ray"
+
+
+class OptimizerName(enum.StrEnum):  # optimization.config.OPTIMIZERS (a test holds them equal)
+    bo = "bo"
+    random = "random"
+    cma = "cma"
+    tpe = "tpe"
+
+
+class KeepRecords(enum.StrEnum):  # optimization.journal.KEEP_RECORDS
+    returned = "returned"
+    all = "all"
+    none = "none"
+
+
+class SkillName(enum.StrEnum):
+    nominal = "nominal"
+    optimized = "optimized"
+
+
+class LawName(enum.StrEnum):  # scenario.control.ImpedanceConfig.law
+    shaped = "shaped"
+    franka = "franka"
 ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
 
 

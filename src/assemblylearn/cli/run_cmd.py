@@ -13,8 +13,13 @@ from rich.table import Table
 
 from assemblylearn.cli.common import (
     VIDEO_SUFFIXES,
+    BackendName,
+    ExecutorName,
     JsonOpt,
+    KeepRecords,
+    OptimizerName,
     ScenarioOpt,
+    SkillName,
     check_out_dir,
     check_output,
     check_subject,
@@ -25,9 +30,9 @@ from assemblylearn.cli.common import (
     out_console,
 )
 from assemblylearn.demos.record import subject_number
-from assemblylearn.errors import AssemblyLearnError
+from assemblylearn.errors import AssemblyLearnError, ConfigError
 
-KeepRecordsOpt = Annotated[str | None, typer.Option(
+KeepRecordsOpt = Annotated[KeepRecords | None, typer.Option(
     help="Which optimization trials keep their full 1 kHz record: returned (each stage's "
          "returned trial; the default), all, or none. Every trial's summary and cost terms "
          "stay in its journal.")]
@@ -39,8 +44,8 @@ def optimize(
     budgets: Annotated[str | None, typer.Option(
         help="Trials of stage 1, stage 2, pushing (default: the scenario's, 60,50,30).")] = None,
     keep_records: KeepRecordsOpt = None,
-    optimizer: Annotated[str | None, typer.Option(
-        help="bo, random, cma or tpe (default: the config's, bo).")] = None,
+    optimizer: Annotated[OptimizerName | None, typer.Option(
+        help="The optimizer (default: the config's, bo).")] = None,
     optimizer_seed: Annotated[int | None, typer.Option(
         help="Seed of the optimizer's suggestions (default: the scenario's [optimization] "
              "seed, 0); the run's own seed (layouts, tooth phases) is run.json's.")] = None,
@@ -52,9 +57,9 @@ def optimize(
         help="With --resume: first cut a damaged or hand-edited trial journal after its last "
              "sound line (the rest kept beside it) and drop records that are missing or "
              "changed; the trials after the cut run again.")] = False,
-    backend: Annotated[str, typer.Option(
+    backend: Annotated[BackendName, typer.Option(
         help="sim (the simulated cell) or franka (a real arm at --robot-ip: it moves back to "
-             "each subtask's start between trials).")] = "sim",
+             "each subtask's start between trials).")] = BackendName.sim,
     robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
     = None,
     as_json: JsonOpt = False,
@@ -71,8 +76,6 @@ def optimize(
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters
 
-    if backend not in ("sim", "franka"):
-        fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
     if backend == "franka" and not robot_ip:
         fail("--backend franka needs --robot-ip")
     rd = RunDir(run)
@@ -89,16 +92,16 @@ def optimize(
         source = f"{config} [optimization] over {source}"
     base = from_mapping(OptimizationConfig, table, source=source)
     try:
-        cfg = dataclasses.replace(base, optimizer=cast(Any, optimizer or base.optimizer),
+        cfg = dataclasses.replace(base, optimizer=cast(Any, str(optimizer or base.optimizer)),
                                   seed=base.seed if optimizer_seed is None else optimizer_seed)
         if triple is not None:
             cfg = cfg.with_budgets(*triple)
         if keep_records is not None:
-            cfg = dataclasses.replace(cfg, keep_records=keep_records)
-    except ValueError as exc:
+            cfg = dataclasses.replace(cfg, keep_records=cast(Any, str(keep_records)))
+    except ConfigError as exc:
         raise AssemblyLearnError(f"--budgets/--optimizer/--optimizer-seed: {exc}") from exc
     b1, b2, b3 = cfg.budgets
-    optimizer, seed = cfg.optimizer, cfg.seed
+    optimizer_name, seed = cfg.optimizer, cfg.seed
     if repair:
         if not resume:
             raise AssemblyLearnError("--repair goes with --resume")
@@ -135,15 +138,15 @@ def optimize(
                                cfg=cfg, directory=rd.optimization(subject), resume=resume,
                                progress=progress, cell=trial_cell)
     save_optimized_parameters(rd.skill(subject), res.parameters,
-                              {"optimizer": optimizer, "seed": seed, "budget": [b1, b2, b3],
+                              {"optimizer": optimizer_name, "seed": seed, "budget": [b1, b2, b3],
                                "best": {k: v.best_value for k, v in res.stages.items()},
                                "skipped": res.skipped})
     fig = stage_figure(res, rd.optimization(subject) / "costs.png",
-                       title=f"subject {subject}, {optimizer}")
+                       title=f"subject {subject}, {optimizer_name}")
     for stage, kept in res.superseded.items():
         err_console.print(f"note: {stage} started again from the new result of the stage "
                           f"before it; its earlier trials are kept in {kept}", markup=False)
-    out = {"subject": subject, "optimizer": optimizer, "seed": seed, "trials": res.trials,
+    out = {"subject": subject, "optimizer": optimizer_name, "seed": seed, "trials": res.trials,
            "best": {k: v.best_value for k, v in res.stages.items()},
            "best_params": {k: v.best_params for k, v in res.stages.items()},
            "skipped": res.skipped, "figure": str(fig), "superseded": res.superseded,
@@ -152,7 +155,7 @@ def optimize(
     if as_json:
         emit(out, as_json, "optimize")
         return
-    stages = Table(title=f"subject {subject}: {res.trials} trials, {optimizer} (seed {seed})")
+    stages = Table(title=f"subject {subject}: {res.trials} trials, {optimizer_name} (seed {seed})")
     for col in ("stage", "trials", "seen to fail", "returned trial", "its J"):
         stages.add_column(col, justify="left" if col == "stage" else "right")
     for name, st in res.stages.items():
@@ -166,10 +169,8 @@ def optimize(
                       markup=False, highlight=False)
 
 
-def _keep_records(value: str | None) -> str | None:
-    if value is not None and value not in ("all", "returned", "none"):
-        raise AssemblyLearnError(f"--keep-records must be all, returned or none, got {value!r}")
-    return value
+def _keep_records(value: KeepRecords | None) -> str | None:
+    return None if value is None else str(value)
 
 
 def _campaign_table(res: Any, out: Path) -> None:
@@ -245,14 +246,15 @@ def reproduce(
     = None,
     quick: Annotated[bool, typer.Option(
         help="3 subjects, 3 repetitions, 3 demonstrations, budgets 16,8,6.")] = False,
-    executor: Annotated[str, typer.Option(help="local (a process per core) or ray.")] = "local",
+    executor: Annotated[ExecutorName, typer.Option(
+        help="local (a process per core) or ray.")] = ExecutorName.local,
     ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (ray executor).")]
     = None,
     workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
     seed: Annotated[int, typer.Option(
         help="Seed of the run: subjects' layouts, styles and demonstrations, placement "
              "errors, jitter and tooth phases (as demos synth --seed).")] = 0,
-    optimizer: Annotated[str, typer.Option(help="bo, random, cma or tpe.")] = "bo",
+    optimizer: Annotated[OptimizerName, typer.Option(help="The optimizer.")] = OptimizerName.bo,
     optimizers: Annotated[str | None, typer.Option(
         help="Comma-separated optimizers (e.g. bo,random,cma,tpe) whose success versus "
              "trials spent is measured; the baselines run their own optimizations.")] = None,
@@ -277,9 +279,7 @@ def reproduce(
     from assemblylearn.evaluation.rundir import RunDir
     from assemblylearn.scenario.loader import load_scenario
 
-    if executor not in ("local", "ray"):
-        raise AssemblyLearnError(f"--executor must be 'local' or 'ray', got {executor!r}")
-    extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": optimizer,
+    extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": str(optimizer),
                              "optimizers": _optimizer_list(optimizers),
                              "keep_records": _keep_records(keep_records),
                              "videos": not quick if videos is None else videos}
@@ -291,7 +291,7 @@ def reproduce(
         extra["reps"] = reps
     try:
         cfg = CampaignConfig.quick(**extra) if quick else CampaignConfig(**extra)
-    except ValueError as exc:  # the campaign config's own checks
+    except ConfigError as exc:  # the campaign config's own checks
         fail(exc)
     if cfg.videos:  # before hours of work, not after
         from assemblylearn.sim.video import check_rendering
@@ -306,7 +306,7 @@ def reproduce(
     try:
         with Progress(console=err_console, transient=as_json) as bar:
             task = bar.add_task("subjects", total=cfg.subjects)
-            res = run_campaign(cfg, out, workers=workers, executor=executor,
+            res = run_campaign(cfg, out, workers=workers, executor=str(executor),
                                ray_address=ray_address, progress=lambda r: bar.advance(task),
                                rerun_changed=rerun_changed)
     except CampaignInterrupted as stop:
@@ -323,11 +323,11 @@ def reproduce(
 def execute(
     run: Annotated[Path, typer.Argument(help="The run directory (made by demos synth).")],
     subject: Annotated[str, typer.Option(help="Subject ID, e.g. 00.")],
-    skill: Annotated[str, typer.Option(help="nominal or optimized.")] = "nominal",
+    skill: Annotated[SkillName, typer.Option(help="Which skill of the subject.")] = SkillName.nominal,
     reps: Annotated[int, typer.Option(min=1, help="Repetitions.")] = 10,
-    backend: Annotated[str, typer.Option(
+    backend: Annotated[BackendName, typer.Option(
         help="sim (the simulated cell) or franka (a real arm at --robot-ip, with its "
-             "operator re-placing the parts and judging each repetition).")] = "sim",
+             "operator re-placing the parts and judging each repetition).")] = BackendName.sim,
     robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
     = None,
     search: Annotated[bool | None, typer.Option(
@@ -355,8 +355,6 @@ def execute(
 
     if skill not in ("nominal", "optimized"):
         fail(AssemblyLearnError(f"--skill must be 'nominal' or 'optimized', got {skill!r}"))
-    if backend not in ("sim", "franka"):
-        fail(f"--backend must be 'sim' or 'franka', got {backend!r}")
     if backend == "franka" and not robot_ip:
         fail("--backend franka needs --robot-ip")
     if video is not None:

@@ -12,6 +12,7 @@ import typer
 from assemblylearn.cli.common import (
     VIDEO_SUFFIXES,
     JsonOpt,
+    LawName,
     ScenarioOpt,
     check_output,
     check_subject,
@@ -35,8 +36,8 @@ def sim_trial(
         help="Taught location minus true location, x and y [mm].")] = (0.0, 0.0),
     taught_offset_deg: Annotated[float, typer.Option(
         help="Taught psi minus true psi [deg].")] = 0.0,
-    law: Annotated[str | None, typer.Option(
-        help="Impedance law: shaped or franka (default: the scenario's [control] law).")] = None,
+    law: Annotated[LawName | None, typer.Option(
+        help="Impedance law (default: the scenario's [control] law).")] = None,
     video: Annotated[Path | None, typer.Option(help="Write an MP4 of the trial.")] = None,
     fps: Annotated[int, typer.Option(min=1, max=120, help="Video frame rate.")] = 30,
     as_json: JsonOpt = False,
@@ -46,8 +47,6 @@ def sim_trial(
     from assemblylearn.sim.scripted import run_scripted_trial
     from assemblylearn.sim.simulator import Simulator
 
-    if law is not None and law not in ("shaped", "franka"):
-        fail(AssemblyLearnError(f"--law must be 'shaped' or 'franka', got {law!r}"))
     if layout_seed < 0:
         fail(f"--layout-seed must be >= 0, got {layout_seed}")
     offsets = {"--taught-offset-mm": taught_offset_mm, "--taught-offset-deg": (taught_offset_deg,)}
@@ -60,7 +59,7 @@ def sim_trial(
         check_output(video, "--video", suffixes=VIDEO_SUFFIXES)
         check_rendering()
     sc = load_scenario(scenario)
-    law = law or sc.control.law
+    law_name = str(law or sc.control.law)
     layout = sc.sample_layout(layout_seed)
     with err_console.status("building the scene"):
         sim = Simulator(sc.sim_config(), layout)
@@ -68,7 +67,7 @@ def sim_trial(
         summary, records = run_scripted_trial(
             sim, sc.trial, taught_dx_m=taught_offset_mm[0] / 1000,
             taught_dy_m=taught_offset_mm[1] / 1000,
-            taught_dpsi_rad=math.radians(taught_offset_deg), law=law)
+            taught_dpsi_rad=math.radians(taught_offset_deg), law=law_name)
     if video is not None:
         from assemblylearn.sim.video import render_records
 
@@ -78,7 +77,7 @@ def sim_trial(
     summary["layout"] = {"x_m": layout.x_m, "y_m": layout.y_m,
                          "psi_deg": math.degrees(layout.psi_rad),
                          "tooth_phase_deg": math.degrees(layout.tooth_phase_rad)}
-    summary["law"] = law
+    summary["law"] = law_name
     emit(summary, as_json, "sim trial")
 
 
