@@ -28,6 +28,7 @@ from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.scenario.search import SearchConfig, SearchParameters
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
+from assemblylearn.skill.account import SearchAccount
 from assemblylearn.skill.nominal import nominal_from_plans
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
@@ -71,11 +72,11 @@ def main() -> int:
             sim.reset()
             rec = run_skill(skill, sim, default_stiffness=sc.control.stiffness(),
                             subtasks=["approach", "insert"])[-1]
-            info = rec.summary.get("search") or {}
+            acct = SearchAccount.of(rec)
             rows.append(Search(press_n=press, speed_m_s=speed, dpsi_deg=dpsi, dx_mm=dx,
-                               dy_mm=dy, engaged=bool(rec.succeeded and info.get("engaged")),
-                               falls=int(info.get("falls", 0)),
-                               search_time_s=float(info.get("search_time_s", 0.0)),
+                               dy_mm=dy, engaged=bool(rec.succeeded and acct and acct.engaged),
+                               falls=0 if acct is None else acct.falls,
+                               search_time_s=0.0 if acct is None else acct.search_time_s,
                                reason=rec.reason))
             bar.advance(task)
     failed = sum(not r.engaged for r in rows)

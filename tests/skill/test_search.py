@@ -50,8 +50,14 @@ def _insert(sc: Scenario, sim: Simulator, nominal: NominalSkill, *, dx_mm: float
 
 
 def _search(rec: TrialRecord) -> dict:
+    """The search's account in its stored JSON form, checked against the typed one."""
+    from assemblylearn.skill.account import SearchAccount
+
     info = rec.summary["search"]
     assert isinstance(info, dict)
+    acct = SearchAccount.of(rec)
+    assert acct is not None and acct.to_json() == info
+    assert SearchAccount.from_json(acct.to_json()) == acct
     return info
 
 
@@ -68,7 +74,7 @@ def test_stop_condition_ends_a_guarded_descent_on_contact(paper, cell) -> None:
     rec = sim.run_subtask(SubtaskPlan(subtask="insert", goal="reach", setpoint=down,
                                       stiffness=paper.control.stiffness(),
                                       stop=StopCondition(press_n=3.0)))
-    assert rec.succeeded and "stopped_s" in rec.summary
+    assert rec.succeeded and rec.stop is not None and rec.stop.t_s == rec.summary["stopped_s"]
     assert rec.sim_time_s < 2.0
     assert abs(rec.x_pos[-1, 2] - top) < 0.5e-3
     assert -rec.f_hat[-1, 2] >= 3.0

@@ -13,6 +13,7 @@ from assemblylearn.evaluation.results import ExecutionResult, Repetition
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.cell import Cell
 from assemblylearn.seam.record import TrialRecord, save_trial_record
+from assemblylearn.skill.account import SearchAccount
 from assemblylearn.skill.skill import Skill, run_skill
 
 
@@ -27,13 +28,12 @@ def failure_kind(reason: str) -> str:
 def search_account(records: list[TrialRecord]) -> dict[str, Any] | None:
     """What the insertion's search did (``Repetition.search``), or None if it did not search."""
     rec = next((r for r in records if r.subtask == "insert"), None)
-    info = None if rec is None else rec.summary.get("search")
-    if not isinstance(info, dict):
+    acct = None if rec is None else SearchAccount.of(rec)
+    if acct is None:
         return None
-    paths = [p.get("xy", [])[::2] for p in info.get("paths_xy_m", [])]
-    return {"time_s": float(info.get("search_time_s", 0.0)), "contact": info.get("contact", ""),
-            "falls": int(info.get("falls", 0)), "engaged": info.get("engaged"),
-            "paths_xy_m": paths}
+    paths = [p.get("xy", [])[::2] for p in acct.paths_xy_m]
+    return {"time_s": float(acct.search_time_s), "contact": acct.contact,
+            "falls": int(acct.falls), "engaged": acct.engaged, "paths_xy_m": paths}
 
 
 def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, reps: int,

@@ -55,7 +55,7 @@ from assemblylearn.seam.backend import (
     joint_move_gains,
 )
 from assemblylearn.seam.plan import SubtaskPlan
-from assemblylearn.seam.record import FailureKind, TrialRecord
+from assemblylearn.seam.record import STOPPED_KEY, FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import (
     SetpointTrajectory,
     min_jerk,
@@ -412,7 +412,7 @@ class FrankaBackend:
             # on an arm it is the controller's own computation (the robot's state is finite)
             reason = f"instability: non-finite joint state or torque at t={t_end:.3f} s"
             kind = FailureKind.INSTABILITY
-        extra = {"stopped_s": t_end} if code == STOP else {}
+        extra = {STOPPED_KEY: t_end} if code == STOP else {}
         # setpoint samples at the recorded times
         idx = np.minimum(np.round(log_t[:m] / sp.dt_s).astype(int), n - 1)
         x_pos, x_quat = log_x[:m, :3], log_x[:m, 3:]

@@ -4,7 +4,7 @@ A cost reads only what a sensorless robot knows about its own trial: the measure
 (``x_pos``, ``x_quat``), its setpoint (``xd_pos``, ``xd_quat``), the force estimate
 ``f_hat = K (x_d − x)`` (the force the robot applies), time, the robot's own failure
 signals, and for an insertion that searched by touch the search's account of what it did
-(``summary["search"]``: its phases and time, decided from those same measurements). It
+(``skill.account.SearchAccount``: its phases and time, decided from those same measurements). It
 never reads the simulator's ground truth (``truth``), the backend's ``summary``, nor
 ``status``.
 
@@ -53,7 +53,6 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -62,6 +61,7 @@ from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.config import InsertionCostConfig, PushCostConfig
 from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.rotations import rotvec_error
+from assemblylearn.skill.account import SearchAccount
 
 FloatArray = NDArray[np.float64]
 
@@ -161,15 +161,10 @@ def _max_finite(values: FloatArray) -> float:
 SEARCH_PRESSING = ("spiral", "sweep")  # the search's phases that press on a surface
 
 
-def _search_info(record: TrialRecord) -> dict[str, Any]:
-    """The search's account of an insertion that searched (``summary["search"]``), else {}."""
-    info = record.summary.get("search") if isinstance(record.summary, dict) else None
-    return info if isinstance(info, dict) else {}
-
-
 def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
     """The search's phases (name, t0_s, t1_s) of an insertion that searched, else []."""
-    return list(_search_info(record).get("phases", []))
+    acct = SearchAccount.of(record)
+    return [] if acct is None else list(acct.phases)
 
 
 SEARCH_TERM_BOUND = 1.5
@@ -186,12 +181,12 @@ def bounded(x: float) -> float:
 
 def found_distance_m(record: TrialRecord) -> float:
     """How far from the insertion's final setpoint the search found the gear on the shaft
-    (``summary["search"]``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by
-    the robot) [m]; 0 when it did not find it (the failure's penalty speaks then)."""
-    info = _search_info(record)
-    if "found_xy_m" not in info or "planned_xy_m" not in info:
+    (``SearchAccount``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by the
+    robot) [m]; 0 when it did not find it (the failure's penalty speaks then)."""
+    acct = SearchAccount.of(record)
+    if acct is None or acct.found_xy_m is None or acct.planned_xy_m is None:
         return 0.0
-    d = np.subtract(info["found_xy_m"], info["planned_xy_m"], dtype=float)
+    d = np.subtract(acct.found_xy_m, acct.planned_xy_m, dtype=float)
     return float(np.hypot(d[0], d[1]))
 
 

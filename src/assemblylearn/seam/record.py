@@ -70,6 +70,26 @@ class SimTruth:
     final: dict[str, Any] = field(default_factory=dict)
 
 
+STOPPED_KEY = "stopped_s"  # a record's summary: when the plan's stop condition held [s]
+
+
+@dataclass(frozen=True, kw_only=True)
+class StopEvent:
+    """The plan's stop condition (``SubtaskPlan.stop``) ended the subtask at ``t_s`` [s],
+    from the subtask's start: a guarded move that met what it was looking for."""
+
+    t_s: float
+
+
+@dataclass(frozen=True, kw_only=True)
+class FailureEvent:
+    """A failed subtask: who saw it fail and how (``kind``), when [s], and why in words."""
+
+    kind: FailureKind | None
+    t_s: float | None
+    reason: str
+
+
 @dataclass(kw_only=True)
 class TrialRecord:
     """One executed subtask, sampled at the control rate (n samples).
@@ -112,6 +132,19 @@ class TrialRecord:
     @property
     def succeeded(self) -> bool:
         return self.status == "success"
+
+    @property
+    def stop(self) -> StopEvent | None:
+        """The stop condition's event, or None if the plan ran to its end."""
+        t = self.summary.get(STOPPED_KEY) if isinstance(self.summary, dict) else None
+        return None if t is None else StopEvent(t_s=float(t))
+
+    @property
+    def failure(self) -> FailureEvent | None:
+        """The failure's event, or None on success."""
+        if self.succeeded:
+            return None
+        return FailureEvent(kind=self.failure_kind, t_s=self.failure_time_s, reason=self.reason)
 
     @property
     def sim_time_s(self) -> float:

@@ -32,7 +32,7 @@ from assemblylearn.scenario.sim import SimConfig
 from assemblylearn.seam import rotations
 from assemblylearn.seam.backend import RobotState
 from assemblylearn.seam.plan import SubtaskPlan
-from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
+from assemblylearn.seam.record import STOPPED_KEY, FailureKind, SimTruth, TrialRecord
 from assemblylearn.seam.trajectory import SetpointTrajectory, hold, min_jerk
 from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.hand import HandPlan
@@ -353,7 +353,7 @@ class Simulator:
         rec = self._make_record(plan, n_done, failure, log_qpos, log_dq, log_tau,
                                 log_x[:, :3], log_x[:, 3:], stiff, time.perf_counter() - wall0)
         if stopped is not None and failure is None:
-            rec.summary["stopped_s"] = stopped * self.dt_s
+            rec.summary[STOPPED_KEY] = stopped * self.dt_s
         return rec
 
     def run_guided(self, plan: HandPlan) -> TrialRecord:

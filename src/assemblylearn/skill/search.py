@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 from assemblylearn.scenario.search import SearchConfig, SearchParameters
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.plan import StopCondition, SubtaskPlan
-from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
+from assemblylearn.seam.record import STOPPED_KEY, FailureKind, SimTruth, TrialRecord
 from assemblylearn.seam.trajectory import (
     SetpointTrajectory,
     hold,
@@ -51,6 +51,7 @@ from assemblylearn.seam.trajectory import (
     move_duration_s,
     with_psi_wiggle,
 )
+from assemblylearn.skill.account import SUMMARY_KEY, SearchAccount
 
 FloatArray = NDArray[np.float64]
 
@@ -73,7 +74,7 @@ class _Segments:
         self.starts.append(self.t_end)
         self.phases.append({"phase": name, "t0_s": round(self.t_end, 4),
                             "t1_s": round(self.t_end + span, 4),
-                            "stopped": "stopped_s" in rec.summary})
+                            "stopped": rec.stop is not None})
         self.t_end += span + self.dt_s if rec.t.size else 0.0
         return rec
 
@@ -137,8 +138,8 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
     soft = plan.stiffness.copy()
     soft[2] = p.press_n / cfg.press_depth_m
     pressing = replace(plan, stiffness=soft)
-    info: dict[str, Any] = {"expected_top_z_m": z_top, "search_time_s": 0.0, "paths_xy_m": [],
-                            "falls": 0, "planned_xy_m": [float(v) for v in plan.setpoint.pos[-1, :2]]}
+    acct = SearchAccount(expected_top_z_m=z_top,
+                         planned_xy_m=[float(v) for v in plan.setpoint.pos[-1, :2]])
 
     def finish(status: str = "success", kind: FailureKind | None = None,
                reason: str = "") -> TrialRecord:
@@ -147,32 +148,32 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
             seg.run(backend, "hold", _plan(plan, hold(
                 pos=seg.last.xd_pos[-1], quat=seg.last.xd_quat[-1], duration_s=0.05, dt_s=dt),
                 goal=plan.goal))
-        return _joined(plan, seg, info, status=status, kind=kind, reason=reason)
+        return _joined(plan, seg, acct, status=status, kind=kind, reason=reason)
 
     contact = cfg.contact_stop
     descent = seg.run(backend, "descent", _plan(plan, plan.setpoint, stop=contact))
     if not descent.succeeded:
         return finish()
-    if "stopped_s" in descent.summary:
+    if descent.stop is not None:
         z_stop = float(_pose(backend)[0][2])
-        info["stop_height_m"] = z_stop - z_top
+        acct.stop_height_m = z_stop - z_top
         if z_stop > z_top + cfg.top_band_m:
-            info["contact"] = "above"
+            acct.contact = "above"
             return finish("failed", FailureKind.SEARCH,
                           f"search: the descent stopped {1000 * (z_stop - z_top):.1f} mm above "
                           "the shaft's expected top: something else is under the gear")
-        info["contact"] = "shaft top"
+        acct.contact = "shaft top"
         t0 = seg.t_end
-        verdict = _search_on_top(plan, pressing, backend, seg, info, cfg, p, z_stop)
-        info["search_time_s"] = seg.t_end - t0
+        verdict = _search_on_top(plan, pressing, backend, seg, acct, cfg, p, z_stop)
+        acct.search_time_s = seg.t_end - t0
         if verdict is not None:
             return finish(*verdict)
     else:
-        info["contact"] = "none"
-        engaged = _probe(plan, backend, seg, info, cfg, p)
+        acct.contact = "none"
+        engaged = _probe(plan, backend, seg, acct, cfg, p)
         if engaged is None or engaged:
             return finish()
-    if not seg.last.succeeded or info.get("engaged"):
+    if not seg.last.succeeded or acct.engaged:
         return finish()
     # beside the shaft: go on down to say where the gear stops
     pos, _ = _pose(backend)
@@ -181,22 +182,22 @@ def run_search_insertion(plan: SubtaskPlan, backend: Backend, *, cfg: SearchConf
         start, q0, np.array([pos[0], pos[1], z_top - cfg.lower_depth_m]), q0,
         cfg.descent_speed_m_s, dt), stop=contact))
     where = "no contact"
-    if below.succeeded and "stopped_s" in below.summary:
+    if below.succeeded and below.stop is not None:
         z = float(below.x_pos[-1, 2])
-        info["lower_surface_m"] = z - z_top
+        acct.lower_surface_m = z - z_top
         where = f"a lower surface {1000 * (z_top - z):.1f} mm below the shaft's expected top"
-        info["contact"] = "lower surface" if info["contact"] == "none" else info["contact"]
+        acct.contact = "lower surface" if acct.contact == "none" else acct.contact
     elif below.succeeded:
         where = (f"nothing within {1000 * cfg.lower_depth_m:.0f} mm below the shaft's "
                  "expected top")
-    moved = max(info.get("probe_moved_m", [0.0]))
+    moved = max(acct.probe_moved_m or [0.0])
     return finish("failed", FailureKind.NOT_ENGAGED,
                   f"not engaged: the probe moved {1000 * moved:.1f} mm (more than "
                   f"{1000 * cfg.probe_free_m:.1f} mm) and the gear, lowered beside, met {where}")
 
 
 def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, seg: _Segments,
-                   info: dict[str, Any], cfg: SearchConfig, p: SearchParameters,
+                   acct: SearchAccount, cfg: SearchConfig, p: SearchParameters,
                    z_stop: float) -> tuple[str, FailureKind, str] | None:
     """Spiral → ψ sweep in the mouth → finish → probe, re-centring after a fall off the
     shaft's top. Returns a failure verdict, or None (engaged, or a segment's own failure,
@@ -229,7 +230,7 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
                 dt_s=dt)), stop=StopCondition(below_z_m=z_ref - cfg.drop_m)))
         if not rec.succeeded:
             return None
-        return "stopped_s" in rec.summary
+        return rec.stop is not None
 
     recentres = 0
     while True:
@@ -240,7 +241,7 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
         path = spiral(centre=centre, z_m=z_ref - cfg.press_depth_m, quat=sp_quat, p=p,
                       cfg=cfg, dt_s=dt)
         k0 = 0
-        info["paths_xy_m"].append({"centre": [float(centre[0]), float(centre[1])], "xy": []})
+        acct.paths_xy_m.append({"centre": [float(centre[0]), float(centre[1])], "xy": []})
         while not dropped:  # the spiral, resumed after a sweep that found the mouth empty
             rest = SetpointTrajectory(dt_s=dt, pos=path.pos[k0:], quat=path.quat[k0:],
                                       vel=path.vel[k0:], acc=path.acc[k0:]) \
@@ -253,11 +254,11 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
             away_s = 2 * cfg.capture_radius_m / p.speed_m_s
             rec = seg.run(backend, "spiral", _plan(pressing, lead.then(rest), stop=StopCondition(
                 below_z_m=z_ref - cfg.mouth_m, after_s=0.2 + away_s)))
-            info["paths_xy_m"][-1]["xy"] += _thin(rec.x_pos[:, :2])
+            acct.paths_xy_m[-1]["xy"] += _thin(rec.x_pos[:, :2])
             if not rec.succeeded:
                 return None
-            if "stopped_s" not in rec.summary:
-                info["contact"] = "shaft top, not found"
+            if rec.stop is None:
+                acct.contact = "shaft top, not found"
                 return ("failed", FailureKind.SEARCH,
                         f"search: no hole within {1000 * p.radius_m:.0f} mm of where the "
                         f"descent stopped ({seg.t_end:.1f} s into the insertion)")
@@ -275,13 +276,13 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
             cfg.descent_speed_m_s, dt)))
         if not down.succeeded:
             return None
-        engaged = _probe(plan, backend, seg, info, cfg, p)
+        engaged = _probe(plan, backend, seg, acct, cfg, p)
         if engaged is None or engaged:
             return None
         # it fell off the top's edge: the shaft lies fall_radius − r from the centre, on
         # the side opposite to where it fell
-        info["falls"] = info["falls"] + 1
-        info.setdefault("fell_at_xy_m", []).append([float(fell_at[0]), float(fell_at[1])])
+        acct.falls += 1
+        acct.fell_at_xy_m.append([float(fell_at[0]), float(fell_at[1])])
         if recentres >= cfg.recentres:
             return None
         recentres += 1
@@ -304,13 +305,13 @@ def _search_on_top(plan: SubtaskPlan, pressing: SubtaskPlan, backend: Backend, s
             stop=cfg.contact_stop))
         if not again.succeeded:
             return None
-        if "stopped_s" not in again.summary:  # straight onto the shaft
-            _probe(plan, backend, seg, info, cfg, p)
+        if again.stop is None:  # straight onto the shaft
+            _probe(plan, backend, seg, acct, cfg, p)
             return None
         z_ref = max(z_ref, float(_pose(backend)[0][2]))
 
 
-def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, Any],
+def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, acct: SearchAccount,
            cfg: SearchConfig, p: SearchParameters) -> bool | None:
     """±probe_m in x and y from where the gear is. True: blocked every way (engaged);
     False: free; None: a probe move failed."""
@@ -334,21 +335,21 @@ def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, info: dict[str, 
         d = (rec.x_pos[:, :2] - centre[:2]) @ np.array([ux, uy], dtype=float)
         moved.append(float(np.max(d)) if d.size else 0.0)
         if not rec.succeeded:
-            info["probe_moved_m"] = moved
+            acct.probe_moved_m = moved
             return None
-    info["probe_moved_m"] = moved
-    info["probe_end_s"] = seg.t_end
-    info["engaged"] = max(moved) <= cfg.probe_free_m
-    if info["engaged"]:  # on the shaft: its axis is where the gear is, within the clearance
-        info["found_xy_m"] = [float(centre[0]), float(centre[1])]
-    return bool(info["engaged"])
+    acct.probe_moved_m = moved
+    acct.probe_end_s = seg.t_end
+    acct.engaged = max(moved) <= cfg.probe_free_m
+    if acct.engaged:  # on the shaft: its axis is where the gear is, within the clearance
+        acct.found_xy_m = [float(centre[0]), float(centre[1])]
+    return bool(acct.engaged)
 
 
 def _thin(xy: FloatArray, step: int = 20) -> list[list[float]]:
     return [[round(float(a), 5), round(float(b), 5)] for a, b in xy[::step]]
 
 
-def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: str,
+def _joined(plan: SubtaskPlan, seg: _Segments, acct: SearchAccount, *, status: str,
             kind: FailureKind | None, reason: str) -> TrialRecord:
     """One record of the segments; a failed segment's failure, else the search's verdict,
     else the last segment's (the backend's goal check)."""
@@ -367,18 +368,18 @@ def _joined(plan: SubtaskPlan, seg: _Segments, info: dict[str, Any], *, status: 
             r.failure_time_s - float(r.t[0]) + offsets[bad]
     elif status != "success":
         # the search's verdict: a free probe at the probe's end, else where it gave up
-        failure_time = float(info.get("probe_end_s", t[-1])) if kind is FailureKind.NOT_ENGAGED \
-            else float(t[-1])
+        probe_end = t[-1] if acct.probe_end_s is None else acct.probe_end_s
+        failure_time = float(probe_end if kind is FailureKind.NOT_ENGAGED else t[-1])
     truth = None
     if all(r.truth is not None for r in recs):
         tr = [r.truth for r in recs]
         truth = SimTruth(**{n: np.concatenate([getattr(x, n) for x in tr]) for n in
                             ("q_scene", "engagement_m", "axis_error_m", "phase_error_rad")},
                          final=dict(last.truth.final) if last.truth else {})
-    info["phases"] = seg.phases
+    acct.phases = seg.phases
     summary = dict(last.summary)
-    summary.pop("stopped_s", None)
-    summary["search"] = info
+    summary.pop(STOPPED_KEY, None)
+    summary[SUMMARY_KEY] = acct.to_json()
     return TrialRecord(subtask=plan.subtask, t=t, **cat, status=status, reason=reason,
                        failure_time_s=failure_time, failure_kind=kind, summary=summary,
                        wall_time_s=sum(r.wall_time_s for r in recs), truth=truth)
