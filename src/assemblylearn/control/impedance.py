@@ -20,6 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dposv as _dposv
 
+from assemblylearn.scenario.control import ImpedanceConfig
+
 FloatArray = NDArray[np.float64]
 
 
@@ -82,6 +84,25 @@ def gain_matrix(stiffness: FloatArray, damping: FloatArray,
         k = np.linalg.solve(m, k)
         dmp = np.linalg.solve(m, dmp)
     return np.hstack([k, dmp])
+
+
+def impedance_setup(control: ImpedanceConfig, *, stiffness: FloatArray,
+                    damping: FloatArray | None, law: str, jac: FloatArray, jac_binv: FloatArray
+                    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A subtask's impedance, set up once at its start, the same on the simulator and the
+    arm: (M, D, gains). M is the arm's Cartesian inertia Λ(q₀) (``desired_inertia =
+    "arm"``; where Λ is not positive definite, at a singular pose, the configured diagonal)
+    or the configured diagonal; D follows the damping rule unless ``damping`` (6,) is given;
+    the gains are ``gain_matrix``'s for ``law`` (``shaped``: M⁻¹K, M⁻¹D; ``franka``: K, D)."""
+    mass = np.diag(control.mass())
+    if control.desired_inertia == "arm":
+        lam = cartesian_inertia(jac, jac_binv)
+        if np.all(np.isfinite(lam)) and np.all(np.linalg.eigvalsh(lam) > 0):
+            mass = lam
+    damp = (damping_matrix(mass, stiffness, control.damping_ratio) if damping is None
+            else np.diag(damping))
+    gains = gain_matrix(stiffness, damp, mass) if law == "shaped" else gain_matrix(stiffness, damp)
+    return mass, damp, gains
 
 
 def shaped_law(jac: FloatArray, jac_binv: FloatArray, bias: FloatArray, djdq: FloatArray,

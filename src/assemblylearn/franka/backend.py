@@ -38,10 +38,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.control.impedance import (
-    cartesian_inertia,
-    damping_matrix,
     force_estimate,
-    gain_matrix,
+    impedance_setup,
 )
 from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
@@ -327,12 +325,9 @@ class FrankaBackend:
         state = self._read()
         jac0 = self._jacobian(state)
         jbinv0 = self._jbinv(state, jac0)
-        mass = (cartesian_inertia(jac0, jbinv0) if self.control.desired_inertia == "arm"
-                else self.control.mass())
-        damp = (damping_matrix(mass, stiff, self.control.damping_ratio) if plan.damping is None
-                else np.diag(plan.damping))
-        gains = np.ascontiguousarray(gain_matrix(stiff, damp, mass) if shaped
-                                     else gain_matrix(stiff, damp))
+        _, _, gains = impedance_setup(self.control, stiffness=stiff, damping=plan.damping,
+                                      law=law, jac=jac0, jac_binv=jbinv0)
+        gains = np.ascontiguousarray(gains)
         kn = float(self.cfg.posture_stiffness_nm_per_rad)
         dn = float(self.cfg.posture_damping_nms_per_rad)
         stop_at = plan.stop_array()

@@ -19,10 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.control.impedance import (
-    cartesian_inertia,
-    damping_matrix,
     force_estimate,
-    gain_matrix,
+    impedance_setup,
 )
 from assemblylearn.errors import LayoutError, MotionError
 from assemblylearn.robot.ik import solve_tcp_ik
@@ -265,16 +263,6 @@ class Simulator:
         mujoco.mj_solveM(mc, dc, jbinv, jac)
         return jac, jbinv
 
-    def desired_inertia(self) -> FloatArray:
-        """M for a subtask starting now: Λ(q₀) (``arm``) or the configured diagonal, (6, 6)."""
-        ctl = self.cfg.control
-        if ctl.desired_inertia == "arm":
-            lam = cartesian_inertia(*self.model_jacobians())
-            if np.all(np.isfinite(lam)) and np.all(np.linalg.eigvalsh(lam) > 0):
-                return lam
-            # at a singular pose Λ is not defined: fall back to the configured diagonal
-        return np.diag(ctl.mass())
-
     # ----------------------------------------------------------------- the loop
     def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
         """Execute ``plan`` from the current state; a failure is a record, never an exception."""
@@ -292,14 +280,12 @@ class Simulator:
         n = sp.n_samples
         law = plan.law or cfg.control.law
         stiff = plan.stiffness
-        mass = self.desired_inertia()
-        damp = damping_matrix(mass, stiff, cfg.control.damping_ratio) \
-            if plan.damping is None else np.diag(plan.damping)
+        jac, jbinv = self.model_jacobians()
+        _, _, gains = impedance_setup(cfg.control, stiffness=stiff, damping=plan.damping,
+                                      law=law, jac=jac, jac_binv=jbinv)
         kn = cfg.control.posture_stiffness_nm_per_rad
         dn = cfg.control.posture_damping_nms_per_rad
         q_post = Q_READY_RAD.copy()
-
-        gains = gain_matrix(stiff, damp, mass) if law == "shaped" else gain_matrix(stiff, damp)
 
         # logs, preallocated
         log_qpos = np.zeros((n, m.nq))
