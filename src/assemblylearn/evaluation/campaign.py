@@ -29,6 +29,7 @@ from assemblylearn.evaluation.optimize_skill import (
     sim_trial_cell,
     stage_figure,
 )
+from assemblylearn.evaluation.report import write_report
 from assemblylearn.evaluation.results import (
     CampaignSummary,
     ExecutionResult,
@@ -41,11 +42,6 @@ from assemblylearn.scenario.loader import Scenario, load_scenario
 from assemblylearn.sim.cells import SimCell
 from assemblylearn.sim.teacher import TeacherConfig
 from assemblylearn.workers import die_with_parent
-
-PAPER_HMM_SUCCESS = 0.19
-PAPER_HMM_BO_SUCCESS = 0.93
-PAPER_UNCERTAINTY = ("gearbox displaced up to ±3 cm / ±3° after teaching (§V-D), a real Panda, "
-                     "15 subjects × 10 repetitions")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -344,8 +340,6 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     rerun_changed: a run directory made under other values of the scenario is set aside
         (``RunDir.set_aside``) and the campaign run again; without it, RecordError.
     """
-    from assemblylearn.evaluation.report import write_report
-
     sc = load_scenario(cfg.scenario)  # fail early on a bad scenario
     cfg = cfg.resolved(sc)
     rd = RunDir(Path(out))

@@ -11,6 +11,9 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.evaluation.results import (
+    PAPER_HMM_BO_SUCCESS,
+    PAPER_HMM_SUCCESS,
+    PAPER_UNCERTAINTY,
     CampaignSummary,
     CurveSummary,
     SubjectLine,
@@ -36,11 +39,6 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
 
 
 def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> CampaignSummary:
-    from assemblylearn.evaluation.campaign import (
-        PAPER_HMM_BO_SUCCESS,
-        PAPER_HMM_SUCCESS,
-        PAPER_UNCERTAINTY,
-    )
     from assemblylearn.scenario.loader import load_scenario
 
     n = sum(r.reps for r in results)

@@ -236,3 +236,10 @@ class CampaignSummary:
         curves = {k: _build(CurveSummary, v, source)
                   for k, v in data.get("success_vs_trials", {}).items()}
         return _build(cls, data, source, per_subject=lines, success_vs_trials=curves)
+
+
+# the paper's figures (a real Panda), shown beside every rate
+PAPER_HMM_SUCCESS = 0.19
+PAPER_HMM_BO_SUCCESS = 0.93
+PAPER_UNCERTAINTY = ("gearbox displaced up to ±3 cm / ±3° after teaching (§V-D), a real Panda, "
+                     "15 subjects × 10 repetitions")
