@@ -219,3 +219,44 @@ def test_every_backend_implements_the_whole_protocol() -> None:
             got = [(p.name, p.kind) for p in have[name].parameters.values()]
             assert got == [(p.name, p.kind) for p in sig.parameters.values()], \
                 f"{cls.__name__}.{name}{have[name]} is not the protocol's {name}{sig}"
+
+
+class Breaks(PointArm):
+    """The point arm whose insertions break as a simulation would on a cell's first draw,
+    after the first ``clean`` insertions (the approach and the nominal trial run clean)."""
+
+    def __init__(self, hole_xy: np.ndarray, top_z: float, clean: int) -> None:
+        super().__init__(hole_xy, top_z)
+        self.draw, self.inserts, self.clean = 0, 0, clean
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        rec = super().run_subtask(plan)
+        if plan.subtask == "insert":
+            self.inserts += 1
+            if self.inserts > self.clean and self.draw == 0:
+                rec = dataclasses.replace(rec, status="failed", failure_kind=FailureKind.SIMULATION,
+                                          reason="instability: physics diverged (warning)")
+        return rec
+
+
+class RedrawCell(PointCell):
+    def redraw(self, params: dict[str, float], draw: int) -> None:
+        self.arm.draw = draw  # type: ignore[attr-defined]
+
+    def restore(self, token: object) -> None:
+        super().restore(token)
+        self.arm.draw = 0  # type: ignore[attr-defined]
+
+
+def test_abandoned_insertions_are_run_again_and_the_push_starts_from_the_scored_one(
+        paper, tmp_path) -> None:
+    """Every insertion after the first breaks on the cell's first draw: each is abandoned,
+    run again after a redraw and scored; the push starts from stage 2's best run under the
+    draw it was scored under, so it is not skipped for a simulation's trouble."""
+    arm = Breaks(np.array([0.5, 0.0]), 0.13, clean=1)
+    cfg = OptimizationConfig(optimizer="random", seed=0).with_budgets(4, 3, 3)
+    res = optimize_subject(paper, _vertical_skill(), seed=0, subject=0, cfg=cfg,
+                           directory=tmp_path / "opt", cell=RedrawCell(arm))
+    assert res.stages["stage1"].abandoned == 3 and res.stages["stage2"].abandoned == 3
+    assert "push" not in res.skipped and res.stages["push"].values
+    assert all(s != "abandoned" for st in res.stages.values() for s in st.statuses)

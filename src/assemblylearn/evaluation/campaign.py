@@ -408,8 +408,11 @@ def _finished_on_disk(rd: RunDir, cfg: CampaignConfig, results: list[SubjectResu
         done = _json_load(path)
         if done is None or done.get("reps") != cfg.reps:
             continue
-        r = dataclasses.replace(SubjectResult.from_json(done, source=str(path)),
-                                recomputed=path.stat().st_mtime >= since)
+        try:
+            r = dataclasses.replace(SubjectResult.from_json(done, source=str(path)),
+                                    recomputed=path.stat().st_mtime >= since)
+        except (RecordError, OSError):  # not finished as far as this report can tell
+            continue
         if cfg.optimizers:
             curves: dict[str, SuccessCurve] = {}
             for name in cfg.optimizers:

@@ -42,9 +42,10 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
     """Run ``skill`` ``reps`` times, each with the parts re-placed (and the installed gear's
     tooth phase new), as docs/design.md's protocol says.
 
-    cell: where it runs (``evaluation.cell``): by default the simulated cell of the scenario's
-        subject (a fresh execution layout per repetition, the simulator's verdict: seated,
-        meshed, no safety stop); a ``FrankaCell`` runs on a real arm and asks its operator.
+    cell: where it runs (``seam.cell.Cell``: ``sim.cells``, ``franka.cells``): by default
+        the simulated cell of the scenario's subject (a fresh execution layout per
+        repetition, the simulator's verdict: seated, meshed, no safety stop); a
+        ``FrankaCell`` runs on a real arm and asks its operator.
     Each repetition's subtask records go to ``out_dir/rep-NN-SUBTASK.h5`` when given.
     """
     if cell is None:

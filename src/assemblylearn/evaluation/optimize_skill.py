@@ -6,7 +6,7 @@ pose, K_z, wiggle α, at stage 2's x, y, ψ) → the optimized skill, saved besi
 nominal one. The approach is executed,
 not optimized, as in the paper.
 
-The trials run on a ``TrialCell`` (``evaluation.cell``; by default the simulated cell at the
+The trials run on a ``TrialCell`` (``seam.cell``; by default the simulated cell at the
 subject's optimization layout) and never name a simulator. Every trial starts where its
 subtask starts: the cell returns there after each trial (the simulator restores the state it
 had; a real arm moves back to the joint configuration), except the installed gear, which a
@@ -164,11 +164,14 @@ class SubjectOptimization:
                         subtasks=["insert"])[-1]
         return outcome_from_record(rec, lambda r: insertion_cost(r, self.cfg.insertion_cost))
 
-    def push_start(self, insert_best: dict[str, float]) -> tuple[object, str]:
+    def push_start(self, insert_best: dict[str, float], draw: int = 0) -> tuple[object, str]:
         """The state after the best insertion, where every pushing trial starts, and ""
-        or the failure the robot saw in that insertion (its safety stop, or e_z over the
-        threshold: what its cost calls a failure; the simulator's verdict is not read)."""
+        or the failure that insertion's cost saw (a safety stop, e_z over the threshold; the
+        simulator's verdict is not read). ``draw``: the cell's draw the best insertion was
+        scored under (its attempts abandoned before it), so that it runs as it was scored."""
         self.cell.restore(self.insert_start)
+        if draw:
+            self.cell.redraw(insert_best, draw)
         skill = self.skill.with_parameters("insert", self.insert_parameters(insert_best))
         rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
@@ -340,7 +343,9 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    made_by=made_by,
                                    start={"search": searched} if searched else None, redraw=opt.redraw)
     best2 = {**searched, **_best(results["stage2"], "stage2")}
-    start, insert_failure = opt.push_start(best2)
+    r2 = results["stage2"]
+    draw2 = 0 if r2.best is None else len(r2.abandoned.get(r2.best.index, []))
+    start, insert_failure = opt.push_start(best2, draw2)
     if insert_failure:
         # the robot saw its best insertion fail: it would not go on to push (stores of an
         # earlier run's push are set aside, so that nothing reads them as this run's)

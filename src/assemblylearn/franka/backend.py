@@ -313,7 +313,7 @@ class FrankaBackend:
         """Run ``plan`` from the current state; a reflex is a failed record, never raised.
 
         Each tick copies libfranka's state and model lists into arrays allocated here and
-        hands them to the compiled tick (``franka_kernel.franka_tick``); garbage collection
+        hands them to the compiled tick (``franka.kernel.franka_tick``); garbage collection
         is paused for the motion.
         """
         pf = self._pf
@@ -447,7 +447,7 @@ def robot_check(ip: str, *, hold_s: float = 2.0, descent_m: float = 0.0,
     press it reads there (−f̂_z: tracking lag from the arm's unmodelled friction), is what a
     contact threshold must stand clear of: ``suggested_contact_force_n`` is twice it (at
     least the 3 N default), for ``[search] contact_force_n``.
-    backend: the arm already set up (payload, end effector: ``evaluation.cell.franka_backend``
+    backend: the arm already set up (payload, end effector: ``franka.cells.franka_backend``
         for a scenario's gear); None: connect to ``ip`` as configured.
     """
     if not 0.0 <= descent_m <= 0.1:

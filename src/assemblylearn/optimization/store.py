@@ -15,7 +15,9 @@ saved before the end line, so an end line always names a complete file. Every li
 ``chain``, the SHA-256 chain that finds a hand edit or damage at its line. A start line
 without an end line is a trial that was interrupted: resuming runs it again with the same
 parameters (its start line is then repeated, and ``attempts`` counts the starts). Nothing
-that has an end line is run again.
+that has an end line is run again. A trial the simulator's own trouble ended writes
+``{"event": "abandoned", "index": i, "reason": ...}`` instead of an end line: it stays to be
+run again, with a new draw of the cell (``optimization.loop``).
 
 Damage, and what is done about it:
 

@@ -24,7 +24,8 @@ class TrialOutcome:
     value: the cost J, to maximise (finite).
     terms: named cost terms, e.g. ``e_z_m`` [m], ``L``; finite numbers, stored as given.
     status: ``success`` or ``failed``, as the backend judged the trial (for the record and
-        the figures; the engines see only ``value``).
+        the figures; the engines see only ``value``), or ``abandoned``: the simulator's own
+        trouble ended it (the loop runs it again; never stored as a finished trial).
     reason: why it failed, "" on success.
     penalized: whether the cost counted the trial as failed (its penalty L > 0).
     record: the trial's TrialRecord, saved beside the store, or None (synthetic objectives).
@@ -67,7 +68,8 @@ class TrialEntry:
     index: 0-based trial number in its optimization.
     params: the absolute parameter values it ran with [the space's units].
     record_file: name of its TrialRecord file beside the journal, or None.
-    attempts: how many times it was started (> 1 after an interrupted run was resumed).
+    attempts: how many times it was started (> 1 after an interrupted run was resumed, or
+        after attempts that were abandoned).
     wall_time_s: wall-clock time of the finished attempt [s].
     """
 

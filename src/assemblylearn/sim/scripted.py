@@ -54,7 +54,9 @@ def scripted_plans(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: flo
 def run_scripted_trial(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: float = 0.0,
                        taught_dy_m: float = 0.0, taught_dpsi_rad: float = 0.0,
                        law: str | None = None) -> tuple[dict[str, Any], list[TrialRecord]]:
-    """Run approach → insertion → push; stop at the first failed subtask.
+    """Run approach → insertion → push; stop at the first failed subtask, the simulator's
+    verdicts included: the cell's smoke test, not a skill (``skill.run_skill`` goes on past
+    a verdict only the simulator sees).
 
     Returns the summary (status, reason, seated, meshed, engagement_m, axis_error_m,
     sim_time_s, wall_time_s, subtask) and the records of the subtasks that ran.

@@ -219,10 +219,17 @@ class Simulator:
             raise MotionError(f"the move to {np.round(pos, 4).tolist()} stopped: {rec.reason}")
 
     def move_to_joints(self, q_goal: FloatArray, duration_s: float = 4.0) -> None:
-        """A minimum-jerk joint motion under joint impedance, as the arm's (``fastloop.joint_move``)."""
+        """A minimum-jerk joint motion under joint impedance, as the arm's
+        (``fastloop.joint_move``); MotionError if the physics diverged on the way."""
+        warned = [w.number for w in self.data.warning]
         fastloop.joint_move(self.model, self.data, self.ctrl_model, self.ctrl_data,
                             np.asarray(q_goal, dtype=float), duration_s=duration_s,
                             tau_max=np.asarray(self._arm.tau_max_nm))
+        trouble = self._warnings_since(warned, 0)
+        if trouble is not None or not (np.all(np.isfinite(self.data.qpos))
+                                       and np.all(np.isfinite(self.data.qvel))):
+            raise MotionError("the joint move diverged"
+                              + ("" if trouble is None else f": {trouble[1]}"))
 
     # ----------------------------------------------------------------- queries
     def tcp_pose(self) -> tuple[FloatArray, FloatArray]:

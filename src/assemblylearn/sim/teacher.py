@@ -267,7 +267,7 @@ def demonstrate(sim: Simulator, subject: str, subtask: str, style: SubjectStyle,
     lay = sim.layout
     demo = Demonstration(
         subject=subject, subtask=subtask, t=rec.t, pos=rec.x_pos, quat=_unit(rec.x_quat),
-        rate_hz=1.0 / sim.dt_s, provenance="simulated-teacher",  # demos.synth.SYNTH_PROVENANCE
+        rate_hz=1.0 / sim.dt_s, provenance="simulated-teacher",  # evaluation.synth.SYNTH_PROVENANCE
         layout={"x_m": lay.x_m, "y_m": lay.y_m, "psi_rad": lay.psi_rad,
                 "tooth_phase_rad": lay.tooth_phase_rad},
         metadata={"redos": len(redo_reasons), "redo_reasons": redo_reasons, "seed": int(seed),

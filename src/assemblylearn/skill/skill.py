@@ -176,9 +176,10 @@ def run_skill(skill: Skill, backend: Backend, *, default_stiffness: FloatArray,
               subtasks: list[str] | None = None) -> list[TrialRecord]:
     """Execute the skill's subtasks in order from the robot's current state, as the arm
     would: stop at the first failure the robot itself sees (``stops_the_sequence``); a
-    simulator's verdict on the true state (an insertion it calls not engaged) is recorded
-    and the sequence goes on. Returns the records of the subtasks that ran. With a search
-    (``Skill.search``), the insertion is a search by touch (``skill.search``)."""
+    simulator's verdict on the true state (``FailureKind.GOAL``: an insertion it sees
+    blocked on the shaft's top or off the shaft) is recorded and the sequence goes on.
+    Returns the records of the subtasks that ran. With a search (``Skill.search``), the
+    insertion is a search by touch (``skill.search``)."""
     records = []
     for sub in subtasks or skill.subtasks():
         pos, quat = backend.tcp_pose()
