@@ -15,6 +15,8 @@ import pytest
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 from assemblylearn.evaluation.report import cost_audit, wilson_interval
 from assemblylearn.evaluation.results import SubjectResult
+from assemblylearn.seam.plan import SUBTASKS
+from assemblylearn.seam.record import FailureKind
 
 
 def test_wilson_interval_golden_values() -> None:
@@ -62,6 +64,13 @@ def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     audit = res["cost_audit"]
     assert set(audit) >= {"stage1", "stage2"}
     assert sum(audit["stage1"].values()) == sum(min(t, 16) for t in res["trials_per_subject"])
+    # failures counted by subtask and kind, the words of each beside it in the report
+    kinds = {k.value for k in FailureKind}
+    keys = {k for m in ("hmm", "hmm_bo") for k in res[f"{m}_failure_reasons"]}
+    for key in keys:
+        subtask, kind = key.split(": ", 1)
+        assert subtask in SUBTASKS and kind in kinds, key
+        assert res["failure_examples"][key] and f"- {key}: " in text
 
 
 @pytest.mark.slow

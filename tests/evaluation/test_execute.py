@@ -10,10 +10,12 @@ import numpy as np
 import pytest
 
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.execute import execute_skill, failure_kind
-from assemblylearn.evaluation.results import ExecutionResult
+from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.results import ExecutionResult, add_failure_examples
 from assemblylearn.evaluation.rundir import RunDir, run_of_demos_dir
 from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.seam.cell import Verdict
+from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.skill import Skill, SubtaskParameters
 from tests.skill.test_skill import _scripted_nominal
@@ -37,11 +39,34 @@ def test_execution_layouts_follow_the_protocol(paper) -> None:
     assert math.hypot(far.x_m - 0.5, far.y_m) > 0.003  # executed away from where it was taught
 
 
-def test_failure_kinds_mask_numbers() -> None:
-    assert failure_kind("push: safety stop: estimated force 41.0 N above 40 N at t=1.2 s") \
-        == "push: safety stop: estimated force # N above # N"
-    assert failure_kind("insert: blocked: gear rests on the shaft top, 5.4 mm off its axis") \
-        == "insert: blocked: gear rests on the shaft top"
+def test_a_failure_is_keyed_by_its_subtask_and_kind_with_its_words_beside() -> None:
+    rec = _stub_record("push", reason="safety stop: estimated force 41.0 N above 40 N",
+                       kind=FailureKind.SAFETY_STOP)
+    v = Verdict.failed(rec)
+    assert (v.success, v.key) == (False, "push: safety stop")
+    assert v.text == "push: safety stop: estimated force 41.0 N above 40 N"
+    told = Verdict.failed(_stub_record("push"), kind=FailureKind.GOAL,
+                          reason="the operator saw it not assembled")
+    assert told.key == "push: goal" and told.text.endswith("the operator saw it not assembled")
+    assert Verdict(success=True).key == Verdict(success=True).text == ""
+    # a few words per key, which differ before their numbers; the first ones kept
+    ex = add_failure_examples({}, {"insert: goal": [
+        "insert: blocked: gear rests on the shaft top, 5.4 mm off",
+        "insert: blocked: gear rests on the shaft top, 6.1 mm off",
+        "insert: off the shaft: 9.0 mm", "insert: stuck on the shaft: 3 mm", "insert: x 1"]})
+    assert ex["insert: goal"] == ["insert: blocked: gear rests on the shaft top, 5.4 mm off",
+                                  "insert: off the shaft: 9.0 mm",
+                                  "insert: stuck on the shaft: 3 mm"]
+
+
+def _stub_record(subtask: str, *, reason: str = "", kind: FailureKind | None = None
+                 ) -> TrialRecord:
+    z = np.zeros((1, 3))
+    return TrialRecord(subtask=subtask, t=np.zeros(1), x_pos=z, x_quat=np.ones((1, 4)),
+                       xd_pos=z, xd_quat=np.ones((1, 4)), f_hat=np.zeros((1, 6)),
+                       tau=np.zeros((1, 7)), q=np.zeros((1, 7)), dq=np.zeros((1, 7)),
+                       status="failed" if kind else "success", reason=reason,
+                       failure_kind=kind)
 
 
 def test_run_dir_info_guards_against_another_run(tmp_path: Path) -> None:
@@ -71,7 +96,11 @@ def test_execute_skill_counts_successes_and_saves_records(paper, tmp_path: Path)
         "push", SubtaskParameters(dx_m=0.008, stiffness=push_k))
     res = execute_skill(paper, bad, seed=0, subject=0, reps=2)
     assert res.successes == 0
-    assert res.failure_reasons == {"insert: blocked: gear rests on the shaft top": 2}
+    # counted by where and how it failed, the words beside
+    assert res.failure_reasons == {"insert: goal": 2}
+    assert [o.failure for o in res.repetitions] == ["insert: goal"] * 2
+    assert res.failure_examples["insert: goal"][0].startswith(
+        "insert: blocked: gear rests on the shaft top")
     # only the insertion off: the push moves from the shaft's top to its own setpoint,
     # over the shaft, and assembles, as a real arm would
     half = good.with_parameters("insert", SubtaskParameters(dx_m=0.008))

@@ -17,6 +17,7 @@ from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.seam import rotations
 from assemblylearn.seam.backend import Backend, RobotState
+from assemblylearn.seam.cell import Verdict
 from assemblylearn.seam.plan import DOF_NAMES, SubtaskPlan
 from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import min_jerk
@@ -113,12 +114,14 @@ class PointCell:
         self.prepare(start_pos, start_quat)
         return self.arm, {}
 
-    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> Verdict:
         inserts = [r for r in records if r.subtask == "insert"]
         end = inserts[0].x_pos[-1] if inserts else np.full(3, np.inf)
         ok = (len(records) == n_subtasks and all(r.succeeded for r in records)
               and np.hypot(*(end[:2] - self.arm.hole_xy)) <= CAPTURE_M and end[2] < self.arm.top_z)
-        return bool(ok), "" if ok else "not on the shaft"
+        return Verdict(success=True) if ok else Verdict.failed(records[-1],
+                                                                kind=FailureKind.GOAL,
+                                                                reason="not on the shaft")
 
 
 def _vertical_skill() -> NominalSkill:

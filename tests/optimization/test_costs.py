@@ -23,7 +23,7 @@ from assemblylearn.optimization import (
     robot_failure,
 )
 from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
-from assemblylearn.seam.record import SimTruth, TrialRecord
+from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
 from assemblylearn.seam.rotations import quat_from_rotvec, quat_multiply
 
 TOL = 1e-12
@@ -55,7 +55,8 @@ def record(*, dz: np.ndarray = DZ_OK, f_xyz: np.ndarray = F_HAT, status: str = "
         truth=SimTruth(q_scene=np.zeros((n, 2)), engagement_m=np.full(n, 0.5),
                        axis_error_m=np.full(n, 0.5), phase_error_rad=np.full(n, 3.0),
                        final={"seated": True, "meshed": True, "axis_error_m": 0.5}),
-        status=status, reason=reason, failure_time_s=failure_time_s)
+        status=status, reason=reason, failure_time_s=failure_time_s,
+        failure_kind=FailureKind.of_legacy(status, reason))
 
 
 # hand computation of the success case: e_xy = 2 mm, e_z = 3 mm, e_ψ = 0.03 rad, e_f = 12 N
@@ -158,12 +159,26 @@ def test_a_later_failure_costs_less_and_T_scales_the_penalty() -> None:
     assert penalty_part(2.0, cfg8) == pytest.approx(20.0 * math.exp(-0.25), abs=TOL)
 
 
-def test_robot_failure_reads_only_the_reason_prefix() -> None:
-    assert robot_failure(record(reason="safety stop: y")) == "safety stop"
-    assert robot_failure(record(reason="instability: physics diverged")) == "instability"
-    assert robot_failure(record(reason="timeout: 8 s")) == "timeout"
-    assert robot_failure(record(reason="blocked: on top", status="failed")) == ""
+def test_robot_failure_reads_the_kind_not_the_words() -> None:
+    fail = {"status": "failed", "failure_time_s": 1.0}
+    assert robot_failure(record(reason="safety stop: y", **fail)) == "safety stop"
+    assert robot_failure(record(reason="instability: physics diverged", **fail)) == "instability"
+    assert robot_failure(record(reason="timeout: 8 s", **fail)) == "timeout"
+    assert robot_failure(record(reason="blocked: on top", **fail)) == ""  # a verdict on truth
     assert robot_failure(record()) == ""
+    # the words alone decide nothing: a record whose kind says otherwise is read by its kind
+    worded = dataclasses.replace(record(reason="safety stop: y", **fail),
+                                 failure_kind=FailureKind.GOAL)
+    assert robot_failure(worded) == ""
+    assert robot_failure(dataclasses.replace(worded, failure_kind=None)) == ""
+
+
+def test_records_written_before_kinds_get_theirs_from_their_words() -> None:
+    legacy = FailureKind.of_legacy
+    assert legacy("failed", "safety stop: estimated force 41 N") is FailureKind.SAFETY_STOP
+    assert legacy("failed", "not engaged: the probe moved freely") is FailureKind.NOT_ENGAGED
+    assert legacy("failed", "blocked: gear rests on the shaft top") is FailureKind.GOAL
+    assert legacy("success", "") is None
 
 
 # ----------------------------------------------------------------------------- pushing

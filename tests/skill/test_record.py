@@ -110,6 +110,15 @@ def test_a_record_written_before_the_truth_was_separate_still_reads(tmp_path: Pa
     assert np.array_equal(back.truth.engagement_m, rec.truth.engagement_m)
 
 
+def test_a_failed_record_written_before_kinds_reads_its_kind_from_its_words(tmp_path: Path
+                                                                           ) -> None:
+    path = tmp_path / "r.h5"
+    save_trial_record(_record(failed=True), path)
+    with h5py.File(path, "a") as f:
+        f.attrs["failure_kind"] = ""
+    assert load_trial_record(path).failure_kind is FailureKind.SAFETY_STOP
+
+
 def test_an_unknown_failure_kind_is_a_clear_error(tmp_path: Path) -> None:
     path = tmp_path / "r.h5"
     save_trial_record(_record(failed=True), path)

@@ -35,6 +35,7 @@ from assemblylearn.evaluation.results import (
     ExecutionResult,
     SubjectResult,
     SuccessCurve,
+    add_failure_examples,
 )
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.evaluation.synth import subject_id, synthesize_subject
@@ -251,7 +252,15 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,
         hmm_search_successes=None if hmm_search is None else hmm_search.successes,
         hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
-        search_time_s=times)
+        search_time_s=times, failure_examples=_examples(hmm, hmm_search, bo))
+
+
+def _examples(*executions: ExecutionResult | None) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for e in executions:
+        if e is not None:
+            add_failure_examples(out, e.failure_examples)
+    return out
 
 
 def _execution(path: Path, reps: int, run: Callable[[], ExecutionResult]) -> ExecutionResult:

@@ -2,27 +2,18 @@
 
 from __future__ import annotations
 
-import re
 import time
 from collections import Counter
 from pathlib import Path
 from typing import Any
 
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.results import ExecutionResult, Repetition
+from assemblylearn.evaluation.results import ExecutionResult, Repetition, add_failure_examples
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.cell import Cell
 from assemblylearn.seam.record import TrialRecord, save_trial_record
 from assemblylearn.skill.account import SearchAccount
 from assemblylearn.skill.skill import Skill, run_skill
-
-
-def failure_kind(reason: str) -> str:
-    """The reason's first clause with its numbers masked, for counting failures by kind:
-    ``insert: blocked: gear rests on the shaft top``, ``push: safety stop: estimated force
-    # N above # N``."""
-    head = reason.split(",")[0].split(" at t=")[0].split(" (")[0]
-    return re.sub(r"[-+]?\d+(\.\d+)?", "#", head).strip()
 
 
 def search_account(records: list[TrialRecord]) -> dict[str, Any] | None:
@@ -61,16 +52,21 @@ def execute_skill(scenario: Scenario, skill: Skill, *, seed: int, subject: int, 
     for rep in range(first_rep, first_rep + reps):
         backend, layout = cell.start_repetition(rep, start.pos[0], start.quat[0])
         records = run_skill(skill, backend, default_stiffness=scenario.control.stiffness())
-        ok, reason = cell.judge(records, len(skill.subtasks()))
-        outcomes.append(Repetition(rep=rep, success=ok, reason=reason, layout=layout,
+        verdict = cell.judge(records, len(skill.subtasks()))
+        outcomes.append(Repetition(rep=rep, success=verdict.success, reason=verdict.text,
+                                   failure=verdict.key, layout=layout,
                                    search=search_account(records)))
         sim_time += sum(r.sim_time_s for r in records)
         if out_dir is not None:
             for r in records:
                 save_trial_record(r, Path(out_dir) / f"rep-{rep:02d}-{r.subtask}.h5")
-    failures = Counter(failure_kind(o.reason) for o in outcomes if not o.success)
+    failed = [o for o in outcomes if not o.success]
+    examples: dict[str, list[str]] = {}
+    for o in failed:
+        add_failure_examples(examples, {o.failure: [o.reason]})
     return ExecutionResult(successes=sum(o.success for o in outcomes), reps=reps,
-                           failure_reasons=dict(failures), repetitions=outcomes,
+                           failure_reasons=dict(Counter(o.failure for o in failed)),
+                           failure_examples=examples, repetitions=outcomes,
                            sim_time_s=sim_time, wall_time_s=time.perf_counter() - wall0)
 
 

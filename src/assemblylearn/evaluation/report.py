@@ -18,6 +18,7 @@ from assemblylearn.evaluation.results import (
     CurveSummary,
     SubjectLine,
     SubjectResult,
+    add_failure_examples,
 )
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.figures import pyplot, save_figure
@@ -75,7 +76,26 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         step_wall_s=_step_totals(results),
         recomputed_subjects=[r.subject for r in results if r.recomputed],
         success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results),
-        abandoned_trials=sum(sum(r.abandoned_trials.values()) for r in results))
+        abandoned_trials=sum(sum(r.abandoned_trials.values()) for r in results),
+        failure_examples=_examples(results))
+
+
+def _examples(results: list[SubjectResult]) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for r in results:
+        add_failure_examples(out, r.failure_examples)
+    return out
+
+
+def failure_lines(counts: dict[str, int], examples: dict[str, list[str]]) -> str:
+    """Failures by key, most frequent first, each with the words of a few beside it."""
+    if not counts:
+        return " none"
+    rows = []
+    for key, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])):
+        said = "; ".join(f"“{t}”" for t in examples.get(key, []))
+        rows.append(f"- {key}: {n}" + (f" (e.g. {said})" if said else ""))
+    return "\n" + "\n".join(rows)
 
 
 def search_times(results: list[SubjectResult]) -> dict[str, dict[str, float]]:
@@ -336,14 +356,17 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
             "Search time per execution: " + "; ".join(
                 f"{m}: median {v['median']:.1f} s, 90th percentile {v['p90']:.1f} s "
                 f"({v['executions']:.0f} executions)" for m, v in summary.search_time_s.items()),
-            "", "Failure reasons, HMM+search: "
-            + (json.dumps(summary.hmm_search_failure_reasons) or "none"), ""]),
+            "", "Failure reasons, HMM+search:"
+            + failure_lines(summary.hmm_search_failure_reasons, summary.failure_examples),
+            ""]),
         f"Trials per subject: {summary.trials_per_subject}; attempts abandoned (the "
         f"simulator's own trouble, run again with a new draw, never scored): "
         f"{summary.abandoned_trials}. Simulated time "
         f"{summary.sim_time_s:.0f} s, wall time {summary.wall_time_s:.0f} s.", "",
-        "Failure reasons, HMM: " + (json.dumps(summary.hmm_failure_reasons) or "none"), "",
-        "Failure reasons, HMM+BO: " + (json.dumps(summary.hmm_bo_failure_reasons) or "none"),
+        "Failure reasons, HMM:"
+        + failure_lines(summary.hmm_failure_reasons, summary.failure_examples), "",
+        "Failure reasons, HMM+BO:"
+        + failure_lines(summary.hmm_bo_failure_reasons, summary.failure_examples),
         "", f"Worst subject: {summary.worst_subject.subject}, HMM+BO "
         f"{summary.worst_subject.hmm_bo_successes}/{summary.reps} (HMM "
         f"{summary.worst_subject.hmm_successes}/{summary.reps}); optimized skill worse than the "

@@ -7,6 +7,8 @@ are the JSON keys, so a run directory written before these types existed still r
 from __future__ import annotations
 
 import dataclasses
+import re
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -30,9 +32,29 @@ def _build(cls: type[T], data: Any, source: str, **nested: Any) -> T:
         raise RecordError(f"{source}: not a {cls.__name__} ({exc})") from None
 
 
+EXAMPLES_PER_FAILURE = 3
+
+
+def add_failure_examples(into: dict[str, list[str]], examples: Mapping[str, Iterable[str]],
+                         *, limit: int = EXAMPLES_PER_FAILURE) -> dict[str, list[str]]:
+    """``into`` with ``examples`` added: per failure key (``SUBTASK: KIND``), up to ``limit``
+    texts that differ in their words before the first number, the first ones kept."""
+    def words(text: str) -> str:
+        return re.split(r"\d", text, maxsplit=1)[0]
+
+    for key, texts in examples.items():
+        kept = into.setdefault(key, [])
+        for text in texts:
+            if len(kept) < limit and words(text) not in {words(k) for k in kept}:
+                kept.append(text)
+    return into
+
+
 @dataclass(frozen=True, kw_only=True)
 class Repetition:
-    """One execution of a skill at its own layout; ``reason`` is "" on success.
+    """One execution of a skill at its own layout; ``reason`` is "" on success, and
+    ``failure`` the failure's key (``SUBTASK: KIND``, ``seam.cell.Verdict``), "" on success
+    and in results older than keyed failures.
 
     search: for an insertion that searched by touch, what the search did (``time_s``,
     ``contact``, ``falls``, ``engaged``, and each spiral's path in ``paths_xy_m``, thinned to
@@ -44,11 +66,16 @@ class Repetition:
     reason: str
     layout: dict[str, float]
     search: dict[str, Any] | None = None
+    failure: str = ""
 
 
 @dataclass(frozen=True, kw_only=True)
 class ExecutionResult:
-    """A skill executed ``reps`` times (``evaluation.execute.execute_skill``)."""
+    """A skill executed ``reps`` times (``evaluation.execute.execute_skill``).
+
+    failure_reasons: failures counted by key (``SUBTASK: KIND``: ``insert: goal``, ``push:
+        safety stop``); failure_examples: beside each key, the words of a few of them.
+    """
 
     successes: int
     reps: int
@@ -56,6 +83,7 @@ class ExecutionResult:
     repetitions: list[Repetition]
     sim_time_s: float
     wall_time_s: float
+    failure_examples: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def success_rate(self) -> float:
@@ -127,6 +155,8 @@ class SubjectResult:
     # per stage, optimization attempts the simulator's own trouble ended (run again, never
     # scored; absent in results older than abandoned trials)
     abandoned_trials: dict[str, int] = field(default_factory=dict)
+    # beside the failure keys of every method, the words of a few failures
+    failure_examples: dict[str, list[str]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -212,6 +242,8 @@ class CampaignSummary:
     # optimization attempts the simulator's own trouble ended, over all subjects (each run
     # again with a new draw, never scored)
     abandoned_trials: int = 0
+    # beside the failure keys of every method, the words of a few failures
+    failure_examples: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def worst_subject(self) -> SubjectLine:

@@ -11,7 +11,8 @@ from numpy.typing import NDArray
 from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConfig
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
-from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.cell import Verdict
+from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import move_duration_s
 
 FloatArray = NDArray[np.float64]
@@ -81,16 +82,17 @@ class FrankaCell:
         self.backend.move_to_pose(start_pos, start_quat, duration_s=self.move_s)
         return self.backend, {}
 
-    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> Verdict:
         last = records[-1]
         if len(records) < n_subtasks or not last.succeeded:
-            return False, f"{last.subtask}: {last.reason}"
+            return Verdict.failed(last)
         while True:
             answer = self.ask("is the gear on the shaft, seated and meshed? [y/n]").strip().lower()
             if answer in ("y", "yes"):
-                return True, ""
+                return Verdict(success=True)
             if answer in ("n", "no"):
-                return False, "the operator saw it not assembled"
+                return Verdict.failed(last, kind=FailureKind.GOAL,
+                                      reason="the operator saw it not assembled")
 
 
 def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",

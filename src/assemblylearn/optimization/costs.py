@@ -12,8 +12,8 @@ Failures (paper §V-C): the robot knows that a trial failed when
 
 * its controller stopped it: the record's ``failure_kind`` is one the robot sees
   (``safety stop``, ``instability``, ``timeout``: ``ROBOT_FAILURES``), at ``failure_time_s``;
-  a simulator's own trouble (``FailureKind.SIMULATION``) counts as a failure too, labelled
-  ``simulation`` (see ``robot_failure``);
+  a simulator's own trouble (``FailureKind.SIMULATION``) is labelled ``simulation`` (see
+  ``robot_failure``), and an optimization sets such a trial aside instead of scoring it;
 * or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8),
   at the first sample where it did.
 
@@ -51,7 +51,6 @@ J#3 = −(G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L), with
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,7 +67,6 @@ FloatArray = NDArray[np.float64]
 ROBOT_FAILURES = ("safety stop", "instability", "timeout")  # and the search's (FailureKind)
 EZ_FAILURE = "e_z over threshold"
 NOT_HOME_FAILURE = "not home"
-_ROBOT_FAILURE_RE = re.compile(r"^\s*(safety stop|instability|timeout)\b")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -98,23 +96,20 @@ SIMULATION_FAILURE = "simulation"
 
 def robot_failure(record: TrialRecord, *, probe_counts: bool = True) -> str:
     """The failure the cost counts: one the robot itself signalled (one of
-    ``ROBOT_FAILURES``), or ``SIMULATION_FAILURE`` for the simulator's own trouble; "" for
-    none, and for the simulator's verdicts on the true state, which the robot cannot see.
+    ``ROBOT_FAILURES``, or the search's), or ``SIMULATION_FAILURE`` for the simulator's own
+    trouble; "" for none, and for the simulator's verdicts on the true state, which the
+    robot cannot see. The record's ``failure_kind`` decides (older records get theirs when
+    they are read, ``FailureKind.of_legacy``).
 
-    A simulator event is scored as a failure, so that the optimizer moves away from what
-    made the simulation fail as it would from a reflex, and it is labelled apart from the
-    robot's failures (``CostResult.failure``). Records without a ``failure_kind`` (older
-    ones) are read by their reason's prefix.
+    A simulator event is labelled apart from the robot's failures (``CostResult.failure``);
+    an optimization sets such a trial aside (``optimization.trial.ABANDONED``).
     """
     kind = record.failure_kind
-    if kind is FailureKind.NOT_ENGAGED and not probe_counts:
+    if kind is None or (kind is FailureKind.NOT_ENGAGED and not probe_counts):
         return ""
-    if kind is not None:
-        if kind.robot_sees:
-            return kind.value
-        return SIMULATION_FAILURE if kind is FailureKind.SIMULATION else ""
-    m = _ROBOT_FAILURE_RE.match(record.reason or "")
-    return m.group(1) if m else ""
+    if kind.robot_sees:
+        return kind.value
+    return SIMULATION_FAILURE if kind is FailureKind.SIMULATION else ""
 
 
 def failure_penalty(failure_time_s: float, subtask_time_s: float) -> float:

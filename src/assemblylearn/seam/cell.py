@@ -12,15 +12,48 @@ and the operator's answer).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.seam.backend import Backend
-from assemblylearn.seam.record import TrialRecord
+from assemblylearn.seam.record import FailureKind, TrialRecord
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, kw_only=True)
+class Verdict:
+    """A repetition judged: assembled, or which subtask failed, how (``kind``) and why in
+    words. Failures are counted by ``key`` (``insert: goal``, ``push: safety stop``), the
+    words kept beside as ``text``."""
+
+    success: bool
+    subtask: str = ""
+    kind: FailureKind | None = None
+    reason: str = ""
+
+    @classmethod
+    def failed(cls, record: TrialRecord, *, kind: FailureKind | None = None,
+               reason: str = "") -> Verdict:
+        """The repetition failed in ``record``'s subtask: by the record's own failure, or by
+        ``kind`` and ``reason`` where the record ran to its end (a verdict on the true
+        state, e.g. the operator's)."""
+        return cls(success=False, subtask=record.subtask,
+                   kind=kind or record.failure_kind or FailureKind.GOAL,
+                   reason=reason or record.reason or "not assembled")
+
+    @property
+    def key(self) -> str:
+        """``SUBTASK: KIND`` of a failure, "" on success."""
+        return "" if self.success else f"{self.subtask}: {(self.kind or FailureKind.GOAL).value}"
+
+    @property
+    def text(self) -> str:
+        """``SUBTASK: REASON`` of a failure, "" on success."""
+        return "" if self.success else f"{self.subtask}: {self.reason}"
 
 
 class Cell(Protocol):
@@ -34,8 +67,8 @@ class Cell(Protocol):
         the backend to run on, and what is known of the layout (empty on a real cell)."""
         ...
 
-    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
-        """Whether the repetition assembled the gear, and why not ("" on success)."""
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> Verdict:
+        """Whether the repetition assembled the parts, and if not, where, how and why."""
         ...
 
 

@@ -25,8 +25,9 @@ class FailureKind(enum.StrEnum):
     torque, libfranka's collision and limit reflexes), ``INSTABILITY`` (its joints jumped or
     ran beyond their speed limits), ``TIMEOUT``. Not the robot's: ``SIMULATION`` (the
     simulator's own trouble: MuJoCo's warnings, a non-finite state, a scene joint that
-    jumped; a real arm would not have failed there) and ``GOAL`` (the simulator's verdict on
-    the true state: blocked, off the shaft, not meshed). The search's own verdicts, from
+    jumped; a real arm would not have failed there) and ``GOAL`` (a verdict on the true
+    state: the simulator's monitors, blocked, off the shaft, not meshed; on a real cell the
+    operator's). The search's own verdicts, from
     what the robot measured (``skill.search``): ``SEARCH`` (the descent stopped where no
     shaft can be, or the spiral found no hole) and ``NOT_ENGAGED`` (the engagement probe
     moved freely).
@@ -44,6 +45,16 @@ class FailureKind(enum.StrEnum):
     def robot_sees(self) -> bool:
         return self in (FailureKind.SAFETY_STOP, FailureKind.INSTABILITY, FailureKind.TIMEOUT,
                         FailureKind.SEARCH, FailureKind.NOT_ENGAGED)
+
+    @classmethod
+    def of_legacy(cls, status: str, reason: str) -> FailureKind | None:
+        """The kind of a failure recorded before kinds were (schema 1 and early schema 2
+        records): the reason's leading words, a verdict on the true state if they name no
+        kind, None on success."""
+        if status == "success":
+            return None
+        head = reason.strip()
+        return next((k for k in cls if head.startswith(k.value)), cls.GOAL)
 
 
 TRIAL_RECORD_SCHEMA = 2  # 1: the simulator's truth as top-level fields (still read)
@@ -219,9 +230,11 @@ def load_trial_record(path: str | Path) -> TrialRecord:
         if kind and kind not in {k.value for k in FailureKind}:
             raise RecordError(f"{path}: failure_kind {kind!r}, expected one of "
                               f"{[k.value for k in FailureKind]}")
+        status = str(f.attrs["status"])
         return TrialRecord(
-            failure_kind=FailureKind(kind) if kind else None,
-            subtask=str(f.attrs["subtask"]), status=str(f.attrs["status"]),
+            failure_kind=FailureKind(kind) if kind
+            else FailureKind.of_legacy(status, str(f.attrs["reason"])),
+            subtask=str(f.attrs["subtask"]), status=status,
             reason=str(f.attrs["reason"]), failure_time_s=None if np.isnan(ft) else ft,
             summary=summary, wall_time_s=float(f.attrs["wall_time_s"]), truth=truth, **arrays,
         )

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
+from assemblylearn.seam.cell import Verdict
 from assemblylearn.seam.record import TrialRecord
 from assemblylearn.sim.simulator import Simulator
 
@@ -66,7 +67,7 @@ class SimCell:
         layout = self.scenario.execution_layout(self.seed, self.subject, rep)
         return Simulator(self.scenario.sim_config(), layout), dataclasses.asdict(layout)
 
-    def judge(self, records: list[TrialRecord], n_subtasks: int) -> tuple[bool, str]:
+    def judge(self, records: list[TrialRecord], n_subtasks: int) -> Verdict:
         """Assembled: every subtask ran and the last left the gear seated and meshed with
         no reflex. Why not: the first subtask that failed (a simulator's verdict on an
         earlier subtask does not stop the sequence, as it would not on the arm)."""
@@ -74,5 +75,7 @@ class SimCell:
         final = last.truth.final if last.truth is not None else {}
         ok = (len(records) == n_subtasks and last.succeeded
               and bool(final.get("seated")) and bool(final.get("meshed")))
+        if ok:
+            return Verdict(success=True)
         first = next((r for r in records if not r.succeeded), last)
-        return ok, "" if ok else f"{first.subtask}: {first.reason}"
+        return Verdict.failed(first)
