@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
-from assemblylearn.evaluation.report import cost_audit, wilson_interval
-from assemblylearn.evaluation.results import SubjectResult
+from assemblylearn.evaluation.report import cost_audit, success_vs_trials, wilson_interval
+from assemblylearn.evaluation.results import SubjectResult, SuccessCurve
 from assemblylearn.seam.plan import SUBTASKS
 from assemblylearn.seam.record import FailureKind
 
@@ -45,6 +45,24 @@ def test_cost_audit_counts_what_the_cost_could_not_see() -> None:
         SubjectResult.from_json({**base, "stage_penalized": {}})]
     assert cost_audit(results) == {"stage1": {"success": 1, "false_success": 2,
                                               "false_failure": 1, "failure": 1}}
+
+
+def test_abandoned_attempts_of_every_optimizer_reach_the_summary() -> None:
+    def subject(sid: str, bo: int, rnd: int) -> SubjectResult:
+        curve = {"trials": [0, 4], "successes": [1, 2], "reps": 2, "trials_run": 4}
+        return SubjectResult.from_json({
+            "subject": sid, "reps": 2, "hmm_successes": 1, "hmm_bo_successes": 2, "trials": 4,
+            "abandoned_trials": {"stage1": bo},
+            "curves": {"bo": {**curve, "optimizer": "bo", "abandoned_trials": bo},
+                       "random": {**curve, "optimizer": "random", "abandoned_trials": rnd}}})
+
+    results = [subject("00", 1, 0), subject("01", 2, 3)]
+    curves = success_vs_trials(results)
+    assert (curves["bo"].abandoned_trials, curves["random"].abandoned_trials) == (3, 3)
+    # and a curve written before they were counted reads as none
+    old = SuccessCurve.from_json({"optimizer": "bo", "trials": [0], "successes": [1], "reps": 2,
+                                  "trials_run": 0})
+    assert old.abandoned_trials == 0
 
 
 @pytest.mark.slow
@@ -122,7 +140,8 @@ def test_optimizers_give_success_versus_trials_curves(tmp_path: Path) -> None:
     assert curves["bo"]["success_rate"][-1] == res["hmm_bo_success_rate"]
     assert (tmp_path / "run" / "optimization-random" / "00" / "stage1" / "trials.jsonl").exists()
     assert (tmp_path / "run" / "report" / "success_vs_trials.png").stat().st_size > 5_000
-    assert "k=14" in (tmp_path / "run" / "report" / "README.md").read_text()
+    text = (tmp_path / "run" / "report" / "README.md").read_text()
+    assert "k=14" in text and "attempts abandoned |" in text
     # the results depend on the budgets: the same directory refuses other ones
     from assemblylearn.errors import RecordError
 

@@ -58,6 +58,7 @@ def test_an_abandoned_trial_is_run_again_with_a_new_draw_and_never_scored(tmp_pa
     assert [ln["index"] for ln in gone] == [2, 4] and "physics diverged" in gone[0]["reason"]
     snapshot = TrialStore.load(tmp_path / "flaky")
     assert all(t.status != "abandoned" and t.value > -99 for t in snapshot.trials)
+    assert snapshot.n_abandoned == 2 and sorted(snapshot.abandoned) == [2, 4]  # for reports
     # resumed, the store knows what was abandoned: nothing runs again, the counts stay
     with TrialStore.open(tmp_path / "flaky", header_for("random", 3), resume=True) as store:
         assert store.abandoned_of(2) == 1 and store.abandoned_of(3) == 0

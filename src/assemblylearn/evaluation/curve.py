@@ -166,4 +166,5 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
         trials.append(k)
         successes.append(n_ok)
     return SuccessCurve(optimizer=cfg.optimizer, trials=trials, successes=successes, reps=reps,
-                        trials_run=total)
+                        trials_run=total,
+                        abandoned_trials=sum(s.n_abandoned for s in stores.values()))

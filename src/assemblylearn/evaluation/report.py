@@ -152,7 +152,8 @@ def success_vs_trials(results: list[SubjectResult]) -> dict[str, CurveSummary]:
         ok = [sum(c.successes[i] for c in curves) for i in range(len(trials))]
         out[name] = CurveSummary(trials=trials, successes=ok, repetitions=n,
                                  success_rate=[k / n for k in ok],
-                                 ci=[list(wilson_interval(k, n)) for k in ok])
+                                 ci=[list(wilson_interval(k, n)) for k in ok],
+                                 abandoned_trials=sum(c.abandoned_trials for c in curves))
     return out
 
 
@@ -385,10 +386,11 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
         curves = summary.success_vs_trials
         trials = next(iter(curves.values())).trials
         lines += ["Success rate of the skill held after k trials (all subjects):", "",
-                  "| optimizer | " + " | ".join(f"k={k}" for k in trials) + " |",
-                  "|---|" + "---|" * len(trials)]
-        lines += [f"| {name} | " + " | ".join(pct(v) for v in c.success_rate) + " |"
-                  for name, c in curves.items()]
+                  "| optimizer | " + " | ".join(f"k={k}" for k in trials)
+                  + " | attempts abandoned |",
+                  "|---|" + "---|" * (len(trials) + 1)]
+        lines += [f"| {name} | " + " | ".join(pct(v) for v in c.success_rate)
+                  + f" | {c.abandoned_trials} |" for name, c in curves.items()]
         lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
     if summary.videos:

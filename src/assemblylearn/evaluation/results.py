@@ -116,6 +116,8 @@ class SuccessCurve:
     trials_run: int
     subject: str = ""
     wall_time_s: float = 0.0
+    # the optimization's attempts the simulator's own trouble ended (run again, never scored)
+    abandoned_trials: int = 0
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -177,6 +179,7 @@ class CurveSummary:
     repetitions: int
     success_rate: list[float]
     ci: list[list[float]]
+    abandoned_trials: int = 0  # over all subjects' optimizations with this optimizer
 
 
 @dataclass(frozen=True, kw_only=True)

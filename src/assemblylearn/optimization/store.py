@@ -43,7 +43,7 @@ import math
 import os
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
@@ -77,13 +77,20 @@ from assemblylearn.seam.record import save_trial_record
 
 @dataclass(frozen=True, kw_only=True)
 class StoreSnapshot:
-    """A read-only view of a store (for reports): header, finished trials, interrupted trial."""
+    """A read-only view of a store (for reports): header, finished trials, interrupted
+    trial, and per trial index the reasons of its abandoned attempts."""
 
     directory: Path
     header: StoreHeader
     trials: list[TrialEntry]
     pending: PendingTrial | None
     torn_tail_bytes: int
+    abandoned: dict[int, list[str]] = field(default_factory=dict)
+
+    @property
+    def n_abandoned(self) -> int:
+        """Attempts the simulator's own trouble ended (each run again, never scored)."""
+        return sum(len(v) for v in self.abandoned.values())
 
     @property
     def best(self) -> TrialEntry | None:
@@ -176,7 +183,8 @@ class TrialStore:
         state = read_journal(directory / JOURNAL_FILE)
         check_records(directory, state)
         return StoreSnapshot(directory=directory, header=header, trials=state.trials,
-                             pending=state.pending, torn_tail_bytes=len(state.torn_tail))
+                             pending=state.pending, torn_tail_bytes=len(state.torn_tail),
+                             abandoned={k: list(v) for k, v in state.abandoned.items()})
 
     @staticmethod
     def _acquire_lock(directory: Path) -> IO[bytes]:
