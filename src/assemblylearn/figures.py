@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -23,9 +26,6 @@ def save_figure(fig: Any, path: str | Path, *, dpi: int) -> Path:
     full disk leaves no half-written figure that a resumed run would take as made; a full disk
     is an ``OSError`` (ENOSPC) naming ``path`` (matplotlib's PNG writer reports it as an
     unrelated ``AttributeError``)."""
-    import errno
-    import os
-
     from assemblylearn.storage import temp_beside
 
     fig.tight_layout()
@@ -52,8 +52,6 @@ def save_figure(fig: Any, path: str | Path, *, dpi: int) -> Path:
 
 def disk_full(folder: Path, margin_bytes: int = 1 << 20) -> bool:
     """Whether the file system holding ``folder`` has less than ``margin_bytes`` free."""
-    import shutil
-
     try:
         return shutil.disk_usage(folder).free < margin_bytes
     except OSError:

@@ -19,6 +19,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+from assemblylearn.config import to_mapping
+
 # the packages whose releases can move a figure: physics, numerics, the optimizer's models,
 # the HMM
 PACKAGES = ("mujoco", "numpy", "scipy", "torch", "botorch", "gpytorch", "hmmlearn")
@@ -69,8 +71,6 @@ def digest(data: Any) -> str:
 
 def resolved_scenario(scenario: Any) -> dict[str, Any]:
     """A Scenario as plain data: every table and default, tuples as lists."""
-    from assemblylearn.config import to_mapping
-
     return to_mapping(scenario)
 
 

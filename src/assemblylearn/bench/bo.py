@@ -14,8 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from assemblylearn.optimization.config import BoConfig
-from assemblylearn.optimization.space import insertion_stage2_space
+from assemblylearn.evaluation.optimize_skill import SubjectOptimization
+from assemblylearn.optimization.bo_engine import BoEngine
+from assemblylearn.optimization.config import BoConfig, OptimizationConfig
+from assemblylearn.optimization.space import insertion_stage2_space, pushing_space
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.skill.nominal import nominal_from_plans
 
 
 def run_bo_benchmark(*, n_observations: int = 100, repeats: int = 5, seed: int = 0,
@@ -27,7 +31,6 @@ def run_bo_benchmark(*, n_observations: int = 100, repeats: int = 5, seed: int =
     """
     import torch
 
-    from assemblylearn.optimization.bo_engine import BoEngine
 
     space = insertion_stage2_space(x_m=0.5, y_m=0.0, psi_rad=0.0, z_f_m=0.2)
     rng = np.random.default_rng(seed)
@@ -59,18 +62,8 @@ def run_trials_benchmark(*, scenario: str = "paper", n_trials: int = 6, seed: in
     """Simulated optimization trials per minute on one core: insertion and pushing trials
     of the scripted skill at random parameters of their search spaces, as the optimizer
     runs them (restore the subtask's start, run, score)."""
-    import time
-
-    import numpy as np
-
-    from assemblylearn.evaluation.optimize_skill import SubjectOptimization
-    from assemblylearn.optimization.config import OptimizationConfig
-    from assemblylearn.optimization.space import insertion_stage2_space, pushing_space
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
-    from assemblylearn.skill.nominal import nominal_from_plans
-
     sc = load_scenario(scenario)
     cfg = OptimizationConfig()
     sim = Simulator(sc.sim_config(), sc.teaching_layout(seed, 0))

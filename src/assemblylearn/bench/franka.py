@@ -22,6 +22,7 @@ import numpy as np
 from assemblylearn.control.impedance import damping_matrix, gain_matrix
 from assemblylearn.franka.kernel import franka_tick, numpy_tick
 from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.seam import rotations
 from assemblylearn.seam.trajectory import min_jerk
 
@@ -30,7 +31,6 @@ def _libfranka_states(ticks: int) -> list[tuple[list[float], ...]]:
     """(O_T_EE, zero Jacobian, mass, Coriolis, q, q̇) per tick as Python lists, column-major,
     of the simulator's arm moving its joints slowly (the law's cost does not depend on the
     values, but they are a real arm's)."""
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.simulator import Simulator
 
     sc = load_scenario("paper")

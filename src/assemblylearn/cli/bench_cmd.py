@@ -9,6 +9,7 @@ import typer
 from rich.table import Table
 
 from assemblylearn.cli.common import JsonOpt, ScenarioOpt, emit, err_console, guarded, out_console
+from assemblylearn.scenario.loader import load_scenario
 
 bench_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                         help="Benchmarks of the speed targets.")
@@ -25,8 +26,6 @@ def bench_sim(
     """Real-time factors: free motion, contact, and the physics floor, per law and per
     tooth model."""
     from assemblylearn.bench.sim import run_sim_benchmark
-    from assemblylearn.scenario.loader import load_scenario
-
     sc = load_scenario(scenario)
     with err_console.status("benchmarking") as status:
         res = run_sim_benchmark(sc, layout_seed=layout_seed, repeats=repeats,

@@ -12,6 +12,7 @@ import functools
 import json
 import os
 import re
+import shutil
 import sys
 import tempfile
 from collections.abc import Callable, Iterable
@@ -20,6 +21,7 @@ from typing import Annotated, Any, NoReturn, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from assemblylearn.errors import AssemblyLearnError
@@ -66,8 +68,6 @@ RESUME_SPACE_BYTES = 50 << 20
 
 def disk_full_message(exc: OSError) -> str:
     """One line for a full disk: the folder, what is free there, what to free."""
-    import shutil
-
     name = exc.filename or (re.findall(r"name = '([^']+)'", str(exc)) or [None])[0]
     folder = Path(name).parent if name else Path.cwd()
     try:
@@ -230,8 +230,6 @@ def emit(result: dict[str, Any], as_json: bool, title: str) -> None:
     if as_json:
         sys.stdout.write(json.dumps(result, sort_keys=True) + "\n")
         return
-    from rich.markup import escape
-
     table = Table(title=title)
     table.add_column("key")
     table.add_column("value")

@@ -4,11 +4,13 @@ file."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Annotated, Any
 
 import numpy as np
 import typer
+from rich.progress import Progress
 
 from assemblylearn.cli.common import (
     FIGURE_SUFFIXES,
@@ -22,6 +24,9 @@ from assemblylearn.cli.common import (
     fail,
     guarded,
 )
+from assemblylearn.demos.plot import plot_demonstrations
+from assemblylearn.demos.record import SUBTASKS
+from assemblylearn.scenario.loader import load_scenario
 
 demos_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                         help="Demonstrations: synthesize, import, show.")
@@ -54,8 +59,6 @@ def demos_synth(
     as_json: JsonOpt = False,
 ) -> None:
     """Simulated kinesthetic teaching; resumable (finished subjects are kept and skipped)."""
-    from rich.progress import Progress
-
     from assemblylearn.evaluation.synth import synthesize
 
     if out is None:
@@ -76,8 +79,6 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
             scenario: str) -> None:
     from assemblylearn.demos.storage import append_demonstrations
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.scenario.loader import load_scenario
-
     check_subject(subject)
     check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"),
                  kind="assemblylearn.Demonstrations")
@@ -148,11 +149,6 @@ def demos_record(
     guide it through the subtask, its TCP pose is recorded at 1 kHz into the subject file.
     With --out RUN/demos/subject-ID.h5, RUN becomes a run directory (run.json) that learn,
     optimize and execute take."""
-    import time
-
-    from rich.progress import Progress
-
-    from assemblylearn.demos.record import SUBTASKS
     from assemblylearn.demos.storage import append_demonstrations
     from assemblylearn.franka.backend import FrankaBackend
     from assemblylearn.franka.teach import record_demonstration
@@ -171,8 +167,6 @@ def demos_record(
             fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.scenario.loader import load_scenario
-
     sc = load_scenario(scenario)
     run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
     info = {"scenario": scenario, "seed": 0, "search": sc.search.enabled, "backend": "franka"}
@@ -204,7 +198,6 @@ def demos_show(
     as_json: JsonOpt = False,
 ) -> None:
     """Summarize a subject file; optionally plot all demonstrations per subtask and DoF."""
-    from assemblylearn.demos.record import SUBTASKS
     from assemblylearn.demos.storage import read_demonstrations
 
     if plot is not None:
@@ -221,7 +214,5 @@ def demos_show(
         "provenance": sorted({d.provenance for d in demos}),
     }
     if plot is not None:
-        from assemblylearn.demos.plot import plot_demonstrations
-
         res["plot"] = str(plot_demonstrations(demos, plot, title=f"subject {res['subject']}"))
     emit(res, as_json, "demos show")

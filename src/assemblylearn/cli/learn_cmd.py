@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from assemblylearn.cli.common import (
@@ -46,8 +47,6 @@ def learn(
     as_json: JsonOpt = False,
 ) -> None:
     """Learn a subject's nominal skill: per DoF the most consistent demonstration, smoothed."""
-    from rich.markup import escape
-
     from assemblylearn.learning.config import SELECTIONS, LearningConfig, load_learning_config
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.skill.nominal import save_nominal_skill

@@ -8,6 +8,8 @@ from typing import Annotated
 import typer
 
 from assemblylearn.cli.common import JsonOpt, emit, err_console, guarded
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.scenario.search import SearchConfig
 
 robot_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                         help="A real Franka arm (or a protocol simulator) through pylibfranka.")
@@ -35,14 +37,10 @@ def robot_check_cmd(
     """Connect, read the state, print the TCP pose, hold it in gravity-compensated
     Cartesian impedance for a while; the control rate, tracking error and any reflex."""
     from assemblylearn.franka.backend import robot_check
-    from assemblylearn.scenario.search import SearchConfig
-
     speed = SearchConfig().descent_speed_m_s
     backend = None
     if scenario is not None:
         from assemblylearn.franka.cells import franka_backend
-        from assemblylearn.scenario.loader import load_scenario
-
         sc = load_scenario(scenario)
         speed = sc.search.descent_speed_m_s
     with err_console.status(f"checking the robot at {robot_ip!r}"):

@@ -4,11 +4,16 @@ the paper's whole experiment, and a skill's repetitions in the simulated cell or
 from __future__ import annotations
 
 import dataclasses
+import json as _json
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import Annotated, Any, cast
 
 import typer
+from rich.progress import BarColumn, Progress, TextColumn
 from rich.table import Table
 
 from assemblylearn.cli.common import (
@@ -29,8 +34,11 @@ from assemblylearn.cli.common import (
     guarded,
     out_console,
 )
+from assemblylearn.config import from_mapping, merged, read_toml_table
 from assemblylearn.demos.record import subject_number
 from assemblylearn.errors import AssemblyLearnError, ConfigError
+from assemblylearn.provenance import describe
+from assemblylearn.scenario.loader import load_scenario
 
 KeepRecordsOpt = Annotated[KeepRecords | None, typer.Option(
     help="Which optimization trials keep their full 1 kHz record: returned (each stage's "
@@ -65,11 +73,6 @@ def optimize(
     as_json: JsonOpt = False,
 ) -> None:
     """Optimize insertion (two stages) and pushing by trials on the simulated cell or an arm."""
-    import dataclasses
-
-    from rich.progress import BarColumn, Progress, TextColumn
-
-    from assemblylearn.config import from_mapping, merged, read_toml_table
     from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.optimization.config import OptimizationConfig
@@ -176,8 +179,6 @@ def _keep_records(value: KeepRecords | None) -> str | None:
 def _campaign_table(res: Any, out: Path) -> None:
     """The campaign's result for people: rates with Wilson intervals beside the paper's,
     the worst subject, the subjects made worse, where the report is."""
-    from assemblylearn.provenance import describe
-
     def pct(rate: float, ci: list[float] | None) -> str:
         return f"{100 * rate:.1f} %" + ("" if not ci else f"  ({100 * ci[0]:.0f}–{100 * ci[1]:.0f} %)")
 
@@ -273,12 +274,8 @@ def reproduce(
 ) -> None:
     """The paper's experiment: per subject teach, learn, execute (HMM), optimize, execute
     (HMM+BO); resumable; a report with success rates and Wilson intervals."""
-    from rich.progress import Progress
-
     from assemblylearn.evaluation.campaign import CampaignConfig, CampaignInterrupted, run_campaign
     from assemblylearn.evaluation.rundir import RunDir
-    from assemblylearn.scenario.loader import load_scenario
-
     extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": str(optimizer),
                              "optimizers": _optimizer_list(optimizers),
                              "keep_records": _keep_records(keep_records),
@@ -342,11 +339,6 @@ def execute(
     as_json: JsonOpt = False,
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
-    import json as _json
-    import os
-    import shutil
-    import tempfile
-
     from assemblylearn.evaluation.execute import execute_skill
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.skill.nominal import load_nominal_skill

@@ -3,7 +3,9 @@ as an MJCF file (``scene``), and the cell served on libfranka's protocol (``serv
 
 from __future__ import annotations
 
+import ipaddress
 import math
+import os
 from pathlib import Path
 from typing import Annotated
 
@@ -23,6 +25,7 @@ from assemblylearn.cli.common import (
 )
 from assemblylearn.demos.record import subject_number
 from assemblylearn.errors import AssemblyLearnError
+from assemblylearn.scenario.loader import load_scenario
 
 sim_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None, help="Run the simulated cell.")
 
@@ -43,7 +46,6 @@ def sim_trial(
     as_json: JsonOpt = False,
 ) -> None:
     """Scripted minimum-jerk approach → insertion → push (ψ wiggle) toward the taught location."""
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.scripted import run_scripted_trial
     from assemblylearn.sim.simulator import Simulator
 
@@ -91,11 +93,8 @@ def sim_scene(
 ) -> None:
     """Write the compiled cell (arm, hand, gear, gearbox; meshes inline) as one MJCF file
     that MuJoCo's own viewer opens: ``python -m mujoco.viewer --mjcf FILE``."""
-    import os
-
     import mujoco
 
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.scene import truth_scene_xml
     from assemblylearn.storage import temp_beside
 
@@ -144,10 +143,7 @@ def sim_serve(
     the gearbox in its world) for the real-robot path: robot check, demos record,
     optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C or SIGTERM
     stops it."""
-    import ipaddress
-
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.franky_cell import check_servable, serve
 
     try:

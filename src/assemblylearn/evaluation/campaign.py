@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import signal
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -20,9 +21,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from assemblylearn.config import require
+from assemblylearn.config import from_mapping, require
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.curve import checkpoints, success_curve
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     optimize_subject,
@@ -39,9 +41,13 @@ from assemblylearn.evaluation.results import (
 )
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.evaluation.synth import subject_id, synthesize_subject
+from assemblylearn.optimization.config import OPTIMIZERS, OptimizationConfig
 from assemblylearn.scenario.loader import Scenario, load_scenario
 from assemblylearn.sim.cells import SimCell
 from assemblylearn.sim.teacher import TeacherConfig
+from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
+from assemblylearn.skill.optimized import save_optimized_parameters
+from assemblylearn.skill.skill import Skill
 from assemblylearn.workers import die_with_parent
 
 
@@ -69,8 +75,6 @@ class CampaignConfig:
     curve_points_per_stage: int = 3
 
     def __post_init__(self) -> None:
-        from assemblylearn.optimization.config import OPTIMIZERS
-
         for name in (self.optimizer, *self.optimizers):
             require(name in OPTIMIZERS,
                     f"optimizer: unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")
@@ -97,9 +101,6 @@ class CampaignConfig:
         """This config with the scenario's [optimization] budgets where none were given."""
         if self.budgets is not None:
             return self
-        from assemblylearn.config import from_mapping
-        from assemblylearn.optimization.config import OptimizationConfig
-
         ocfg = from_mapping(OptimizationConfig, sc.optimization,
                             source=f"scenario {self.scenario!r} [optimization]")
         return dataclasses.replace(self, budgets=ocfg.budgets)
@@ -159,9 +160,6 @@ def run_subject(root: str, cfg: CampaignConfig, index: int) -> SubjectResult:
 
 def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> Any:
     """The scenario's [optimization] settings with the campaign's optimizer, seed, budgets."""
-    from assemblylearn.config import from_mapping
-    from assemblylearn.optimization.config import OptimizationConfig
-
     base = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": optimizer,
                                              "seed": cfg.seed},
                         source=f"scenario {cfg.scenario!r} [optimization]")
@@ -173,10 +171,6 @@ def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> A
 def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
-    from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
-    from assemblylearn.skill.optimized import save_optimized_parameters
-    from assemblylearn.skill.skill import Skill
-
     wall0 = time.perf_counter()
     steps: dict[str, float] = {}
     clock = [wall0]
@@ -277,9 +271,6 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
            results: SubjectResult) -> SuccessCurve:
     """Subject ``index``'s success-versus-trials curve for ``optimizer`` (kept in
     ``curves/OPTIMIZER/ID.json``); a baseline first runs its own optimization."""
-    from assemblylearn.evaluation.curve import checkpoints, success_curve
-    from assemblylearn.skill.nominal import load_nominal_skill
-
     sid = subject_id(index)
     path = rd.root / "curves" / optimizer / f"{sid}.json"
     points = checkpoints(cfg.stage_budgets, cfg.curve_points_per_stage)
@@ -406,8 +397,6 @@ def _finished_on_disk(rd: RunDir, cfg: CampaignConfig, results: list[SubjectResu
     have = {r.subject: r for r in results}
     points = None
     if cfg.optimizers:
-        from assemblylearn.evaluation.curve import checkpoints
-
         points = checkpoints(cfg.stage_budgets, cfg.curve_points_per_stage)
     for i in range(cfg.subjects):
         sid = subject_id(i)
@@ -450,8 +439,6 @@ class CampaignInterrupted(Exception):
 def _pool_worker(parent: int) -> None:
     """A campaign worker: it ends with its parent, and a terminal's Ctrl-C (sent to the
     whole process group) is the parent's to handle, not a traceback in every worker."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     die_with_parent(parent)
 

@@ -7,11 +7,12 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from assemblylearn.demos.record import SUBTASKS
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.results import ExecutionResult, Repetition, add_failure_examples
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.cell import Cell
-from assemblylearn.seam.record import TrialRecord, save_trial_record
+from assemblylearn.seam.record import TrialRecord, load_trial_record, save_trial_record
 from assemblylearn.skill.account import SearchAccount
 from assemblylearn.skill.skill import Skill, run_skill
 
@@ -75,8 +76,6 @@ def render_repetition(scenario: Scenario, records_dir: str | Path, *, seed: int,
     """Render repetition ``rep`` of an execution whose records ``execute_skill`` wrote into
     ``records_dir`` (``rep-NN-SUBTASK.h5``), replayed at that repetition's layout, every
     subtask as it ran (the insertion's search by touch included); returns the frames."""
-    from assemblylearn.demos.record import SUBTASKS
-    from assemblylearn.seam.record import load_trial_record
     from assemblylearn.sim.simulator import Simulator
     from assemblylearn.sim.video import render_records
 

@@ -45,7 +45,8 @@ from assemblylearn.errors import OptimizationError
 from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.optimization.config import STAGES, OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
-from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed, make_engine
+from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed
+from assemblylearn.optimization.engines import make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
 from assemblylearn.optimization.recommend import confirmed, rank, recommend
 from assemblylearn.optimization.space import (

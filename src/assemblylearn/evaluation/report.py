@@ -16,13 +16,17 @@ from assemblylearn.evaluation.results import (
     PAPER_UNCERTAINTY,
     CampaignSummary,
     CurveSummary,
+    ExecutionResult,
     SubjectLine,
     SubjectResult,
     add_failure_examples,
 )
 from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.evaluation.videos import worst_subject_videos
 from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.provenance import describe, provenance
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.scenario.scene import GearboxConfig
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 
@@ -40,8 +44,6 @@ def wilson_interval(successes: int, n: int, z: float = Z95) -> tuple[float, floa
 
 
 def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> CampaignSummary:
-    from assemblylearn.scenario.loader import load_scenario
-
     n = sum(r.reps for r in results)
     hmm = sum(r.hmm_successes for r in results)
     bo = sum(r.hmm_bo_successes for r in results)
@@ -242,9 +244,6 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
     layout, which only the simulation knows), over the shaft's outline and the region
     where the gear can rest on its top: a few repetitions of the first subjects. False
     if no execution searched."""
-    from assemblylearn.evaluation.results import ExecutionResult
-    from assemblylearn.scenario.scene import GearboxConfig
-
     plt = pyplot()
     gear = GearboxConfig()
     half = gear.shaft.side_m / 2
@@ -297,8 +296,6 @@ def run_provenance(rd: RunDir, scenario_ref: str) -> dict[str, Any]:
     """What makes the report now (the scenario as resolved now: ``run_campaign`` has held
     it to the run's digest), and under ``mixed`` every other commit or set of versions that
     run.json says made part of the run (a resumed run)."""
-    from assemblylearn.scenario.loader import load_scenario
-
     now = provenance(load_scenario(scenario_ref))
     key = (now["commit"], now["dirty"], now["versions"])
     seen, mixed = {repr(key)}, []
@@ -321,9 +318,6 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
     summary = dataclasses.replace(summary, report="report/README.md",
                                   provenance=run_provenance(rd, cfg.scenario))
     if getattr(cfg, "videos", False):
-        from assemblylearn.evaluation.videos import worst_subject_videos
-        from assemblylearn.scenario.loader import load_scenario
-
         videos = worst_subject_videos(rd, load_scenario(cfg.scenario), seed=cfg.seed,
                                       subject=summary.worst_subject.subject,
                                       searched=summary.hmm_search_success_rate is not None)

@@ -17,6 +17,7 @@ from typing import Any
 
 from assemblylearn.errors import RecordError
 from assemblylearn.provenance import digest, provenance, resolved_scenario, scenario_changes
+from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.storage import temp_beside
 
 # run.json files written before the search by touch existed ran without it
@@ -144,8 +145,6 @@ MADE_BY_KEPT = 50
 def run_scenario(rd: RunDir) -> Any:
     """The scenario the run in ``rd`` was made with; RecordError if its file now searches
     by touch and the run did not (or the reverse): its results would mix both."""
-    from assemblylearn.scenario.loader import load_scenario
-
     info = rd.read_info()
     sc = load_scenario(info["scenario"])
     rd.check_scenario(sc, info)

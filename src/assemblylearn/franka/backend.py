@@ -29,6 +29,9 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import socket
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -137,10 +140,6 @@ def probe_fci(ip: str, timeout_s: float) -> None:
     """RobotConnectionError, within ``timeout_s`` (twice at most: the connection, then the
     handshake), unless the arm (or a protocol simulator) at ``ip`` answers libfranka's
     handshake: says whether nothing listens, nothing answers, or the peer is silent."""
-    import socket
-    import subprocess
-    import sys
-
     try:
         with socket.create_connection((ip, FCI_PORT), timeout=timeout_s):
             pass

@@ -18,6 +18,7 @@ import numpy as np
 from assemblylearn.demos.importers import resample
 from assemblylearn.demos.record import Demonstration
 from assemblylearn.franka.backend import FrankaBackend, RobotConnectionError, gc_paused
+from assemblylearn.seam.rotations import matrix_to_quat_wxyz
 
 RATE_HZ = 1000.0
 
@@ -62,8 +63,6 @@ def record_demonstration(robot: FrankaBackend, *, subject: str, subtask: str, se
     stamps, poses = stamps[:k], poses[:k]
     keep = np.concatenate([[True], np.diff(stamps) > 0])  # a tick libfranka repeated
     m = poses[keep].reshape(-1, 4, 4).swapaxes(-1, -2)
-    from assemblylearn.seam.rotations import matrix_to_quat_wxyz
-
     tu, pu, qu = resample(stamps[keep], m[:, :3, 3], matrix_to_quat_wxyz(m[:, :3, :3]), RATE_HZ)
     return Demonstration(subject=subject, subtask=subtask, t=tu, pos=pu, quat=qu,
                          rate_hz=RATE_HZ, provenance=f"franka:{robot.ip}",

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 
 from assemblylearn.config import to_mapping
 from assemblylearn.demos.record import SUBTASKS, Demonstration
+from assemblylearn.demos.storage import read_demonstrations
 from assemblylearn.errors import LearningError
 from assemblylearn.learning.config import LearningConfig, Selection
 from assemblylearn.learning.selection import DofSelection, select_dof
@@ -254,8 +255,6 @@ def learn_skill(demos: str | Path | Sequence[Demonstration], config: LearningCon
     ``demos``: a demonstrations file (``assemblylearn.demos.storage``) or the records
     themselves. Raises LearningError if a subtask has no demonstrations.
     """
-    from assemblylearn.demos.storage import read_demonstrations
-
     cfg = LearningConfig() if config is None else config
     if isinstance(demos, (str, Path)):
         source = str(demos)

@@ -27,7 +27,8 @@ from assemblylearn.optimization.costs import (
     pushing_cost,
     robot_failure,
 )
-from assemblylearn.optimization.engine import Engine, RandomEngine, make_engine
+from assemblylearn.optimization.engine import Engine, RandomEngine
+from assemblylearn.optimization.engines import make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
 from assemblylearn.optimization.space import (
     Parameter,

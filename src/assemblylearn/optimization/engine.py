@@ -1,4 +1,4 @@
-"""The ask/tell interface every optimizer implements, and the engine registry.
+"""The ask/tell interface every optimizer implements (the registry: ``optimization.engines``).
 
 An engine proposes parameters (``ask``) and is told the cost J each one reached (``tell``);
 it maximises J. Trials are sequential, as on a robot: one suggestion is outstanding at a
@@ -34,7 +34,6 @@ from typing import ClassVar
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.optimization.config import OPTIMIZERS, BoConfig, CmaConfig, TpeConfig
 from assemblylearn.optimization.space import SearchSpace
 
 # parameters that agree to this fraction of their range are the same suggestion: the
@@ -170,35 +169,6 @@ class RandomEngine(Engine):
 
     def _observe(self, params: dict[str, float], value: float) -> None:
         """Random search learns nothing."""
-
-
-def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
-                options: BoConfig | CmaConfig | TpeConfig | None = None,
-                initial: Sequence[Mapping[str, float]] = ()) -> Engine:
-    """The engine called ``name`` (``bo``, ``random``, ``cma`` or ``tpe``).
-
-    ``options`` is that engine's config section (None for its defaults); ``initial`` the
-    given first trials. BoTorch, cma and optuna are imported only when their engine is made.
-    """
-    if name not in OPTIMIZERS:
-        raise OptimizationError(f"unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")
-    expected = {"bo": BoConfig, "cma": CmaConfig, "tpe": TpeConfig}.get(name)
-    if options is not None and (expected is None or not isinstance(options, expected)):
-        raise OptimizationError(f"optimizer {name!r} takes {expected.__name__ if expected else 'no'} "
-                                f"options, got {type(options).__name__}")
-    if name == "random":
-        return RandomEngine(space, seed=seed, initial=initial)
-    if name == "bo":
-        from assemblylearn.optimization.bo_engine import BoEngine
-        return BoEngine(space, seed=seed, initial=initial,
-                     options=options if isinstance(options, BoConfig) else None)
-    if name == "cma":
-        from assemblylearn.optimization.cma_engine import CmaEngine
-        return CmaEngine(space, seed=seed, initial=initial,
-                     options=options if isinstance(options, CmaConfig) else None)
-    from assemblylearn.optimization.tpe_engine import TpeEngine
-    return TpeEngine(space, seed=seed, initial=initial,
-                     options=options if isinstance(options, TpeConfig) else None)
 
 
 class FixedEngine(Engine):

@@ -31,6 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from assemblylearn.optimization.bo_engine import _import_botorch, fit_gp, seeded_torch
 from assemblylearn.optimization.engine import derived_seed
 from assemblylearn.optimization.space import SearchSpace
 from assemblylearn.optimization.trial import TrialEntry
@@ -97,8 +98,6 @@ def confirmed(candidates: Sequence[TrialEntry], reruns: Sequence[TrialEntry],
 def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,
                    seed: int = 0) -> np.ndarray | None:
     """The GP's posterior mean of J at each of ``params`` (n,), or None if no fit."""
-    from assemblylearn.optimization.bo_engine import _import_botorch, fit_gp, seeded_torch
-
     bt = _import_botorch()
     torch = bt["torch"]
     x = np.array([space.to_unit(p) for p in params], dtype=float)  # (n, d)

@@ -43,6 +43,8 @@ from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.sim import monitors
+from assemblylearn.sim.monitors import gearbox_geometry
+from assemblylearn.sim.scene import truth_scene_xml
 
 CLASS_PREFIX = "gearbox_"
 HAND = "robot0_hand"  # franky-sim's first robot's hand body
@@ -78,8 +80,6 @@ def add_cell(sim: Any, scenario: Scenario, layout: Layout) -> None:
     """Put the gearbox at ``layout`` into franky-sim's world and the gear into its hand
     (``sim``: a ``franky_sim.mujoco_simulator.MujocoSimulator`` with one robot added, not
     yet started)."""
-    from assemblylearn.sim.scene import truth_scene_xml
-
     ours = ET.fromstring(truth_scene_xml(scenario.sim_config(), layout))
     scene: ET.Element = sim.scene
     # physics options: the gearbox's contacts were tuned with them
@@ -129,8 +129,6 @@ def add_cell(sim: Any, scenario: Scenario, layout: Layout) -> None:
 
 def cell_truth(scenario: Scenario, layout: Layout, model: Any) -> CellTruth:
     """The operator's view of the started cell (``model``: franky-sim's MjModel)."""
-    from assemblylearn.sim.monitors import gearbox_geometry
-
     return CellTruth(geometry=gearbox_geometry(scenario.scene, layout),
                      monitors=scenario.monitors, tcp_site=model.site(TCP_SITE).id,
                      installed_qadr=int(model.joint("installed_hinge").qposadr[0]))
