@@ -9,6 +9,9 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import h5py
+import numpy as np
+
+from assemblylearn.errors import RecordError
 
 
 def _umask() -> int:
@@ -51,3 +54,25 @@ def atomic_h5(path: str | Path) -> Iterator[h5py.File]:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def open_h5(path: str | Path, *, what: str, schema: str) -> tuple[h5py.File, object]:
+    """``path`` open for reading, checked to be an HDF5 file whose ``schema`` attribute is
+    ``schema``, and its ``schema_version`` (a Python value, -1 if absent); a RecordError
+    naming the file and ``what`` it should have been otherwise."""
+    path = Path(path)
+    if not path.exists():
+        raise RecordError(f"{path}: no such {what} file")
+    if path.stat().st_size == 0:
+        raise RecordError(f"{path}: empty file, not a {what} file")
+    try:
+        f = h5py.File(path, "r")
+    except OSError as exc:
+        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
+    found = f.attrs.get("schema")
+    if found != schema:
+        f.close()
+        raise RecordError(f"{path}: not a {what} file (attribute 'schema' is {found!r}, "
+                          f"expected {schema!r})")
+    version = f.attrs.get("schema_version", -1)
+    return f, version.item() if isinstance(version, np.generic) else version

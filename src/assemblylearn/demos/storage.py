@@ -23,7 +23,7 @@ import numpy as np
 
 from assemblylearn.demos.record import Demonstration
 from assemblylearn.errors import RecordError
-from assemblylearn.storage import atomic_h5
+from assemblylearn.storage import atomic_h5, open_h5
 
 SCHEMA = "assemblylearn.Demonstrations"
 SCHEMA_VERSION = 1
@@ -42,22 +42,7 @@ def _write_demo(group: h5py.Group, demo: Demonstration) -> None:
 
 
 def _open_checked(path: Path) -> h5py.File:
-    if not path.exists():
-        raise RecordError(f"{path}: no such demonstrations file")
-    if path.stat().st_size == 0:
-        raise RecordError(f"{path}: empty file, not a demonstrations file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
-    schema = f.attrs.get("schema")
-    if schema != SCHEMA:
-        f.close()
-        raise RecordError(f"{path}: not a demonstrations file (attribute 'schema' is "
-                          f"{schema!r}, expected {SCHEMA!r})")
-    version = f.attrs.get("schema_version", -1)
-    if isinstance(version, np.generic):
-        version = version.item()  # shown as 7, not np.int64(7)
+    f, version = open_h5(path, what="demonstrations", schema=SCHEMA)
     if isinstance(version, bytes | str) or version != SCHEMA_VERSION:
         f.close()
         raise RecordError(f"{path}: demonstrations schema_version {version!r}, this version "

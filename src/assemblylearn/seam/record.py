@@ -8,12 +8,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.errors import RecordError
-from assemblylearn.storage import atomic_h5
+from assemblylearn.storage import atomic_h5, open_h5
 
 FloatArray = NDArray[np.float64]
 
@@ -190,19 +189,8 @@ def save_trial_record(record: TrialRecord, path: str | Path) -> None:
 def load_trial_record(path: str | Path) -> TrialRecord:
     """Read a TrialRecord written by ``save_trial_record``; RecordError on anything else."""
     path = Path(path)
-    if not path.exists():
-        raise RecordError(f"{path}: no such trial record")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
+    f, version = open_h5(path, what="trial record", schema="assemblylearn.TrialRecord")
     with f:
-        if f.attrs.get("schema") != "assemblylearn.TrialRecord":
-            raise RecordError(f"{path}: not a trial record (attribute 'schema' is "
-                              f"{f.attrs.get('schema')!r})")
-        version = f.attrs.get("schema_version", -1)
-        if isinstance(version, np.generic):
-            version = version.item()
         if version not in (1, TRIAL_RECORD_SCHEMA):
             raise RecordError(f"{path}: trial record schema_version {version!r}, "
                               f"this version reads 1 and {TRIAL_RECORD_SCHEMA}")

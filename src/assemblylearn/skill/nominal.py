@@ -21,7 +21,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 from numpy.typing import NDArray
 
@@ -29,7 +28,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.seam import rotations
 from assemblylearn.seam.plan import DOF_NAMES, SUBTASKS, SubtaskPlan
 from assemblylearn.seam.trajectory import SetpointTrajectory
-from assemblylearn.storage import atomic_h5
+from assemblylearn.storage import atomic_h5, open_h5
 
 FloatArray = NDArray[np.float64]
 
@@ -178,18 +177,9 @@ def save_nominal_skill(skill: NominalSkill, path: str | Path) -> None:
 def load_nominal_skill(path: str | Path) -> NominalSkill:
     """Read a skill written by ``save_nominal_skill``; RecordError for anything else."""
     path = Path(path)
-    if not path.exists():
-        raise RecordError(f"{path}: no such nominal skill file")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
+    f, found = open_h5(path, what="nominal skill", schema=SCHEMA)
     with f:
-        schema = f.attrs.get("schema")
-        if schema != SCHEMA:
-            raise RecordError(f"{path}: not a nominal skill (attribute 'schema' is {schema!r}, "
-                              f"expected {SCHEMA!r})")
-        version = int(f.attrs.get("schema_version", -1))
+        version = int(found) if isinstance(found, int | float) else -1
         if version != SCHEMA_VERSION:
             raise RecordError(f"{path}: nominal skill schema_version {version}, this version "
                               f"reads {SCHEMA_VERSION}")
