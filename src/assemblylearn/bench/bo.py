@@ -64,6 +64,7 @@ def run_trials_benchmark(*, scenario: str = "paper", n_trials: int = 6, seed: in
     runs them (restore the subtask's start, run, score)."""
     from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
+
     sc = load_scenario(scenario)
     cfg = OptimizationConfig()
     sim = Simulator(sc.sim_config(), sc.teaching_layout(seed, 0))

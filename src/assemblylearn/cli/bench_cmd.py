@@ -26,6 +26,7 @@ def bench_sim(
     """Real-time factors: free motion, contact, and the physics floor, per law and per
     tooth model."""
     from assemblylearn.bench.sim import run_sim_benchmark
+
     sc = load_scenario(scenario)
     with err_console.status("benchmarking") as status:
         res = run_sim_benchmark(sc, layout_seed=layout_seed, repeats=repeats,

@@ -79,6 +79,7 @@ def _import(demo_fn: Any, src: Path, subject: str, out: Path, as_json: bool,
             scenario: str) -> None:
     from assemblylearn.demos.storage import append_demonstrations
     from assemblylearn.evaluation.rundir import RunDir
+
     check_subject(subject)
     check_output(out, "--out", inputs=[src], suffixes=(".h5", ".hdf5"),
                  kind="assemblylearn.Demonstrations")
@@ -167,6 +168,7 @@ def demos_record(
             fail(f"--out {out}: its {subtask!r} demonstrations are not at 1000 Hz, the rate "
                   "a recording on the arm has")
     from assemblylearn.evaluation.rundir import RunDir
+
     sc = load_scenario(scenario)
     run_dir = RunDir(out.parent.parent) if out.parent.name == "demos" else None
     info = {"scenario": scenario, "seed": 0, "search": sc.search.enabled, "backend": "franka"}

@@ -37,10 +37,12 @@ def robot_check_cmd(
     """Connect, read the state, print the TCP pose, hold it in gravity-compensated
     Cartesian impedance for a while; the control rate, tracking error and any reflex."""
     from assemblylearn.franka.backend import robot_check
+
     speed = SearchConfig().descent_speed_m_s
     backend = None
     if scenario is not None:
         from assemblylearn.franka.cells import franka_backend
+
         sc = load_scenario(scenario)
         speed = sc.search.descent_speed_m_s
     with err_console.status(f"checking the robot at {robot_ip!r}"):

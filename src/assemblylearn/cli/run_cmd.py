@@ -276,6 +276,7 @@ def reproduce(
     (HMM+BO); resumable; a report with success rates and Wilson intervals."""
     from assemblylearn.evaluation.campaign import CampaignConfig, CampaignInterrupted, run_campaign
     from assemblylearn.evaluation.rundir import RunDir
+
     extra: dict[str, Any] = {"scenario": scenario, "seed": seed, "optimizer": str(optimizer),
                              "optimizers": _optimizer_list(optimizers),
                              "keep_records": _keep_records(keep_records),

@@ -171,6 +171,7 @@ def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> A
 def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
+
     wall0 = time.perf_counter()
     steps: dict[str, float] = {}
     clock = [wall0]
