@@ -178,11 +178,16 @@ def test_the_push_confirmation_takes_at_most_a_third_of_its_budget() -> None:
 
 def test_stage_digests_of_a_config_without_a_search_are_those_of_earlier_runs() -> None:
     """Stores written before the search by touch existed keep their identity: the digests
-    of the default config, pinned from the release before it."""
-    c = OptimizationConfig()
+    of the default config as it was then (e_z failing at its first sample over ē_z),
+    pinned from the release before it; the e_z test held to the end makes other stores."""
+    now = OptimizationConfig()
+    c = dataclasses.replace(
+        now, insertion_cost=dataclasses.replace(now.insertion_cost, ez_test="first"),
+        push_cost=dataclasses.replace(now.push_cost, ez_test="first"))
     assert c.stage_digest("stage1").startswith("82c1613390be4bcf")
     assert c.stage_digest("stage2").startswith("26db1d14e18fb1e6")
     assert c.stage_digest("push").startswith("1a3762808c220437")
+    assert all(now.stage_digest(s) != c.stage_digest(s) for s in ("stage1", "stage2", "push"))
     verified = dataclasses.replace(c, insertion_cost=dataclasses.replace(
         c.insertion_cost, variant="verified"))
     assert verified.stage_digest("stage1") != c.stage_digest("stage1")

@@ -22,6 +22,7 @@ from assemblylearn.optimization import (
     pushing_cost,
     robot_failure,
 )
+from assemblylearn.optimization.config import EZ_TESTS
 from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
 from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
 from assemblylearn.seam.rotations import quat_from_rotvec, quat_multiply
@@ -120,6 +121,30 @@ def test_ez_over_threshold_fails_at_the_first_sample_above_it() -> None:
     assert res.terms["e_z_m"] == pytest.approx(0.006, abs=TOL)
     terms = 0.002 / 0.0025 + 0.006 / 0.005 + 0.03 / PSI_REF + 12.0 / 40.0
     assert res.value == pytest.approx(-(terms + 20.0 * math.exp(-0.5)), abs=TOL)
+
+
+def test_a_gear_that_hangs_at_the_mouth_and_slides_on_has_not_failed() -> None:
+    # e_z peaks at 6 mm while the gear hangs at the shaft's mouth, then the gear slides on
+    # and the TCP ends on its setpoint: the robot was not blocked, only slowed
+    hung = record(dz=np.array([0.0, 0.006, 0.001, 0.0]))
+    res = insertion_cost(hung)
+    assert res.failure == "" and res.terms["L"] == 0.0
+    assert res.terms["e_z_m"] == pytest.approx(0.006, abs=TOL)  # the lag still costs
+    # eq. 8 as written fails it at its first sample over ē_z
+    first = insertion_cost(hung, InsertionCostConfig(ez_test="first"))
+    assert first.failure == EZ_FAILURE and first.failure_time_s == 1.0
+    # over, back under, then over to the end: it failed when it went over for good
+    late = insertion_cost(record(dz=np.array([0.006, 0.001, 0.007, 0.008])))
+    assert late.failure == EZ_FAILURE and late.failure_time_s == 2.0
+    assert insertion_cost(record(dz=np.array([0.006, 0.001, 0.007, 0.008])),
+                          InsertionCostConfig(ez_test="first")).failure_time_s == 0.0
+    # the push reads it the same way (its ē_z: 25 mm)
+    push = record(dz=np.array([0.0, 0.030, 0.002, 0.001]))
+    push.subtask = "push"
+    assert pushing_cost(push).failure == ""
+    assert pushing_cost(push, PushCostConfig(ez_test="first")).failure == EZ_FAILURE
+    with pytest.raises(ValueError, match=r"ez_test: expected one of \['held', 'first'\], got 'max'"):
+        InsertionCostConfig(ez_test="max")
 
 
 @pytest.mark.parametrize("reason", [
@@ -361,9 +386,12 @@ def test_verified_j2_fails_a_free_probe_and_the_paper_j2_does_not_see_it() -> No
 def test_verified_j2_leaves_the_search_press_out_of_the_ez_test() -> None:
     # 6 mm under the setpoint during the spiral (t = 1, 2 s): pressing on purpose
     pressing = np.array([0.0, 0.006, 0.006, 0.002])
-    assert insertion_cost(searched(dz=pressing)).failure == EZ_FAILURE
-    res = insertion_cost(searched(dz=pressing), InsertionCostConfig(variant="verified"))
-    assert not res.penalized and res.terms["e_z_m"] == pytest.approx(0.002)
+    first = InsertionCostConfig(ez_test="first")
+    assert insertion_cost(searched(dz=pressing), first).failure == EZ_FAILURE
+    for test in EZ_TESTS:
+        res = insertion_cost(searched(dz=pressing),
+                             InsertionCostConfig(variant="verified", ez_test=test))
+        assert not res.penalized and res.terms["e_z_m"] == pytest.approx(0.002)
     # outside the search the test holds as ever
     late = np.array([0.0, 0.0, 0.0, 0.006])
     assert insertion_cost(searched(dz=late), InsertionCostConfig(variant="verified")).failure \

@@ -75,8 +75,19 @@ def test_a_penalised_trial_with_the_best_j_is_not_returned() -> None:
     trials = entries([(0.1, 0.1, -3.0), (0.5, 0.5, -1.0), (0.9, 0.9, -2.0)])
     trials[1] = dataclasses.replace(trials[1], penalized=True)
     assert recommend(trials, SPACE, "observed").index == 2  # type: ignore[union-attr]
-    everything_failed = [dataclasses.replace(t, penalized=True) for t in trials]
-    assert recommend(everything_failed, SPACE, "observed").index == 1  # type: ignore[union-attr]
+
+
+
+@pytest.mark.parametrize("rule", ["observed", "model"])
+def test_a_stage_that_saw_no_success_returns_its_nominal_point(rule: str) -> None:
+    """Never worse: with every trial failed, the first trial (the nominal parameters the
+    stage starts from), not the failure that scored best."""
+    rng = np.random.default_rng(3)
+    trials = [dataclasses.replace(t, penalized=True) for t in entries(
+        [(0.5, 0.5, -12.0)] + [(float(x), float(y), float(-8 - x)) for x, y in rng.uniform(size=(9, 2))])]
+    assert max(trials, key=lambda t: t.value).index != 0
+    assert recommend(trials, SPACE, rule).index == 0  # type: ignore[union-attr]
+    assert [t.index for t in rank(trials, SPACE, rule)] == [0]
 
 
 def test_rank_lists_each_parameter_set_once_best_first() -> None:

@@ -185,6 +185,13 @@ class PushConfig:
         return self.budget - c * r, c, r
 
 
+EZ_TESTS = ("held", "first")  # see InsertionCostConfig.ez_test
+
+
+def _check_ez_test(value: str) -> None:
+    require(value in EZ_TESTS, f"ez_test: expected one of {list(EZ_TESTS)}, got {value!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class InsertionCostConfig:
     """J#2 = −(G_xy e_xy/s_xy + G_z e_z/s_z + G_ψ e_ψ/s_ψ + G_f e_f/s_f + G_L L) (eqs. 2–8).
@@ -198,6 +205,14 @@ class InsertionCostConfig:
     ez_threshold_m: ē_z; 5 mm is half the 10 mm engagement the insertion aims at, so a gear
         resting on the shaft top (e_z ≈ the engagement depth) fails while the tracking lag
         of free motion (≈ 1 mm) does not.
+    ez_test: when e_z over ē_z fails a trial (``EZ_TESTS``). ``held``: e_z stays over ē_z
+        from some time to the end of what the robot ran, so that its TCP ended held off its
+        setpoint (the gear on the shaft's top, jammed); the failure time is when it went over
+        for good. A gear that hangs at the mouth for a moment and then slides on is not a
+        failure (its lag still counts in the e_z term). ``first``: the first sample over
+        ē_z fails it, eq. 8 as written; it fails engaged insertions whose e_z peaked at
+        5.2–6.0 mm mid-way and ended at 0.0–0.4 mm (4 of 15 nominal insertions of a seed no
+        constant was chosen on).
     subtask_time_s: T#2, the target subtask time in L = e^{−t/T} [s].
     gain_penalty: 20 puts every failure (L ≥ e^{−1}, so G_L L ≥ 7.4) below a successful
         trial whose four terms are at their reference scales (4).
@@ -232,6 +247,7 @@ class InsertionCostConfig:
     ref_psi_deg: float = 5.0
     ref_f_n: float = 40.0
     ez_threshold_m: float = 0.005
+    ez_test: str = "held"
     subtask_time_s: float = 4.0
     variant: str = "paper"
     gain_search: float = 1.0
@@ -248,6 +264,7 @@ class InsertionCostConfig:
             _check_positive(name, getattr(self, name))
         require(self.variant in ("paper", "verified"),
                 f"variant: expected 'paper' or 'verified', got {self.variant!r}")
+        _check_ez_test(self.ez_test)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -273,6 +290,7 @@ class PushCostConfig:
         paper's J#3 as written). 1 mm, the seated tolerance the cell is judged by: the
         taught final heights of the 15 subjects of `paper` lie within 0.35 mm of the seat.
     home_window_s: the final height is the median of the TCP height over this last time.
+    ez_test: as for the insertion.
     """
 
     gain_z: float = 1.0
@@ -288,6 +306,7 @@ class PushCostConfig:
     subtask_time_s: float = 8.0
     home_tolerance_m: float = 0.001
     home_window_s: float = 0.1
+    ez_test: str = "held"
 
     def __post_init__(self) -> None:
         for name in ("gain_z", "gain_psi", "gain_f", "gain_penalty"):
@@ -295,6 +314,7 @@ class PushCostConfig:
         for name in ("force_n", "ref_z_m", "ref_psi_deg", "ref_f_n", "ez_threshold_m",
                      "subtask_time_s"):
             _check_positive(name, getattr(self, name))
+        _check_ez_test(self.ez_test)
         require(self.force_window_s >= 0,
                 f"force_window_s must be >= 0 (0: the whole subtask), got {self.force_window_s}")
         require(math.isfinite(self.home_tolerance_m) and self.home_tolerance_m >= 0,
@@ -455,6 +475,8 @@ class OptimizationConfig:
         for key in [k for k, v in section.items() if k.startswith("search_") and v is None]:
             section.pop(key)
         cost_map = to_mapping(cost)
+        if cost_map.get("ez_test") == "first":  # as every store made before the choice
+            cost_map.pop("ez_test")
         if cost_map.get("variant") == "paper":
             for key in _VERIFIED_ONLY:
                 cost_map.pop(key, None)

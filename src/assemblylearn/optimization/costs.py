@@ -14,8 +14,11 @@ Failures (paper §V-C): the robot knows that a trial failed when
   (``safety stop``, ``instability``, ``timeout``: ``ROBOT_FAILURES``), at ``failure_time_s``;
   a simulator's own trouble (``FailureKind.SIMULATION``) is labelled ``simulation`` (see
   ``robot_failure``), and an optimization sets such a trial aside instead of scoring it;
-* or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8),
-  at the first sample where it did.
+* or its height error e_z(t) = |x_z^d(t) − x_z(t)| rose above the threshold ē_z (eq. 8)
+  and stayed above it to the end of what ran: its TCP ended held off its setpoint, at the
+  time it went over for good (``ez_test = "held"``; ``"first"``: at the first sample over
+  ē_z, eq. 8 as written, which also fails a gear that hung at the mouth for a moment and
+  slid on; see ``InsertionCostConfig.ez_test``).
 
 * for the push, given the height at which the taught pushes ended (``home_z_m``: the
   learned final pose x_f#3, where every demonstration left the gear seated): its TCP ended
@@ -123,15 +126,23 @@ def height_error_m(record: TrialRecord) -> FloatArray:
 
 
 def ez_exceedance_time_s(record: TrialRecord, threshold_m: float,
-                         skip: NDArray[np.bool_] | None = None) -> float | None:
-    """The first time [s] at which e_z(t) > ``threshold_m`` (among the samples ``skip``
-    does not mark), or None if it never is."""
+                         skip: NDArray[np.bool_] | None = None, *, test: str = "first"
+                         ) -> float | None:
+    """When e_z(t) > ``threshold_m`` fails the trial [s], among the samples ``skip`` does
+    not mark, or None: ``first``, its first sample over; ``held``, the first of the samples
+    over it that run without a break to the last one (the TCP ended held off its setpoint)."""
     ez = height_error_m(record)
-    over = np.isfinite(ez) & (ez > threshold_m)
+    t = np.asarray(record.t, dtype=float)
     if skip is not None:
-        over &= ~skip
+        ez, t = ez[~skip], t[~skip]
+    over = np.isfinite(ez) & (ez > threshold_m)
+    if test == "held":
+        if not over.size or not over[-1]:
+            return None
+        below = np.flatnonzero(~over)
+        return float(t[below[-1] + 1]) if below.size else float(t[0])
     first = np.flatnonzero(over)
-    return float(record.t[first[0]]) if first.size else None
+    return float(t[first[0]]) if first.size else None
 
 
 def _check_shapes(record: TrialRecord) -> int:
@@ -201,9 +212,9 @@ def search_time_before(phases: list[dict[str, float | str]], t: float) -> float:
 
 
 def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = True,
-             ez_skip: tuple[str, ...] = ()) -> tuple[str, float | None]:
+             ez_skip: tuple[str, ...] = (), ez_test: str = "held") -> tuple[str, float | None]:
     """The failure the robot sees first and its time, or ("", None). ``ez_skip``: search
-    phases left out of the e_z test."""
+    phases left out of the e_z test; ``ez_test``: ``InsertionCostConfig.ez_test``."""
     candidates: list[tuple[float, str]] = []
     kind = robot_failure(record, probe_counts=probe_counts)
     if kind:
@@ -213,7 +224,7 @@ def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = Tr
         candidates.append((float(t_r), kind))
     skip = _in_phases(np.asarray(record.t, dtype=float), search_phases(record), ez_skip) \
         if ez_skip else None
-    t_e = ez_exceedance_time_s(record, threshold_m, skip)
+    t_e = ez_exceedance_time_s(record, threshold_m, skip, test=ez_test)
     if t_e is not None:
         candidates.append((t_e, EZ_FAILURE))
     if not candidates:
@@ -248,7 +259,7 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) 
     phases = search_phases(record)
     verified = cfg.variant == "verified" and bool(phases)
     failure, t_fail = _failure(record, cfg.ez_threshold_m, probe_counts=cfg.variant == "verified",
-                               ez_skip=SEARCH_PRESSING if verified else ())
+                               ez_skip=SEARCH_PRESSING if verified else (), ez_test=cfg.ez_test)
     err = _terms(record, t_fail)
     t_end = float(record.t[-1]) if t_fail is None else t_fail
     t_search = search_time_before(phases, t_end) if verified else 0.0
@@ -309,7 +320,7 @@ def pushing_cost(record: TrialRecord, cfg: PushCostConfig | None = None, *,
     """
     cfg = cfg or PushCostConfig()
     n = _check_shapes(record)
-    failure, t_fail = _failure(record, cfg.ez_threshold_m)
+    failure, t_fail = _failure(record, cfg.ez_threshold_m, ez_test=cfg.ez_test)
     if not failure and home_z_m is not None and cfg.home_tolerance_m > 0 and n:
         z_end = final_height_m(record, cfg.home_window_s)
         if not math.isfinite(z_end) or z_end - float(home_z_m) > cfg.home_tolerance_m:

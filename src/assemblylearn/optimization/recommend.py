@@ -1,9 +1,11 @@
 """Which finished trial an optimization returns: the recommendation rule.
 
 Whatever the rule, a stage never returns a trial the robot saw fail (its cost penalised it:
-a safety stop, e_z over the threshold, a push that did not end home) while a trial it saw
-succeed exists; only when every trial failed does it return the best of them. The rule
-ranks the trials the robot saw succeed:
+a safety stop, e_z over the threshold, a push that did not end home). When every trial
+failed it returns its first one, the parameters the robot had (each stage starts at its
+nominal point), never the best of the failures: an optimization that found nothing better
+must not leave the robot worse than it was. The rule ranks the trials the robot saw
+succeed:
 
 ``observed``: by J. The insertion's trials restart from one saved state and are
 deterministic, so for them the best J is the best measurement.
@@ -51,8 +53,9 @@ def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed:
 
 def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
          ) -> list[TrialEntry]:
-    """The trials the robot saw succeed (all trials if none did), best first under
-    ``rule``, each parameter set once (its best-ranked trial)."""
+    """The trials the robot saw succeed, best first under ``rule``, each parameter set once
+    (its best-ranked trial); if none did, the first trial alone (the stage's nominal
+    point: what the robot had before it)."""
     if rule not in RECOMMENDATIONS:
         raise ValueError(f"recommendation must be one of {RECOMMENDATIONS}, got {rule!r}")
     entries = list(entries)
@@ -64,7 +67,9 @@ def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: 
         mean = posterior_mean(space, [e.params for e in entries], score, seed=seed)
         if mean is not None:
             score = mean
-    ok = [i for i, e in enumerate(entries) if not e.penalized] or list(range(len(entries)))
+    ok = [i for i, e in enumerate(entries) if not e.penalized]
+    if not ok:
+        return [entries[0]]
     order = sorted(ok, key=lambda i: (-score[i], i))
     out: list[TrialEntry] = []
     seen: set[tuple[tuple[str, float], ...]] = set()
