@@ -263,3 +263,41 @@ def test_abandoned_insertions_are_run_again_and_the_push_starts_from_the_scored_
     assert res.stages["stage1"].abandoned == 3 and res.stages["stage2"].abandoned == 3
     assert "push" not in res.skipped and res.stages["push"].values
     assert all(s != "abandoned" for st in res.stages.values() for s in st.statuses)
+
+
+class FalseAlarms(PointArm):
+    """The point arm whose every insertion ends with a reflex that is not there: each
+    optimization trial is one the robot saw fail, the nominal one included, and an
+    insertion that went into the hole at once (an earlier alarm) scores below ones that
+    stopped on the top."""
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        rec = super().run_subtask(plan)
+        if plan.subtask != "insert":
+            return rec
+        into = np.hypot(*(rec.x_pos[-1, :2] - self.hole_xy)) <= CAPTURE_M
+        return dataclasses.replace(rec, status="failed", failure_kind=FailureKind.SAFETY_STOP,
+                                   reason="safety stop: a false alarm",
+                                   failure_time_s=0.05 if into else float(rec.t[-1]))
+
+
+def test_a_chain_that_saw_no_success_leaves_the_skill_as_it_was(paper, tmp_path) -> None:
+    """Caps 8, 6, 4 and every trial failed: each stage returns its nominal point, not its
+    best failure, the push is not run, and the optimized skill is the nominal one."""
+    nominal = _vertical_skill()
+    cfg = OptimizationConfig(optimizer="random", seed=0).with_budgets(8, 6, 4)
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "opt",
+                           cell=PointCell(FalseAlarms(np.array([0.5, 0.0]), 0.13)))
+    for stage in ("stage1", "stage2"):
+        s = res.stages[stage]
+        assert all(s.penalized) and s.best_index == 0
+    s1 = res.stages["stage1"].values
+    assert max(s1) > s1[0]  # trials that stopped on the top scored better than the nominal
+    assert "push" in res.skipped and "push" not in res.parameters
+    ins = res.parameters["insert"]
+    assert (ins.dx_m, ins.dy_m, ins.dpsi_rad, ins.dz_final_m) == (0.0, 0.0, 0.0, 0.0)
+    plain = PointCell(PointArm(np.array([0.5, 0.0]), 0.13))
+    before = execute_skill(paper, Skill(nominal=nominal), seed=0, subject=0, reps=2, cell=plain)
+    after = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters), seed=0,
+                          subject=0, reps=2, cell=plain)
+    assert after.successes >= before.successes == 2
