@@ -178,3 +178,14 @@ def require(cond: bool, message: str) -> None:
     (a user's error, with its one line; a ValueError too)."""
     if not cond:
         raise ConfigError(message)
+
+
+def require_positive(name: str, value: float) -> None:
+    """``value`` (the field ``name``) finite and > 0, else ConfigError."""
+    require(math.isfinite(value) and value > 0, f"{name}: must be positive and finite, got {value!r}")
+
+
+def require_non_negative(name: str, value: float) -> None:
+    """``value`` (the field ``name``) finite and >= 0, else ConfigError."""
+    require(math.isfinite(value) and value >= 0,
+            f"{name}: must be non-negative and finite, got {value!r}")

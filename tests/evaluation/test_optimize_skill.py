@@ -13,8 +13,8 @@ from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     SubjectOptimization,
     optimize_subject,
-    stage_figure,
 )
+from assemblylearn.evaluation.stage_figure import stage_figure
 from assemblylearn.evaluation.synth import synthesize_subject
 from assemblylearn.learning.learner import learn_skill
 from assemblylearn.optimization.config import OptimizationConfig

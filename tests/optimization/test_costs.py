@@ -22,7 +22,7 @@ from assemblylearn.optimization import (
     pushing_cost,
     robot_failure,
 )
-from assemblylearn.optimization.config import EZ_TESTS
+from assemblylearn.optimization.cost_config import EZ_TESTS
 from assemblylearn.optimization.costs import EZ_FAILURE, NOT_HOME_FAILURE
 from assemblylearn.seam.record import FailureKind, SimTruth, TrialRecord
 from assemblylearn.seam.rotations import quat_from_rotvec, quat_multiply

@@ -73,8 +73,9 @@ def optimize(
     as_json: JsonOpt = False,
 ) -> None:
     """Optimize insertion (two stages) and pushing by trials on the simulated cell or an arm."""
-    from assemblylearn.evaluation.optimize_skill import optimize_subject, stage_figure
+    from assemblylearn.evaluation.optimize_skill import optimize_subject
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
+    from assemblylearn.evaluation.stage_figure import stage_figure
     from assemblylearn.optimization.config import OptimizationConfig
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.optimized import save_optimized_parameters

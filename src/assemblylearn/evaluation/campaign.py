@@ -29,7 +29,6 @@ from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
     optimize_subject,
     sim_trial_cell,
-    stage_figure,
 )
 from assemblylearn.evaluation.report import write_report
 from assemblylearn.evaluation.results import (
@@ -40,6 +39,7 @@ from assemblylearn.evaluation.results import (
     add_failure_examples,
 )
 from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.evaluation.stage_figure import stage_figure
 from assemblylearn.evaluation.synth import subject_id, synthesize_subject
 from assemblylearn.optimization.config import OPTIMIZERS, OptimizationConfig
 from assemblylearn.scenario.loader import Scenario, load_scenario
@@ -242,6 +242,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         stage_penalized={s: v.penalized for s, v in opt.stages.items()},
         stage_statuses={s: v.statuses for s, v in opt.stages.items()},
         abandoned_trials={s: v.abandoned for s, v in opt.stages.items() if v.abandoned},
+        stage_stops={s: v.stopped for s, v in opt.stages.items() if v.stopped},
         skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s
         + (hmm_search.sim_time_s if hmm_search else 0.0),
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,

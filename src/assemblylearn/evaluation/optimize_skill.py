@@ -42,7 +42,6 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.figures import pyplot, save_figure
 from assemblylearn.optimization.config import STAGES, OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
 from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed
@@ -61,6 +60,7 @@ from assemblylearn.optimization.space import (
     pushing_space,
     stiffness_from_params,
 )
+from assemblylearn.optimization.stopping import stop_check
 from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStore
 from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
 from assemblylearn.provenance import provenance
@@ -261,9 +261,12 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         _supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume,
                          keep_records=cfg.keep_records) as store:
+        stop = None if stage == CONFIRM else stop_check(cfg.stop, space, cfg.recommend,
+                                                        seed=seed, n_design=engine.n_design)
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
-                                  else (lambda p: progress(stage, p)), redraw=redraw)
+                                  else (lambda p: progress(stage, p)), redraw=redraw,
+                                  stop=stop)
     picked = recommend(result.trials, space, cfg.recommend, seed=seed)
     return dataclasses.replace(result, best=picked)
 
@@ -401,6 +404,8 @@ class StageSummary:
     n_rerun: int
     # attempts the simulator's own trouble ended, run again with a new draw (never scored)
     abandoned: int = 0
+    # why the stopping rule ended the stage before its cap ("": it ran to the cap)
+    stopped: str = ""
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -444,7 +449,7 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
                                 best_params=dict(r.best.params) if r.best else None,
                                 best_index=r.best.index if r.best else None,
                                 n_resumed=r.n_resumed, n_rerun=r.n_rerun,
-                                abandoned=r.n_abandoned)
+                                abandoned=r.n_abandoned, stopped=r.stopped)
                 for s, r in results.items()},
         trials=sum(len(r.trials) for r in results.values()),
         layout=dict(opt.cell.layout))
@@ -454,43 +459,6 @@ def _best(result: OptimizationResult, stage: str) -> dict[str, float]:
     if result.best is None:
         raise OptimizationError(f"{stage}: no finished trial")
     return dict(result.best.params)
-
-
-def penalty_band(values: list[float]) -> tuple[float, float] | None:
-    """The range of J the penalised trials span, for the figures' shaded band."""
-    return (min(values), max(values)) if values else None
-
-
-def stage_figure(summary: OptimizationSummary, path: str | Path, *, title: str = "") -> Path:
-    """The paper's Figs. 5 and 6: J per trial for each stage, penalised trials' band shaded,
-    the trial the stage returns circled."""
-    plt = pyplot()
-
-    stages = summary.stages
-    fig, axes = plt.subplots(1, len(stages), figsize=(5 * len(stages), 3.4), squeeze=False)
-    for ax, (name, st) in zip(axes[0], stages.items(), strict=True):
-        v = np.asarray(st.values, dtype=float)
-        pen = np.asarray(st.penalized, dtype=bool)
-        k = np.arange(1, v.size + 1)
-        band = penalty_band(v[pen].tolist())
-        if band is not None:
-            ax.axhspan(band[0], band[1], color="tab:red", alpha=0.12, label="penalised trials")
-        ax.plot(k, v, "-", color="0.6", lw=0.8)
-        ax.plot(k[~pen], v[~pen], "o", ms=3.5, color="tab:blue", label="trial")
-        ax.plot(k[pen], v[pen], "x", ms=4, color="tab:red")
-        b = st.best_index
-        if v.size and b is not None:
-            ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="returned")
-        ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
-                      "insertion, sub-optimization 2", "push": "pushing",
-                      CONFIRM: "pushing, best candidates re-run"}.get(name, name))
-        ax.set_xlabel("trial")
-        ax.set_ylabel("J (to maximise)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    if title:
-        fig.suptitle(title)
-    return save_figure(fig, path, dpi=100)
 
 
 def _six(k: np.ndarray) -> tuple[float, float, float, float, float, float]:

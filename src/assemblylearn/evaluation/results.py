@@ -159,6 +159,8 @@ class SubjectResult:
     abandoned_trials: dict[str, int] = field(default_factory=dict)
     # beside the failure keys of every method, the words of a few failures
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
+    # per stage the stopping rule ended before its cap, why
+    stage_stops: dict[str, str] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -9,16 +9,15 @@ from assemblylearn.optimization.config import (
     OPTIMIZERS,
     BoConfig,
     CmaConfig,
-    InsertionCostConfig,
     OptimizationConfig,
     PushConfig,
-    PushCostConfig,
     Stage1Config,
     Stage2Config,
     TpeConfig,
     config_digest,
     load_optimization_config,
 )
+from assemblylearn.optimization.cost_config import InsertionCostConfig, PushCostConfig
 from assemblylearn.optimization.costs import (
     ROBOT_FAILURES,
     CostResult,

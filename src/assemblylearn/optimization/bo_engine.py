@@ -132,6 +132,10 @@ class BoEngine(Engine):
         self.n_plateau_suggestions_ = 0
         self._bt = _import_botorch()
 
+    @property
+    def n_design(self) -> int:
+        return self.n_given + self.n_initial_
+
     def _sobol_point(self, k: int) -> np.ndarray:
         """Point k of the scrambled Sobol sequence seeded with the engine's seed, shape (d,)."""
         torch = self._bt["torch"]

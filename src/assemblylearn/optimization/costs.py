@@ -60,7 +60,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.optimization.config import InsertionCostConfig, PushCostConfig
+from assemblylearn.optimization.cost_config import InsertionCostConfig, PushCostConfig
 from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.rotations import rotvec_error
 from assemblylearn.skill.account import SearchAccount

@@ -77,6 +77,12 @@ class Engine(abc.ABC):
         return len(self._initial)
 
     @property
+    def n_design(self) -> int:
+        """The trials the engine spends before it learns from any (the given points and a
+        space-filling design): a stopping rule waits for them."""
+        return self.n_given
+
+    @property
     def n_observations(self) -> int:
         return len(self._history)
 

@@ -39,6 +39,7 @@ LOCK_FILE = ".lock"
 # a journal line that says which trials' records were deleted on purpose (``thin_records``)
 THINNED = "thinned"
 ABANDONED_EVENT = "abandoned"  # a trial the simulator's own trouble ended: run again
+STOPPED_EVENT = "stopped"  # the stage's stopping rule ended it after "after" trials
 
 
 _REPAIR_HINT = ("; 'assemblylearn optimize ... --resume --repair' keeps the lines before it and "
@@ -182,6 +183,8 @@ class JournalState:
     record_sha256: dict[int, str] = field(default_factory=dict)
     # per trial index, the reasons of its attempts that were abandoned (in order)
     abandoned: dict[int, list[str]] = field(default_factory=dict)
+    # the last time the stopping rule ended the stage: after how many trials, and why
+    stopped: tuple[int, str] | None = None
 
 
 def _params_from_json(obj: Any, where: str) -> dict[str, float]:
@@ -208,6 +211,7 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
     trials: list[TrialEntry] = []
     pending: PendingTrial | None = None
     abandoned: dict[int, list[str]] = {}
+    stopped: tuple[int, str] | None = None
     lines = body.split(b"\n")[:-1] if body else []
     chain, chained_from = "", 0
     for lineno, raw in enumerate(lines, start=1):
@@ -219,7 +223,7 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
                                     "(only a final line cut short is taken as an unfinished write)"
                                     f"{_REPAIR_HINT}") from exc
         if not isinstance(obj, dict) or obj.get("event") not in ("start", "end", THINNED,
-                                                                  ABANDONED_EVENT):
+                                                                  ABANDONED_EVENT, STOPPED_EVENT):
             raise OptimizationError(f"{where}: not a journal event: {raw[:80]!r}{_REPAIR_HINT}")
         expected = chained(chain, obj)
         if CHAIN in obj:
@@ -241,6 +245,14 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
                       for t in trials]
             for i in dropped:
                 record_sha.pop(i, None)
+            continue
+        if obj["event"] == STOPPED_EVENT:
+            after = obj.get("after")
+            if isinstance(after, bool) or not isinstance(after, int) or after != len(trials) \
+                    or pending is not None:
+                raise OptimizationError(f"{where}: 'after' must be the {len(trials)} trials "
+                                        f"finished before it, got {after!r}{_REPAIR_HINT}")
+            stopped = (after, str(obj.get("reason", "")))
             continue
         index = obj.get("index")
         if not isinstance(index, int) or isinstance(index, bool):
@@ -286,7 +298,8 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
         trials.append(entry)
         pending = None
     return JournalState(trials=trials, pending=pending, torn_tail=torn, complete_bytes=cut,
-                        chain=chain, record_sha256=record_sha, abandoned=abandoned)
+                        chain=chain, record_sha256=record_sha, abandoned=abandoned,
+                        stopped=stopped)
 
 
 def free_name(path: Path, what: str) -> Path:

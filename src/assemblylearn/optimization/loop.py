@@ -25,6 +25,9 @@ again with the same parameters after ``redraw(k)`` gave the cell its k-th new dr
 draw depends only on how often the trial was abandoned, so a resumed run makes the same
 ones). After ``MAX_DRAWS`` abandoned attempts the next outcome is scored as it is: the
 optimizer then moves away from parameters that break the simulation every time.
+
+The budget is a cap: ``stop(trials)`` (``optimization.stopping``) may end the optimization
+before it, after any finished trial; the store journals why, and the result says so.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from dataclasses import dataclass, field
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.engine import Engine
 from assemblylearn.optimization.space import SearchSpace
+from assemblylearn.optimization.stopping import StopCheck
 from assemblylearn.optimization.store import TrialStore
 from assemblylearn.optimization.trial import ABANDONED, TrialEntry, TrialOutcome, best_entry
 
@@ -66,6 +70,7 @@ class OptimizationResult:
     n_resumed: trials that were already finished in the store when the loop started.
     n_rerun: interrupted trials run again (0 or 1).
     abandoned: per trial index, the reasons of its abandoned attempts (all in the store).
+    stopped: why the stopping rule ended it before its budget ("": it ran to the budget).
     """
 
     trials: list[TrialEntry]
@@ -73,6 +78,7 @@ class OptimizationResult:
     n_resumed: int
     n_rerun: int
     abandoned: dict[int, list[str]] = field(default_factory=dict)
+    stopped: str = ""
 
     @property
     def n_abandoned(self) -> int:
@@ -105,7 +111,8 @@ def _check_run(space: SearchSpace, engine: Engine, store: TrialStore, budget: in
 
 def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, store: TrialStore,
                      budget: int, progress: ProgressCallback | None = None,
-                     redraw: Redraw | None = None) -> OptimizationResult:
+                     redraw: Redraw | None = None, stop: StopCheck | None = None
+                     ) -> OptimizationResult:
     """Run (or resume) an optimization of ``objective`` over ``space`` until ``budget`` trials.
 
     space: the search space; the objective gets absolute values in its units.
@@ -119,6 +126,8 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
     redraw: ``redraw(k)`` before each attempt of a trial, k its abandoned attempts so far
         (0 normally); without it an abandoned outcome is scored as it is (nothing would
         differ in a new attempt).
+    stop: asked with the finished trials before each new one; a reason ends the run there
+        (journaled once), "" lets it go on to the budget.
     """
     _check_run(space, engine, store, budget)
     finished = store.trials
@@ -126,7 +135,11 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
     engine.replay([(t.params, t.value) for t in finished])
     pending = store.pending
     n_rerun = 0
+    stopped = ""
     for index in range(len(finished), budget):
+        if stop is not None and (stopped := stop(store.trials)):
+            store.stop(stopped)
+            break
         suggested = engine.ask()
         params = suggested
         if pending is not None and pending.index == index:
@@ -162,4 +175,4 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
                                   resumed=n_resumed > 0))
     trials = store.trials[:budget]
     return OptimizationResult(trials=trials, best=best_entry(trials), n_resumed=min(n_resumed, budget),
-                              n_rerun=n_rerun, abandoned=store.abandoned)
+                              n_rerun=n_rerun, abandoned=store.abandoned, stopped=stopped)

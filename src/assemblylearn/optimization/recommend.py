@@ -117,3 +117,33 @@ def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: n
             warnings.simplefilter("ignore", bt["NumericalWarning"])
             mean = gp.posterior(train_x).mean.reshape(-1).numpy()
     return mean if np.all(np.isfinite(mean)) else None
+
+
+def expected_improvement_left(space: SearchSpace, params: list[dict[str, float]],
+                              values: np.ndarray, incumbent: float, *, seed: int = 0,
+                              n_candidates: int = 1024) -> float | None:
+    """The largest expected improvement over J = ``incumbent`` that the GP fitted to the
+    trials (as ``posterior_mean`` fits it) sees anywhere in the space: the maximum of the
+    analytic EI over a scrambled Sobol set of ``n_candidates`` points and the trials
+    themselves, in J's units; None if the GP could not be fitted."""
+    bt = _import_botorch()
+    torch = bt["torch"]
+    x = np.array([space.to_unit(p) for p in params], dtype=float)
+    with seeded_torch(torch, derived_seed(seed, len(params), 0xE1)):
+        train_x = torch.tensor(x, dtype=torch.float64)
+        train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
+        gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
+        if gp is None:
+            return None
+        sobol = torch.quasirandom.SobolEngine(space.dim, scramble=True,
+                                              seed=derived_seed(seed, len(params), 0xE2))
+        cand = torch.cat([sobol.draw(n_candidates, dtype=torch.float64), train_x])
+        with torch.no_grad(), warnings.catch_warnings():
+            warnings.simplefilter("ignore", bt["NumericalWarning"])
+            post = gp.posterior(cand)
+            mean = post.mean.reshape(-1)
+            sd = post.variance.clamp_min(1e-18).sqrt().reshape(-1)
+            normal = torch.distributions.Normal(torch.zeros(()), torch.ones(()))
+            z = (mean - incumbent) / sd
+            ei = (sd * normal.log_prob(z).exp() + (mean - incumbent) * normal.cdf(z)).numpy()
+    return float(np.max(ei)) if np.all(np.isfinite(ei)) else None

@@ -55,6 +55,7 @@ from assemblylearn.optimization.journal import (
     JOURNAL_FILE,
     KEEP_RECORDS,
     LOCK_FILE,
+    STOPPED_EVENT,
     THINNED,
     JournalState,
     PendingTrial,
@@ -86,6 +87,7 @@ class StoreSnapshot:
     pending: PendingTrial | None
     torn_tail_bytes: int
     abandoned: dict[int, list[str]] = field(default_factory=dict)
+    stopped: tuple[int, str] | None = None  # after how many trials the rule ended it, why
 
     @property
     def n_abandoned(self) -> int:
@@ -111,6 +113,7 @@ class TrialStore:
         self._trials = list(state.trials)
         self._pending = state.pending
         self._abandoned = {k: list(v) for k, v in state.abandoned.items()}
+        self._stopped = state.stopped
         self._lock: IO[bytes] | None = lock
         self._journal: IO[bytes] | None = None
         # a torn final line is set aside only when something is written, so that a run
@@ -184,7 +187,8 @@ class TrialStore:
         check_records(directory, state)
         return StoreSnapshot(directory=directory, header=header, trials=state.trials,
                              pending=state.pending, torn_tail_bytes=len(state.torn_tail),
-                             abandoned={k: list(v) for k, v in state.abandoned.items()})
+                             abandoned={k: list(v) for k, v in state.abandoned.items()},
+                             stopped=state.stopped)
 
     @staticmethod
     def _acquire_lock(directory: Path) -> IO[bytes]:
@@ -314,6 +318,24 @@ class TrialStore:
                       "wall_time_s": float(wall_time_s),
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._abandoned.setdefault(index, []).append(outcome.reason)
+
+    def stop(self, reason: str) -> None:
+        """Journal that the stopping rule ended the stage after the trials it holds (once
+        for a given number of trials: a resumed stage that stops again adds nothing)."""
+        if self._pending is not None:
+            raise OptimizationError(f"{self.directory}: the stage stops while trial "
+                                    f"{self._pending.index} runs")
+        after = len(self._trials)
+        if self._stopped == (after, reason):
+            return
+        self._append({"event": STOPPED_EVENT, "after": after, "reason": reason,
+                      "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
+        self._stopped = (after, reason)
+
+    @property
+    def stopped(self) -> tuple[int, str] | None:
+        """After how many trials the stopping rule last ended the stage, and why."""
+        return self._stopped
 
     def abandoned_of(self, index: int) -> int:
         """How many attempts of trial ``index`` were abandoned."""

@@ -57,6 +57,10 @@ class TpeEngine(Engine):
                                                for i in range(space.dim)}
         self._trial: Any = None
 
+    @property
+    def n_design(self) -> int:
+        return max(self.n_given, self.options.n_startup_trials)  # the given ones count
+
     def _suggest(self) -> dict[str, float]:
         with _quiet_optuna(self._optuna):
             self._trial = self._study.ask(self._distributions)

@@ -1,0 +1,78 @@
+"""A stage stops when what it would return is settled; its budget is a cap."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assemblylearn.errors import ConfigError
+from assemblylearn.optimization import TrialStore, run_optimization
+from assemblylearn.optimization.config import OptimizationConfig, StopConfig
+from assemblylearn.optimization.journal import JOURNAL_FILE, STOPPED_EVENT
+from assemblylearn.optimization.stopping import stop_check
+from tests.optimization.helpers import (
+    OPTIMUM_UNIT,
+    SPACE,
+    header_for,
+    small_engine,
+    smooth_objective,
+)
+
+CAP = 40
+SETTLED = StopConfig(rule="settled", min_trials=1, patience=3)
+
+
+def _run(directory: Path, seed: int, budget: int, stop: StopConfig, *, resume: bool = False):
+    engine = small_engine("bo", seed)
+    with TrialStore.open(directory, header_for("bo", seed), resume=resume) as store:
+        return run_optimization(SPACE, smooth_objective, engine, store, budget,
+                                stop=stop_check(stop, SPACE, "observed", seed=seed,
+                                                n_design=engine.n_design))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_settled_stage_stops_before_its_cap_near_the_optimum(tmp_path: Path, seed: int) -> None:
+    res = _run(tmp_path / "s", seed, CAP, SETTLED)
+    assert len(res.trials) < CAP and res.stopped.startswith("settled")
+    best = max(res.trials, key=lambda t: t.value)
+    # J = −10 ‖u − u*‖² (+ a 0.01 ripple): within 0.1 of the optimum's J, 1 % of the bowl
+    assert best.value >= -0.1
+    assert np.linalg.norm(SPACE.to_unit(best.params) - OPTIMUM_UNIT) <= 0.1
+    # nothing settles while the engine is still on its space-filling design
+    assert len(res.trials) >= small_engine("bo", seed).n_design + SETTLED.patience
+
+
+def test_a_stopped_stage_stays_stopped_and_a_raised_cap_goes_on_where_it_stopped(
+        tmp_path: Path) -> None:
+    first = _run(tmp_path / "s", 0, CAP, SETTLED)
+    n = len(first.trials)
+    again = _run(tmp_path / "s", 0, CAP, SETTLED, resume=True)
+    assert len(again.trials) == n and again.stopped == first.stopped
+    lines = [json.loads(x) for x in (tmp_path / "s" / JOURNAL_FILE).read_text().splitlines()]
+    stops = [x for x in lines if x["event"] == STOPPED_EVENT]
+    assert [x["after"] for x in stops] == [n]  # journaled once
+    assert TrialStore.load(tmp_path / "s").stopped == (n, first.stopped)
+    # under the fixed rule the same store goes on to the cap with the suggestions an
+    # uninterrupted fixed run makes: the rule changes how many trials run, not which
+    more = _run(tmp_path / "s", 0, n + 3, StopConfig(), resume=True)
+    fixed = _run(tmp_path / "f", 0, n + 3, StopConfig())
+    assert [t.params for t in more.trials] == [t.params for t in fixed.trials]
+    assert more.stopped == fixed.stopped == ""
+
+
+def test_the_fixed_rule_leaves_the_stages_as_they_were() -> None:
+    assert stop_check(StopConfig(), SPACE, "model", seed=0) is None
+    base = OptimizationConfig()
+    settled = dataclasses.replace(base, stop=SETTLED)
+    assert all(base.stage_digest(s) == settled.stage_digest(s) for s in ("stage1", "stage2", "push"))
+
+
+def test_a_stop_rule_is_checked() -> None:
+    with pytest.raises(ConfigError, match=r"stop.rule: expected one of \['fixed', 'settled'\]"):
+        StopConfig(rule="early")
+    with pytest.raises(ConfigError, match=r"stop\.patience"):
+        StopConfig(patience=0)
