@@ -168,3 +168,31 @@ def test_the_script_checks_the_committed_page_from_any_directory(tmp_path: Path)
     res = subprocess.run([sys.executable, str(REPO / "benchmarks" / "results.py"), "--check"],
                          cwd=tmp_path, capture_output=True, text=True, timeout=120, check=False)
     assert res.returncode == 0, res.stderr
+
+
+def test_a_campaign_report_is_brought_in_without_the_places_that_made_it(tmp_path: Path) -> None:
+    report = tmp_path / "elsewhere" / "seed-1" / "report"
+    report.mkdir(parents=True)
+    made = {**PROVENANCE, "command": ["campaign.py", "--out", str(tmp_path / "elsewhere"),
+                                      f"--log={tmp_path / 'x.log'}", "--seeds", "1"]}
+    data = {**summary(tmp_path, scenario="relocated", seed=1, subjects=[(0, 5, 10)],
+                      cis={"hmm": [0.0, 0.3], "hmm_search": [0.2, 0.8], "hmm_bo": [0.7, 1.0]}),
+            "provenance": made}
+    (report / "summary.json").write_text(json.dumps(data))
+    (report / "success_rates.png").write_bytes(b"\x89PNG\r\n")
+    folder = tmp_path / "results"
+    folder.mkdir()
+    assert main(["--folder", str(folder), "--add", str(report), "--as", "relocated-seed1"]) == 0
+    got = json.loads((folder / "relocated-seed1-summary.json").read_text())
+    assert got["provenance"]["command"] == ["campaign.py", "--out", "elsewhere", "--log=x.log",
+                                            "--seeds", "1"]
+    assert got["report"] == "report/README.md" and str(tmp_path) not in json.dumps(got)
+    assert {k: v for k, v in got.items() if k not in ("provenance", "report")} == \
+        {k: v for k, v in data.items() if k not in ("provenance", "report")}
+    assert (folder / "relocated-seed1-success_rates.png").is_file()
+    assert "relocated-seed1" in (folder / "README.md").read_text()
+    # what is there stays unless asked to be replaced
+    assert main(["--folder", str(folder), "--add", str(report), "--as", "relocated-seed1"]) == 2
+    assert main(["--folder", str(folder), "--add", str(report), "--as", "relocated-seed1",
+                 "--replace"]) == 0
+    assert main(["--folder", str(folder), "--add", str(report)]) == 2  # no --as

@@ -10,6 +10,12 @@ the folder), so anyone regenerates it byte for byte from the data:
 
     python benchmarks/results.py           # writes docs/results/README.md
     python benchmarks/results.py --check   # exits 1 if the page is not what it would write
+    python benchmarks/results.py --add RUN/report --as relocated-140-seed1 [--replace]
+
+``--add`` brings a campaign's report into the folder first (``publish``): its summary as
+``NAME-summary.json`` and its figures as ``NAME-FIGURE.png``, the places on the machine that
+made it left out (an absolute path in its command line becomes its last component, the
+report's path the one relative to the run).
 """
 
 from __future__ import annotations
@@ -230,6 +236,57 @@ def _shown(path: Path) -> str:
     return rel if not rel.startswith("..") else str(path)
 
 
+FIGURES = ("success_rates.png", "costs_per_trial.png", "search_paths.png",
+           "success_vs_trials.png")
+
+
+def _local(arg: Any) -> Any:
+    """A command-line argument with the machine's places left out: an absolute path (or
+    an option's ``=`` value that is one) becomes its last component."""
+    if not isinstance(arg, str):
+        return arg
+    key, eq, value = arg.partition("=") if arg.startswith("--") else ("", "", arg)
+    return f"{key}{eq}{Path(value).name}" if os.path.isabs(value) else arg
+
+
+def _without_places(made_by: Any) -> Any:
+    if not isinstance(made_by, dict):
+        return made_by
+    out = dict(made_by)
+    if isinstance(out.get("command"), list):
+        out["command"] = [_local(a) for a in out["command"]]
+    if isinstance(out.get("mixed"), list):
+        out["mixed"] = [_without_places(m) for m in out["mixed"]]
+    return out
+
+
+def publish(report: Path, folder: Path, name: str, *, replace: bool = False) -> list[Path]:
+    """Copy the campaign report in ``report`` (its ``summary.json`` and figures) into
+    ``folder`` under the prefix ``name``; RecordError if the summary does not read or, unless
+    ``replace``, if ``NAME-summary.json`` exists. Returns the files written."""
+    source = report / "summary.json"
+    if not source.is_file():
+        raise RecordError(f"{report}: no summary.json (a campaign's report folder holds one)")
+    try:
+        data = json.loads(source.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise RecordError(f"{source}: not a campaign summary ({exc})") from None
+    CampaignSummary.from_json(data, source=str(source))
+    target = folder / f"{name}{SUFFIX}"
+    if target.exists() and not replace:
+        raise RecordError(f"{target}: exists; --replace to put the new result in its place")
+    data["provenance"] = _without_places(data.get("provenance"))
+    if os.path.isabs(str(data.get("report", ""))):
+        data["report"] = "report/README.md"
+    written = [target]
+    target.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n", encoding="utf-8")
+    for fig in FIGURES:
+        if (report / fig).is_file():
+            written.append(folder / f"{name}-{fig}")
+            written[-1].write_bytes((report / fig).read_bytes())
+    return written
+
+
 def main(argv: Sequence[str] | None = None, *, default_folder: Path | None = None) -> int:
     ap = argparse.ArgumentParser(prog="results.py",
                                  description="Write the results page from the campaign "
@@ -238,11 +295,24 @@ def main(argv: Sequence[str] | None = None, *, default_folder: Path | None = Non
                     help="the folder of *-summary.json files (default: docs/results)")
     ap.add_argument("--check", action="store_true",
                     help=f"exit 1 if {PAGE} is not what this would write; write nothing")
+    ap.add_argument("--add", type=Path, default=None, metavar="REPORT",
+                    help="first bring in a campaign's report folder (RUN/report)")
+    ap.add_argument("--as", dest="name", default=None, help="the prefix it gets, with --add")
+    ap.add_argument("--replace", action="store_true", help="with --add: replace NAME's files")
     args = ap.parse_args(list(sys.argv[1:] if argv is None else argv))
     folder: Path = args.folder
     if not folder.is_dir():
         print(f"{_shown(folder)}: no such folder", file=sys.stderr)
         return 2
+    if (args.add is None) != (args.name is None) or (args.add is not None and args.check):
+        print("--add REPORT and --as NAME go together, and not with --check", file=sys.stderr)
+        return 2
+    if args.add is not None:
+        try:
+            publish(args.add, folder, args.name, replace=args.replace)
+        except RecordError as exc:
+            print(str(exc), file=sys.stderr)
+            return 2
     try:
         text = render(folder)
     except RecordError as exc:
