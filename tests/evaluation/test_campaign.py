@@ -79,6 +79,10 @@ def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     assert (report / "success_rates.png").stat().st_size > 5_000
     text = (report / "README.md").read_text()
     assert "Wilson" in text and "re-placed ±3 mm / ±1.5° after teaching" in text and "±3 cm" in text
+    # what the optimization cost in robot time, beside the paper's half hour
+    assert len(res["robot_minutes_per_subject"]) == 2
+    assert all(0.5 < m < 60 for m in res["robot_minutes_per_subject"])
+    assert "Robot time spent optimizing" in text and "about 30 min per subject" in text
     audit = res["cost_audit"]
     assert set(audit) >= {"stage1", "stage2"}
     assert sum(audit["stage1"].values()) == sum(min(t, 16) for t in res["trials_per_subject"])

@@ -90,6 +90,7 @@ class PointCell:
     its insertion ended over the hole, below the top."""
 
     name = "point"
+    return_time_s = 5.0
 
     def __init__(self, arm: PointArm) -> None:
         self.arm, self.backend, self.layout = arm, arm, {}
@@ -159,6 +160,14 @@ def test_the_chain_runs_through_the_seam_alone(paper, tmp_path, monkeypatch: pyt
     assert [len(res.stages[s].values) for s in ("stage1", "stage2", "push", "confirm")] == \
         [8, 4, 4, 2]
     assert res.trials == 18 and arm.runs > res.trials and res.layout == {}
+    # robot time: each trial's own duration (its record's span; every subtask of this skill
+    # runs as long) and the arm's return to its start
+    from assemblylearn.skill.skill import run_skill
+
+    arm.pos, arm.quat = np.array([0.5, 0.0, 0.30]), rotations.euler_to_quat_wxyz(np.pi, 0, 0)
+    span = run_skill(Skill(nominal=nominal), arm, default_stiffness=np.full(6, 2500.0),
+                     subtasks=["approach"])[-1].t[-1]
+    assert res.robot_time_s == pytest.approx(18 * (span + PointCell.return_time_s), abs=1e-6)
     s1 = res.stages["stage1"]
     # the nominal insertion (trial 0, over the hole) succeeded; what the stage returns did too
     assert not s1.penalized[0] and s1.best_index is not None and not s1.penalized[s1.best_index]

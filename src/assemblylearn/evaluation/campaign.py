@@ -243,6 +243,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         stage_statuses={s: v.statuses for s, v in opt.stages.items()},
         abandoned_trials={s: v.abandoned for s, v in opt.stages.items() if v.abandoned},
         stage_stops={s: v.stopped for s, v in opt.stages.items() if v.stopped},
+        robot_time_s=opt.robot_time_s,
         skipped=opt.skipped, sim_time_s=hmm.sim_time_s + bo.sim_time_s
         + (hmm_search.sim_time_s if hmm_search else 0.0),
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,

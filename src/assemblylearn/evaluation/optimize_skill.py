@@ -406,6 +406,8 @@ class StageSummary:
     abandoned: int = 0
     # why the stopping rule ended the stage before its cap ("": it ran to the cap)
     stopped: str = ""
+    # robot time its trials took: their durations and an arm's returns to their start [s]
+    robot_time_s: float = 0.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -418,6 +420,7 @@ class OptimizationSummary:
     nominal_moved_into_box: per stage, the nominal parameters that lay outside its ranges.
     stages: per stage (``stage1``, ``stage2``, ``push``, ``confirm``) its trials.
     trials: all trials of the subject's optimization.
+    robot_time_s: the robot time they took (``StageSummary.robot_time_s``) [s].
     layout: the layout it ran at.
     """
 
@@ -428,6 +431,10 @@ class OptimizationSummary:
     stages: dict[str, StageSummary]
     trials: int
     layout: dict[str, float]
+
+    @property
+    def robot_time_s(self) -> float:
+        return sum(s.robot_time_s for s in self.stages.values())
 
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
@@ -449,7 +456,9 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
                                 best_params=dict(r.best.params) if r.best else None,
                                 best_index=r.best.index if r.best else None,
                                 n_resumed=r.n_resumed, n_rerun=r.n_rerun,
-                                abandoned=r.n_abandoned, stopped=r.stopped)
+                                abandoned=r.n_abandoned, stopped=r.stopped,
+                                robot_time_s=sum(t.robot_time_s for t in r.trials)
+                                + len(r.trials) * opt.cell.return_time_s)
                 for s, r in results.items()},
         trials=sum(len(r.trials) for r in results.values()),
         layout=dict(opt.cell.layout))

@@ -13,6 +13,7 @@ import numpy as np
 from assemblylearn.evaluation.results import (
     PAPER_HMM_BO_SUCCESS,
     PAPER_HMM_SUCCESS,
+    PAPER_ROBOT_MINUTES,
     PAPER_UNCERTAINTY,
     CampaignSummary,
     CurveSummary,
@@ -79,7 +80,8 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         recomputed_subjects=[r.subject for r in results if r.recomputed],
         success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results),
         abandoned_trials=sum(sum(r.abandoned_trials.values()) for r in results),
-        failure_examples=_examples(results))
+        failure_examples=_examples(results),
+        robot_minutes_per_subject=[round(r.robot_time_s / 60, 2) for r in results])
 
 
 def _examples(results: list[SubjectResult]) -> dict[str, list[str]]:
@@ -87,6 +89,16 @@ def _examples(results: list[SubjectResult]) -> dict[str, list[str]]:
     for r in results:
         add_failure_examples(out, r.failure_examples)
     return out
+
+
+def robot_time_lines(summary: CampaignSummary) -> list[str]:
+    """The robot time the optimizations took, per subject, beside the paper's."""
+    minutes = [m for m in summary.robot_minutes_per_subject if m > 0]
+    if not minutes:
+        return []
+    return [f"Robot time spent optimizing (trials and an arm's returns to their start): "
+            f"median {float(np.median(minutes)):.1f} min per subject, {min(minutes):.1f}–"
+            f"{max(minutes):.1f} min; the paper: about {PAPER_ROBOT_MINUTES} min per subject.", ""]
 
 
 def failure_lines(counts: dict[str, int], examples: dict[str, list[str]]) -> str:
@@ -354,6 +366,7 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
             "", "Failure reasons, HMM+search:"
             + failure_lines(summary.hmm_search_failure_reasons, summary.failure_examples),
             ""]),
+        *robot_time_lines(summary),
         f"Trials per subject: {summary.trials_per_subject}; attempts abandoned (the "
         f"simulator's own trouble, run again with a new draw, never scored): "
         f"{summary.abandoned_trials}. Simulated time "

@@ -159,8 +159,13 @@ class SubjectResult:
     abandoned_trials: dict[str, int] = field(default_factory=dict)
     # beside the failure keys of every method, the words of a few failures
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
+    # per subject, the robot time its optimization took [min] (absent before it was kept)
+    robot_minutes_per_subject: list[float] = field(default_factory=list)
     # per stage the stopping rule ended before its cap, why
     stage_stops: dict[str, str] = field(default_factory=dict)
+    # robot time the optimization took: trials and an arm's returns to their start [s]
+    # (0 in results older than it)
+    robot_time_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -249,6 +254,8 @@ class CampaignSummary:
     abandoned_trials: int = 0
     # beside the failure keys of every method, the words of a few failures
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
+    # per subject, the robot time its optimization took [min] (absent before it was kept)
+    robot_minutes_per_subject: list[float] = field(default_factory=list)
 
     @property
     def worst_subject(self) -> SubjectLine:
@@ -276,6 +283,7 @@ class CampaignSummary:
 
 
 # the paper's figures (a real Panda), shown beside every rate
+PAPER_ROBOT_MINUTES = 30  # "approximately half an hour" for its 140 iterations (§VI)
 PAPER_HMM_SUCCESS = 0.19
 PAPER_HMM_BO_SUCCESS = 0.93
 PAPER_UNCERTAINTY = ("gearbox displaced up to ±3 cm / ±3° after teaching (§V-D), a real Panda, "

@@ -11,23 +11,26 @@ from numpy.typing import NDArray
 from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConfig
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
-from assemblylearn.seam.cell import Verdict
+from assemblylearn.seam.cell import (
+    RETURN_LIFT_M,
+    RETURN_LIFT_SPEED_M_S,
+    RETURN_MOVE_S,
+    Verdict,
+    return_time_s,
+)
 from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import move_duration_s
 
 FloatArray = NDArray[np.float64]
 
 
-LIFT_M = 0.045  # above a 30 mm shaft with margin: the held gear is clear of it
-LIFT_SPEED_M_S = 0.05  # the lift's peak speed
-
-
-def lift(robot: FrankaBackend, lift_m: float = LIFT_M) -> None:
+def lift(robot: FrankaBackend, lift_m: float = RETURN_LIFT_M) -> None:
     """Raise the TCP straight up by ``lift_m`` at its orientation (so that a gear on the
     shaft comes off along the shaft's axis before any other motion), at up to 50 mm/s."""
     pos, quat = robot.tcp_pose()
     robot.move_to_pose(pos + np.array([0.0, 0.0, lift_m]), quat,
-                       duration_s=move_duration_s(lift_m, LIFT_SPEED_M_S, at_least_s=1.0))
+                       duration_s=move_duration_s(lift_m, RETURN_LIFT_SPEED_M_S,
+                                                  at_least_s=1.0))
 
 
 class FrankaTrialCell:
@@ -35,11 +38,12 @@ class FrankaTrialCell:
     between trials, first lifting the held gear straight off the shaft (``lift``); the
     installed gear stays where the last push left it."""
 
-    def __init__(self, backend: FrankaBackend, *, move_s: float = 4.0) -> None:
+    def __init__(self, backend: FrankaBackend, *, move_s: float = RETURN_MOVE_S) -> None:
         self.robot = backend
         self.backend: Backend = backend
         self.move_s = move_s
         self.layout: dict[str, float] = {}
+        self.return_time_s = return_time_s(move_s)
 
     def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
         self.robot.move_to_pose(start_pos, start_quat, duration_s=max(self.move_s, 3.0))

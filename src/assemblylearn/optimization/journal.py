@@ -289,7 +289,8 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
                                terms={str(k): float(v) for k, v in terms.items()},
                                status=str(obj["status"]), reason=str(obj.get("reason", "")),
                                penalized=bool(obj.get("penalized", False)), record_file=record,
-                               attempts=pending.attempts, wall_time_s=float(obj.get("wall_time_s", 0.0)))
+                               attempts=pending.attempts, wall_time_s=float(obj.get("wall_time_s", 0.0)),
+                               robot_time_s=float(obj.get("robot_time_s", 0.0)))
         except (KeyError, TypeError, ValueError) as exc:
             raise OptimizationError(f"{where}: malformed end of trial {index} ({exc})") from exc
         digest = obj.get("record_sha256")

@@ -99,6 +99,15 @@ class StoreSnapshot:
         return best_entry(self.trials)
 
 
+def _duration_s(outcome: TrialOutcome) -> float:
+    """How long the robot ran a trial: its record's span [s] (0 without a record)."""
+    rec = outcome.record
+    if rec is None or len(rec.t) == 0:
+        return 0.0
+    t = float(rec.t[-1] - rec.t[0])
+    return t if math.isfinite(t) else 0.0
+
+
 class TrialStore:
     """The journal of one optimization, open for writing by this process only.
 
@@ -294,7 +303,8 @@ class TrialStore:
         entry = TrialEntry(index=index, params=dict(self._pending.params), value=outcome.value,
                            terms=dict(outcome.terms), status=outcome.status, reason=outcome.reason,
                            penalized=outcome.penalized, record_file=record_file,
-                           attempts=self._pending.attempts, wall_time_s=float(wall_time_s))
+                           attempts=self._pending.attempts, wall_time_s=float(wall_time_s),
+                           robot_time_s=_duration_s(outcome))
         self._append({"event": "end", "index": index, "value": entry.value, "terms": entry.terms,
                       "status": entry.status, "reason": entry.reason, "penalized": entry.penalized,
                       "record": record_file,
@@ -302,7 +312,7 @@ class TrialStore:
                       # the record's summary (a search's account: falls, paths) stays when
                       # its arrays are thinned away
                       **({} if outcome.record is None else {"summary": outcome.record.summary}),
-                      "wall_time_s": entry.wall_time_s,
+                      "wall_time_s": entry.wall_time_s, "robot_time_s": entry.robot_time_s,
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._trials.append(entry)
         self._pending = None

@@ -71,6 +71,8 @@ class TrialEntry:
     attempts: how many times it was started (> 1 after an interrupted run was resumed, or
         after attempts that were abandoned).
     wall_time_s: wall-clock time of the finished attempt [s].
+    robot_time_s: how long the robot ran the finished attempt, its record's duration [s]
+        (0 without a record, and in journals written before it was kept).
     """
 
     index: int
@@ -83,12 +85,13 @@ class TrialEntry:
     record_file: str | None
     attempts: int = 1
     wall_time_s: float = 0.0
+    robot_time_s: float = 0.0
 
     def to_json(self) -> dict[str, Any]:
         return {"index": self.index, "params": dict(self.params), "value": self.value,
                 "terms": dict(self.terms), "status": self.status, "reason": self.reason,
                 "penalized": self.penalized, "record": self.record_file, "attempts": self.attempts,
-                "wall_time_s": self.wall_time_s}
+                "wall_time_s": self.wall_time_s, "robot_time_s": self.robot_time_s}
 
 
 def best_entry(entries: list[TrialEntry]) -> TrialEntry | None:

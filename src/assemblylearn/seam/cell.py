@@ -20,8 +20,21 @@ from numpy.typing import NDArray
 
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.record import FailureKind, TrialRecord
+from assemblylearn.seam.trajectory import move_duration_s
 
 FloatArray = NDArray[np.float64]
+
+# how an arm returns to a trial's start: the held part lifted straight off (above a 30 mm
+# shaft with margin, at up to 50 mm/s, at least 1 s), then a joint move back
+RETURN_LIFT_M = 0.045
+RETURN_LIFT_SPEED_M_S = 0.05
+RETURN_MOVE_S = 4.0
+
+
+def return_time_s(move_s: float = RETURN_MOVE_S) -> float:
+    """How long an arm takes back to a trial's start between trials [s]: the lift and a
+    joint move of ``move_s``."""
+    return move_duration_s(RETURN_LIFT_M, RETURN_LIFT_SPEED_M_S, at_least_s=1.0) + move_s
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -85,10 +98,14 @@ class TrialCell(Protocol):
         with ``params``, for a trial run again after the simulator's own trouble ended it
         (simulator: the installed gear's tooth phase; robot: nothing, it has no such trouble).
     layout: what is known of where the parts are (empty on a real cell).
+    return_time_s: how long a real arm takes back to a trial's start [s] (``return_time_s``):
+        with each trial's own duration, what the optimization costs in robot time (a
+        simulator restores its state at once, but counts what an arm would spend).
     """
 
     backend: Backend
     layout: dict[str, float]
+    return_time_s: float
 
     def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None: ...
 

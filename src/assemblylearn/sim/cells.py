@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
-from assemblylearn.seam.cell import Verdict
+from assemblylearn.seam.cell import Verdict, return_time_s
 from assemblylearn.seam.record import TrialRecord
 from assemblylearn.sim.simulator import Simulator
 
@@ -28,6 +28,7 @@ class SimTrialCell:
         self.backend: Backend = self.sim
         self.pitch_rad = scenario.scene.gear.pitch_angle_rad
         self.layout = dataclasses.asdict(layout)
+        self.return_time_s = return_time_s()  # what an arm's return would take
 
     def prepare(self, start_pos: FloatArray, start_quat: FloatArray) -> None:
         """The simulated arm starts at the layout's start pose."""
