@@ -69,10 +69,13 @@ def open_h5(path: str | Path, *, what: str, schema: str) -> tuple[h5py.File, obj
         f = h5py.File(path, "r")
     except OSError as exc:
         raise RecordError(f"{path}: not an HDF5 file ({exc})") from exc
-    found = f.attrs.get("schema")
-    if found != schema:
+    try:
+        found = f.attrs.get("schema")
+        if found != schema:
+            raise RecordError(f"{path}: not a {what} file (attribute 'schema' is {found!r}, "
+                              f"expected {schema!r})")
+        version = f.attrs.get("schema_version", -1)
+    except BaseException:
         f.close()
-        raise RecordError(f"{path}: not a {what} file (attribute 'schema' is {found!r}, "
-                          f"expected {schema!r})")
-    version = f.attrs.get("schema_version", -1)
+        raise
     return f, version.item() if isinstance(version, np.generic) else version

@@ -88,11 +88,11 @@ def test_quick_campaign_reports_both_methods(tmp_path: Path) -> None:
     assert sum(audit["stage1"].values()) == sum(min(t, 16) for t in res["trials_per_subject"])
     # failures counted by subtask and kind, the words of each beside it in the report
     kinds = {k.value for k in FailureKind}
-    keys = {k for m in ("hmm", "hmm_bo") for k in res[f"{m}_failure_reasons"]}
-    for key in keys:
-        subtask, kind = key.split(": ", 1)
-        assert subtask in SUBTASKS and kind in kinds, key
-        assert res["failure_examples"][key] and f"- {key}: " in text
+    for method in ("hmm", "hmm_bo"):
+        for key in res[f"{method}_failure_reasons"]:
+            subtask, kind = key.split(": ", 1)
+            assert subtask in SUBTASKS and kind in kinds, key
+            assert res["failure_examples"][f"{method}/{key}"] and f"- {key}: " in text
 
 
 @pytest.mark.slow

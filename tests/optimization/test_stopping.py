@@ -62,6 +62,7 @@ def test_a_stopped_stage_stays_stopped_and_a_raised_cap_goes_on_where_it_stopped
     fixed = _run(tmp_path / "f", 0, n + 3, StopConfig())
     assert [t.params for t in more.trials] == [t.params for t in fixed.trials]
     assert more.stopped == fixed.stopped == ""
+    assert TrialStore.load(tmp_path / "s").stopped is None  # it went on: no longer stopped
 
 
 def test_the_fixed_rule_leaves_the_stages_as_they_were() -> None:
@@ -76,3 +77,20 @@ def test_a_stop_rule_is_checked() -> None:
         StopConfig(rule="early")
     with pytest.raises(ConfigError, match=r"stop\.patience"):
         StopConfig(patience=0)
+
+
+def test_an_interrupted_trial_is_finished_before_the_rule_is_asked(tmp_path: Path) -> None:
+    first = _run(tmp_path / "s", 0, CAP, SETTLED)
+    n = len(first.trials)
+    # trial n started (say under the fixed rule, with a raised cap) and the process died
+    engine = small_engine("bo", 0)
+    with TrialStore.open(tmp_path / "s", header_for("bo", 0), resume=True) as store:
+        engine.replay([(t.params, t.value) for t in store.trials])
+        started = engine.ask()
+        store.begin(n, started)
+    # resumed under the rule, which had stopped the stage after n: the started trial runs
+    # (it may change what the stage returns, and the rule then decides anew)
+    again = _run(tmp_path / "s", 0, CAP, SETTLED, resume=True)
+    assert again.n_rerun == 1 and again.trials[n].params == started
+    assert len(again.trials) > n and again.stopped
+    assert TrialStore.load(tmp_path / "s").stopped == (len(again.trials), again.stopped)

@@ -249,14 +249,15 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,
         hmm_search_successes=None if hmm_search is None else hmm_search.successes,
         hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
-        search_time_s=times, failure_examples=_examples(hmm, hmm_search, bo))
+        search_time_s=times, failure_examples=_examples(hmm=hmm, hmm_search=hmm_search, hmm_bo=bo))
 
 
-def _examples(*executions: ExecutionResult | None) -> dict[str, list[str]]:
+def _examples(**executions: ExecutionResult | None) -> dict[str, list[str]]:
+    """Per method and failure key (``METHOD/SUBTASK: KIND``), the words of a few failures."""
     out: dict[str, list[str]] = {}
-    for e in executions:
+    for method, e in executions.items():
         if e is not None:
-            add_failure_examples(out, e.failure_examples)
+            add_failure_examples(out, {f"{method}/{k}": v for k, v in e.failure_examples.items()})
     return out
 
 

@@ -434,7 +434,9 @@ class OptimizationSummary:
 
     @property
     def robot_time_s(self) -> float:
-        return sum(s.robot_time_s for s in self.stages.values())
+        """0 (unknown) if a stage's trials were journaled without their durations."""
+        times = [s.robot_time_s for s in self.stages.values()]
+        return 0.0 if any(t <= 0 for t in times) else sum(times)
 
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
@@ -457,11 +459,18 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
                                 best_index=r.best.index if r.best else None,
                                 n_resumed=r.n_resumed, n_rerun=r.n_rerun,
                                 abandoned=r.n_abandoned, stopped=r.stopped,
-                                robot_time_s=sum(t.robot_time_s for t in r.trials)
-                                + len(r.trials) * opt.cell.return_time_s)
+                                robot_time_s=_robot_time_s(r.trials, opt.cell.return_time_s))
                 for s, r in results.items()},
         trials=sum(len(r.trials) for r in results.values()),
         layout=dict(opt.cell.layout))
+
+
+def _robot_time_s(trials: list[TrialEntry], return_s: float) -> float:
+    """The robot time ``trials`` took with an arm's return after each [s]; 0 (unknown) if
+    any was journaled without its duration (before durations were kept)."""
+    if any(t.robot_time_s <= 0 for t in trials):
+        return 0.0
+    return sum(t.robot_time_s for t in trials) + len(trials) * return_s
 
 
 def _best(result: OptimizationResult, stage: str) -> dict[str, float]:

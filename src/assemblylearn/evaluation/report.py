@@ -101,13 +101,14 @@ def robot_time_lines(summary: CampaignSummary) -> list[str]:
             f"{max(minutes):.1f} min; the paper: about {PAPER_ROBOT_MINUTES} min per subject.", ""]
 
 
-def failure_lines(counts: dict[str, int], examples: dict[str, list[str]]) -> str:
-    """Failures by key, most frequent first, each with the words of a few beside it."""
+def failure_lines(counts: dict[str, int], examples: dict[str, list[str]], method: str) -> str:
+    """``method``'s failures by key, most frequent first, each with the words of a few of
+    its own beside it (``examples`` keyed ``METHOD/SUBTASK: KIND``)."""
     if not counts:
         return " none"
     rows = []
     for key, n in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0])):
-        said = "; ".join(f"“{t}”" for t in examples.get(key, []))
+        said = "; ".join(f"“{t}”" for t in examples.get(f"{method}/{key}", []))
         rows.append(f"- {key}: {n}" + (f" (e.g. {said})" if said else ""))
     return "\n" + "\n".join(rows)
 
@@ -364,7 +365,8 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                 f"{m}: median {v['median']:.1f} s, 90th percentile {v['p90']:.1f} s "
                 f"({v['executions']:.0f} executions)" for m, v in summary.search_time_s.items()),
             "", "Failure reasons, HMM+search:"
-            + failure_lines(summary.hmm_search_failure_reasons, summary.failure_examples),
+            + failure_lines(summary.hmm_search_failure_reasons, summary.failure_examples,
+                            "hmm_search"),
             ""]),
         *robot_time_lines(summary),
         f"Trials per subject: {summary.trials_per_subject}; attempts abandoned (the "
@@ -372,9 +374,9 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
         f"{summary.abandoned_trials}. Simulated time "
         f"{summary.sim_time_s:.0f} s, wall time {summary.wall_time_s:.0f} s.", "",
         "Failure reasons, HMM:"
-        + failure_lines(summary.hmm_failure_reasons, summary.failure_examples), "",
+        + failure_lines(summary.hmm_failure_reasons, summary.failure_examples, "hmm"), "",
         "Failure reasons, HMM+BO:"
-        + failure_lines(summary.hmm_bo_failure_reasons, summary.failure_examples),
+        + failure_lines(summary.hmm_bo_failure_reasons, summary.failure_examples, "hmm_bo"),
         "", f"Worst subject: {summary.worst_subject.subject}, HMM+BO "
         f"{summary.worst_subject.hmm_bo_successes}/{summary.reps} (HMM "
         f"{summary.worst_subject.hmm_successes}/{summary.reps}); optimized skill worse than the "

@@ -157,7 +157,7 @@ class SubjectResult:
     # per stage, optimization attempts the simulator's own trouble ended (run again, never
     # scored; absent in results older than abandoned trials)
     abandoned_trials: dict[str, int] = field(default_factory=dict)
-    # beside the failure keys of every method, the words of a few failures
+    # per method and failure key (``METHOD/SUBTASK: KIND``), the words of a few failures
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
     # per subject, the robot time its optimization took [min] (absent before it was kept)
     robot_minutes_per_subject: list[float] = field(default_factory=list)
@@ -252,7 +252,7 @@ class CampaignSummary:
     # optimization attempts the simulator's own trouble ended, over all subjects (each run
     # again with a new draw, never scored)
     abandoned_trials: int = 0
-    # beside the failure keys of every method, the words of a few failures
+    # per method and failure key (``METHOD/SUBTASK: KIND``), the words of a few failures
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
     # per subject, the robot time its optimization took [min] (absent before it was kept)
     robot_minutes_per_subject: list[float] = field(default_factory=list)

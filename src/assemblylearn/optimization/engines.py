@@ -21,8 +21,8 @@ def make_engine(name: str, space: SearchSpace, *, seed: int = 0,
     """The engine called ``name`` (``bo``, ``random``, ``cma`` or ``tpe``).
 
     ``options`` is that engine's config section (None for its defaults); ``initial`` the
-    given first trials. BoTorch, cma and optuna are imported only when their engine is first
-    asked (each engine module imports its library inside).
+    given first trials. BoTorch, cma and optuna are imported only when their engine is made
+    (each engine module imports its library inside).
     """
     if name not in OPTIMIZERS:
         raise OptimizationError(f"unknown optimizer {name!r}, expected one of {list(OPTIMIZERS)}")

@@ -248,8 +248,10 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
             continue
         if obj["event"] == STOPPED_EVENT:
             after = obj.get("after")
-            if isinstance(after, bool) or not isinstance(after, int) or after != len(trials) \
-                    or pending is not None:
+            if pending is not None:
+                raise OptimizationError(f"{where}: the stage stops while trial "
+                                        f"{pending.index} runs{_REPAIR_HINT}")
+            if isinstance(after, bool) or not isinstance(after, int) or after != len(trials):
                 raise OptimizationError(f"{where}: 'after' must be the {len(trials)} trials "
                                         f"finished before it, got {after!r}{_REPAIR_HINT}")
             stopped = (after, str(obj.get("reason", "")))
@@ -258,6 +260,7 @@ def parse_journal(data: bytes, path: Path) -> JournalState:
         if not isinstance(index, int) or isinstance(index, bool):
             raise OptimizationError(f"{where}: 'index' must be an integer, got {index!r}")
         if obj["event"] == "start":
+            stopped = None  # a stage that went on after it stopped is no longer stopped
             params = _params_from_json(obj.get("params"), where)
             if pending is not None:
                 if index != pending.index or params != pending.params:

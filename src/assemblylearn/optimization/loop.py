@@ -137,12 +137,15 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
     n_rerun = 0
     stopped = ""
     for index in range(len(finished), budget):
-        if stop is not None and (stopped := stop(store.trials)):
+        interrupted = pending is not None and pending.index == index
+        # an interrupted trial is finished first: it was started, and the store holds it
+        if stop is not None and not interrupted and (stopped := stop(store.trials)):
             store.stop(stopped)
             break
         suggested = engine.ask()
         params = suggested
-        if pending is not None and pending.index == index:
+        if interrupted:
+            assert pending is not None
             if not engine.same_params(suggested, pending.params):
                 raise OptimizationError(
                     f"{store.directory}: trial {index} was interrupted with {pending.params}, but the "

@@ -288,6 +288,7 @@ class TrialStore:
         self._append({"event": "start", "index": index, "params": values, "attempt": attempts,
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._pending = PendingTrial(index=index, params=values, attempts=attempts)
+        self._stopped = None  # it goes on after a stop (a raised cap, another rule)
 
     def finish(self, index: int, outcome: TrialOutcome, *, wall_time_s: float = 0.0) -> TrialEntry:
         """Save the trial's record (if any), then journal its end; returns the stored entry."""

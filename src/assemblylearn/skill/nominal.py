@@ -179,9 +179,8 @@ def load_nominal_skill(path: str | Path) -> NominalSkill:
     path = Path(path)
     f, found = open_h5(path, what="nominal skill", schema=SCHEMA)
     with f:
-        version = int(found) if isinstance(found, int | float) else -1
-        if version != SCHEMA_VERSION:
-            raise RecordError(f"{path}: nominal skill schema_version {version}, this version "
+        if isinstance(found, bool) or found != SCHEMA_VERSION:
+            raise RecordError(f"{path}: nominal skill schema_version {found!r}, this version "
                               f"reads {SCHEMA_VERSION}")
         if "nominal" not in f or not len(f["nominal"]):
             raise RecordError(f"{path}: nominal skill holds no subtask (group 'nominal')")
