@@ -147,6 +147,20 @@ def test_a_gear_that_hangs_at_the_mouth_and_slides_on_has_not_failed() -> None:
         InsertionCostConfig(ez_test="max")
 
 
+def test_a_gear_held_off_a_deeper_setpoint_below_the_taught_depth_has_not_failed() -> None:
+    # the setpoint ends at 70 mm, the TCP at 79 mm: e_z 9 mm to the end
+    rec = record(dz=np.array([0.0, 0.001, 0.006, 0.009]))
+    # the taught insertions ended at 76 mm: the TCP went within ē_z of it, resting engaged
+    # on what lies below, with the setpoint deeper than the parts let it go
+    deep = insertion_cost(rec, home_z_m=0.076)
+    assert deep.failure == "" and deep.terms["e_z_m"] == pytest.approx(0.009, abs=TOL)
+    # taught at 70 mm: it stopped 9 mm above, as a gear on the shaft's top does
+    assert insertion_cost(rec, home_z_m=0.070).failure == EZ_FAILURE
+    # eq. 8 as written knows no taught depth
+    assert insertion_cost(rec, InsertionCostConfig(ez_test="first"), home_z_m=0.076).failure \
+        == EZ_FAILURE
+
+
 @pytest.mark.parametrize("reason", [
     "not meshed: teeth 3.1° out of phase",
     "off the shaft: gear beside the shaft, 12.0 mm from its axis and 3.0 mm below its top",

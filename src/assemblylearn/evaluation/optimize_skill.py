@@ -163,7 +163,8 @@ class SubjectOptimization:
         skill = self.skill.with_parameters("insert", self.insert_parameters(params))
         rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
-        return outcome_from_record(rec, lambda r: insertion_cost(r, self.cfg.insertion_cost))
+        return outcome_from_record(rec, lambda r: insertion_cost(
+            r, self.cfg.insertion_cost, home_z_m=float(self.insert_final[2])))
 
     def push_start(self, insert_best: dict[str, float], draw: int = 0) -> tuple[object, str]:
         """The state after the best insertion, where every pushing trial starts, and ""
@@ -176,7 +177,7 @@ class SubjectOptimization:
         skill = self.skill.with_parameters("insert", self.insert_parameters(insert_best))
         rec = run_skill(skill, self.backend, default_stiffness=self.k_default,
                         subtasks=["insert"])[-1]
-        cost = insertion_cost(rec, self.cfg.insertion_cost)
+        cost = insertion_cost(rec, self.cfg.insertion_cost, home_z_m=float(self.insert_final[2]))
         if cost.failure == EZ_FAILURE:
             return self.cell.checkpoint(), f"{EZ_FAILURE} at t={cost.failure_time_s:.3f} s"
         # a failure of the robot's own (safety stop, instability, timeout) is its reason

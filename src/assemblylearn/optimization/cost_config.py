@@ -32,10 +32,14 @@ class InsertionCostConfig:
         from some time to the end of what the robot ran, so that its TCP ended held off its
         setpoint (the gear on the shaft's top, jammed); the failure time is when it went over
         for good. A gear that hangs at the mouth for a moment and then slides on is not a
-        failure (its lag still counts in the e_z term). ``first``: the first sample over
-        ē_z fails it, eq. 8 as written; it fails engaged insertions whose e_z peaked at
-        5.2–6.0 mm mid-way and ended at 0.0–0.4 mm (4 of 15 nominal insertions of a seed no
-        constant was chosen on).
+        failure (its lag still counts in the e_z term). Given where the taught insertions
+        ended (``insertion_cost(home_z_m=)``, the learned x_f#2), a TCP held off its setpoint
+        fails only if it ended more than ē_z above that height: an insertion whose setpoint
+        lies deeper than the parts let the gear go (stage 2 tunes the depth) rests engaged on
+        what is below, 3–5 mm deeper than taught, e_z 5–9 mm; one on the shaft's top ends
+        11–12 mm above it. ``first``: the first sample over ē_z fails it, eq. 8 as written; it
+        fails engaged insertions whose e_z peaked at 5.2–6.0 mm mid-way and ended at 0.0–0.4
+        mm (4 of 15 nominal insertions of a seed no constant was chosen on).
     subtask_time_s: T#2, the target subtask time in L = e^{−t/T} [s].
     gain_penalty: 20 puts every failure (L ≥ e^{−1}, so G_L L ≥ 7.4) below a successful
         trial whose four terms are at their reference scales (4).

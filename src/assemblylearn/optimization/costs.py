@@ -212,9 +212,12 @@ def search_time_before(phases: list[dict[str, float | str]], t: float) -> float:
 
 
 def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = True,
-             ez_skip: tuple[str, ...] = (), ez_test: str = "held") -> tuple[str, float | None]:
+             ez_skip: tuple[str, ...] = (), ez_test: str = "held",
+             deep_z_m: float | None = None) -> tuple[str, float | None]:
     """The failure the robot sees first and its time, or ("", None). ``ez_skip``: search
-    phases left out of the e_z test; ``ez_test``: ``InsertionCostConfig.ez_test``."""
+    phases left out of the e_z test; ``ez_test``: ``InsertionCostConfig.ez_test``;
+    ``deep_z_m``: with ``held``, a TCP held off its setpoint that ended at or below this
+    height [m] went deep enough not to have failed."""
     candidates: list[tuple[float, str]] = []
     kind = robot_failure(record, probe_counts=probe_counts)
     if kind:
@@ -225,6 +228,9 @@ def _failure(record: TrialRecord, threshold_m: float, *, probe_counts: bool = Tr
     skip = _in_phases(np.asarray(record.t, dtype=float), search_phases(record), ez_skip) \
         if ez_skip else None
     t_e = ez_exceedance_time_s(record, threshold_m, skip, test=ez_test)
+    if t_e is not None and ez_test == "held" and deep_z_m is not None \
+            and final_height_m(record, END_WINDOW_S) <= deep_z_m:
+        t_e = None
     if t_e is not None:
         candidates.append((t_e, EZ_FAILURE))
     if not candidates:
@@ -250,16 +256,24 @@ def _terms(record: TrialRecord, t_end: float | None) -> dict[str, FloatArray]:
     }
 
 
-def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None) -> CostResult:
+def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None, *,
+                   home_z_m: float | None = None) -> CostResult:
     """J#2 of one insertion trial (eqs. 2–8), in ``cfg.variant``: ``paper`` as written,
     ``verified`` with the search's probe and time (``InsertionCostConfig``); see the module
-    docstring."""
+    docstring.
+
+    home_z_m: the TCP height the taught insertions ended at (the learned final pose x_f#2)
+        [m]; with it, e_z held over ē_z to the end fails the trial only if the TCP ended
+        more than ē_z above that height (``InsertionCostConfig.ez_test``).
+    """
     cfg = cfg or InsertionCostConfig()
     _check_shapes(record)
     phases = search_phases(record)
     verified = cfg.variant == "verified" and bool(phases)
+    deep = None if home_z_m is None else float(home_z_m) + cfg.ez_threshold_m
     failure, t_fail = _failure(record, cfg.ez_threshold_m, probe_counts=cfg.variant == "verified",
-                               ez_skip=SEARCH_PRESSING if verified else (), ez_test=cfg.ez_test)
+                               ez_skip=SEARCH_PRESSING if verified else (), ez_test=cfg.ez_test,
+                               deep_z_m=deep)
     err = _terms(record, t_fail)
     t_end = float(record.t[-1]) if t_fail is None else t_fail
     t_search = search_time_before(phases, t_end) if verified else 0.0
@@ -298,6 +312,9 @@ def _pressing_window(t: FloatArray, f_z: FloatArray, cfg: PushCostConfig) -> Flo
     if pressed.size:
         start = min(start, float(t[pressed[0]]))
     return f_z[t >= start - 1e-12]
+
+
+END_WINDOW_S = 0.1  # a record's final height: the median over its last 100 ms
 
 
 def final_height_m(record: TrialRecord, window_s: float) -> float:
