@@ -29,7 +29,9 @@ often over all its runs.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from typing import Any
 
 import numpy as np
 
@@ -100,19 +102,27 @@ def confirmed(candidates: Sequence[TrialEntry], reruns: Sequence[TrialEntry],
     return pick
 
 
-def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,
-                   seed: int = 0) -> np.ndarray | None:
-    """The GP's posterior mean of J at each of ``params`` (n,), or None if no fit."""
+@contextmanager
+def _fitted(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,
+            seed: int, salt: int) -> Iterator[tuple[dict[str, Any], Any, Any]]:
+    """BoTorch, the trials in the unit cube and the GP fitted to them (None if the fit
+    failed), under a torch seed from (``seed``, the number of trials, ``salt``)."""
     bt = _import_botorch()
     torch = bt["torch"]
     x = np.array([space.to_unit(p) for p in params], dtype=float)  # (n, d)
-    with seeded_torch(torch, derived_seed(seed, len(params), 0x5EC)):
+    with seeded_torch(torch, derived_seed(seed, len(params), salt)):
         train_x = torch.tensor(x, dtype=torch.float64)
         train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
-        gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
+        yield bt, train_x, fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
+
+
+def posterior_mean(space: SearchSpace, params: list[dict[str, float]], values: np.ndarray, *,
+                   seed: int = 0) -> np.ndarray | None:
+    """The GP's posterior mean of J at each of ``params`` (n,), or None if no fit."""
+    with _fitted(space, params, values, seed=seed, salt=0x5EC) as (bt, train_x, gp):
         if gp is None:
             return None
-        with torch.no_grad(), warnings.catch_warnings():
+        with bt["torch"].no_grad(), warnings.catch_warnings():
             # near-duplicate trials may need jitter on the Cholesky factor
             warnings.simplefilter("ignore", bt["NumericalWarning"])
             mean = gp.posterior(train_x).mean.reshape(-1).numpy()
@@ -126,15 +136,10 @@ def expected_improvement_left(space: SearchSpace, params: list[dict[str, float]]
     trials (as ``posterior_mean`` fits it) sees anywhere in the space: the maximum of the
     analytic EI over a scrambled Sobol set of ``n_candidates`` points and the trials
     themselves, in J's units; None if the GP could not be fitted."""
-    bt = _import_botorch()
-    torch = bt["torch"]
-    x = np.array([space.to_unit(p) for p in params], dtype=float)
-    with seeded_torch(torch, derived_seed(seed, len(params), 0xE1)):
-        train_x = torch.tensor(x, dtype=torch.float64)
-        train_y = torch.tensor(values.reshape(-1, 1), dtype=torch.float64)
-        gp = fit_gp(bt, train_x, train_y, min_lengthscale=MIN_LENGTHSCALE)
+    with _fitted(space, params, values, seed=seed, salt=0xE1) as (bt, train_x, gp):
         if gp is None:
             return None
+        torch = bt["torch"]
         sobol = torch.quasirandom.SobolEngine(space.dim, scramble=True,
                                               seed=derived_seed(seed, len(params), 0xE2))
         cand = torch.cat([sobol.draw(n_candidates, dtype=torch.float64), train_x])
