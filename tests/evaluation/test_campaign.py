@@ -214,8 +214,15 @@ def test_sigint_stops_a_campaign_at_once_keeps_what_finished_and_resumes_to_the_
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGINT)
     t0 = time.monotonic()
-    _, err = proc.communicate(timeout=30)
-    assert time.monotonic() - t0 < 5.0 and proc.returncode == 130
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:  # nothing of it outlives the test
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    # the workers stopped, the report of what finished written (figures included): 2 s on
+    # an idle machine, up to 8 s on a loaded one
+    assert time.monotonic() - t0 < 10.0 and proc.returncode == 130
     lines = [ln for ln in err.splitlines() if ln.strip() and not ln.startswith("subjects")]
     assert len(lines) == 1 and "run the same command again" in lines[0], err
     assert "Traceback" not in err

@@ -274,12 +274,23 @@ def test_a_peer_that_accepts_and_never_answers_ends_within_the_timeout() -> None
         proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "robot", "check",
                                  "--robot-ip", ip, "--timeout", "60"],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(5.0)  # connected, waiting for the handshake
-        proc.send_signal(signal.SIGINT)
-        t0 = time.monotonic()
-        _, err = proc.communicate(timeout=30)
-        assert time.monotonic() - t0 < 2.0 and proc.returncode == 130
-        assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("interrupted")
+        try:
+            # connected, waiting for the handshake: its child (libfranka, deaf to Ctrl-C) runs
+            children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+            deadline = time.monotonic() + 30
+            while not children.read_text().split():
+                assert proc.poll() is None and time.monotonic() < deadline
+                time.sleep(0.05)
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGINT)
+            t0 = time.monotonic()
+            _, err = proc.communicate(timeout=30)
+            assert time.monotonic() - t0 < 2.0 and proc.returncode == 130
+            assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("interrupted")
+        finally:
+            if proc.poll() is None:  # nothing of it outlives the test
+                proc.kill()
+                proc.communicate()
     finally:
         server.close()
 
@@ -387,7 +398,8 @@ def test_a_skill_executes_on_the_arm_with_its_operator(robot_ip: str) -> None:
     cell = FrankaCell(FrankaBackend(robot_ip, control=paper.control), ask=operator, move_s=3.0)
     res = execute_skill(paper, skill, seed=0, subject=0, reps=2, cell=cell)
     assert [r.success for r in res.repetitions] == [True, False]
-    assert res.repetitions[1].reason == "the operator saw it not assembled"
+    assert res.repetitions[1].reason == "push: the operator saw it not assembled"
+    assert res.repetitions[1].failure == "push: goal"  # a verdict on the true state
     assert "re-place the parts" in asked[0] and "[y/n]" in asked[1] and asked[2] == asked[1]
     assert res.repetitions[0].layout == {}  # a real cell does not know where the parts are
 
