@@ -206,8 +206,11 @@ def test_sigint_stops_a_campaign_at_once_keeps_what_finished_and_resumes_to_the_
             "3", "--reps", "1", "--budgets", "3,2,2", "--workers", "2", "--out", str(out), "--json"]
     # a session of its own: the SIGINT goes to its whole process group, as a terminal's
     # Ctrl-C does (the pool's workers get it too)
+    # SIGINT as a terminal's Ctrl-C delivers it, even where this test runs with it ignored
+    # (a background job inherits SIG_IGN, and Python then keeps it)
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 600
     while not list(out.glob("subjects/*.json")):  # until the first subject has finished
         assert proc.poll() is None and time.monotonic() < deadline

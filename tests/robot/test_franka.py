@@ -271,9 +271,12 @@ def test_a_peer_that_accepts_and_never_answers_ends_within_the_timeout() -> None
         lines = [ln for ln in res.stderr.splitlines() if ln.startswith("error:")]
         assert len(lines) == 1 and "does not answer libfranka's handshake within 3 s" in lines[0]
         assert took < 3 + 2 + 4  # the deadline + 2 s, and the interpreter's own start
+        # SIGINT as a terminal's Ctrl-C delivers it, even where this test runs with it
+        # ignored (a background job inherits SIG_IGN, and Python then keeps it)
         proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "robot", "check",
                                  "--robot-ip", ip, "--timeout", "60"],
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             # connected, waiting for the handshake: its child (libfranka, deaf to Ctrl-C) runs
             children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
