@@ -12,6 +12,7 @@ import inspect
 import numpy as np
 import pytest
 
+from assemblylearn.config import from_mapping
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.optimization.config import OptimizationConfig
@@ -310,3 +311,53 @@ def test_a_chain_that_saw_no_success_leaves_the_skill_as_it_was(paper, tmp_path)
     after = execute_skill(paper, Skill(nominal=nominal, parameters=res.parameters), seed=0,
                           subject=0, reps=2, cell=plain)
     assert after.successes >= before.successes == 2
+
+
+class StiffPushes(PointArm):
+    """The point arm whose pushes at the nominal K_z (over 2000 N/m, outside the push's
+    ranges) all succeed while ones inside them succeed only the first time (a lucky tooth
+    phase), or (``nominal_fails``) the other way round for the nominal push."""
+
+    def __init__(self, *args: object, nominal_fails: bool = False) -> None:
+        super().__init__(*args)  # type: ignore[arg-type]
+        self.nominal_fails, self.soft_pushes = nominal_fails, 0
+
+    def run_subtask(self, plan: SubtaskPlan) -> TrialRecord:
+        rec = super().run_subtask(plan)
+        if plan.subtask != "push" or not rec.succeeded:
+            return rec
+        stiff = plan.stiffness[2] > 2000.0
+        self.soft_pushes += not stiff
+        if (self.nominal_fails if stiff else self.soft_pushes > 1):
+            return dataclasses.replace(rec, status="failed",
+                                       failure_kind=FailureKind.SAFETY_STOP,
+                                       reason="safety stop: blocked by the teeth",
+                                       failure_time_s=float(rec.t[-1]))
+        return rec
+
+
+@pytest.mark.parametrize("nominal_fails", [False, True])
+def test_the_push_keeps_the_nominal_one_unless_a_candidate_did_better(
+        paper, tmp_path, nominal_fails: bool) -> None:
+    """Caps 8, 6, 4: the push's box excludes the nominal K_z and α, its one success is a
+    lucky draw that fails when confirmed; the confirmation runs the nominal push too, and
+    the push returns whichever succeeded in the larger share of its runs."""
+    base = from_mapping(OptimizationConfig, dict(paper.optimization), source="paper")
+    cfg = dataclasses.replace(base, optimizer="random", seed=0).with_budgets(8, 6, 4)
+    assert cfg.push.k_z_n_per_m[1] < paper.control.stiffness()[2]  # the box excludes it
+    assert cfg.push.confirm_plan(reference=True) == (2, 1, 1)
+    arm = StiffPushes(np.array([0.5, 0.0]), 0.13, nominal_fails=nominal_fails)
+    res = optimize_subject(paper, _vertical_skill(), seed=0, subject=0, cfg=cfg,
+                           directory=tmp_path / "opt", cell=PointCell(arm))
+    push = res.stages["push"]
+    assert push.penalized == [False, True]  # trial 0 (the nominal in the box) was lucky
+    assert res.stages["confirm"].penalized == [True, nominal_fails]
+    k_z = res.parameters["push"].stiffness[2]
+    k_nominal = float(paper.control.stiffness()[2])
+    if nominal_fails:
+        assert "push" not in res.nominal_kept and push.best_index == 0
+        assert k_z <= cfg.push.k_z_n_per_m[1] and res.parameters["push"].wiggle_amplitude_rad > 0
+    else:
+        assert "push" in res.nominal_kept and push.best_index is None
+        assert k_z == k_nominal and res.parameters["push"].wiggle_amplitude_rad == 0.0
+        assert res.parameters["push"].dz_final_m == 0.0

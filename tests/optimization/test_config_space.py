@@ -172,6 +172,11 @@ def test_the_push_confirmation_takes_at_most_a_third_of_its_budget() -> None:
     assert PushConfig(budget=6).confirm_plan() == (4, 2, 1)  # then fewer candidates
     assert PushConfig(budget=2).confirm_plan() == (2, 0, 1)
     assert PushConfig(budget=30, confirm_candidates=0).confirm_plan() == (30, 0, 2)
+    # with the nominal push run beside the candidates, as often as each
+    assert PushConfig(budget=30).confirm_plan(reference=True) == (22, 3, 2)
+    assert PushConfig(budget=8).confirm_plan(reference=True) == (5, 2, 1)
+    assert PushConfig(budget=4).confirm_plan(reference=True) == (2, 1, 1)
+    assert PushConfig(budget=3).confirm_plan(reference=True) == (3, 0, 1)
     with pytest.raises(ValueError, match="confirm_runs: must be a whole number"):
         PushConfig(confirm_runs=-1)
 

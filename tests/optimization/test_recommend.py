@@ -107,3 +107,24 @@ def test_confirmation_picks_the_candidate_that_succeeded_most_often() -> None:
     assert confirmed([lucky, steady], reruns) is steady
     assert confirmed([lucky, steady], []) is lucky  # no re-runs: the better J, ranked first
     assert confirmed([], reruns) is None
+
+
+def test_the_confirmation_keeps_the_nominal_push_where_it_did_better() -> None:
+    """The nominal push (outside the ranges, run only in the confirmation) is returned when
+    a larger share of its runs succeeded than of the best candidate's; a tie keeps the
+    candidate."""
+    cand, = entries([(0.7, 0.7, -1.0)])
+    nominal = {"x": 1.5, "y": 0.0}
+
+    def run(params: dict[str, float], j: int, failed: bool) -> TrialEntry:
+        return dataclasses.replace(cand, index=10 + j, params={**params, "repeat": float(j)},
+                                   value=-9.0 if failed else -1.2, penalized=failed)
+
+    half = [run(cand.params, 1, True)]  # the candidate: 1 of 2
+    pick = confirmed([cand], half + [run(nominal, 2, False)], reference=nominal)
+    assert pick is not None and pick.params == nominal and pick.index == 12
+    assert confirmed([cand], half + [run(nominal, 2, True)], reference=nominal) is cand
+    tie = half + [run(nominal, 2, False), run(nominal, 3, True)]  # 1 of 2 each
+    assert confirmed([cand], tie, reference=nominal) is cand
+    assert confirmed([cand], half, reference=nominal) is cand  # the nominal not run yet
+    assert confirmed([], [run(nominal, 2, False)], reference=nominal) is None

@@ -131,10 +131,11 @@ def optimize(
                   TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
                   console=err_console, transient=as_json) as bar:
         task = bar.add_task(f"subject {subject}", total=total, best="–")
-        offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2,
-                   "confirm": b1 + b2 + cfg.push.confirm_plan()[0]}
+        offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2, "confirm": b1 + b2}
 
         def progress(stage: str, p: Any) -> None:
+            if stage == "push":  # the confirmation follows the push's last trial
+                offsets["confirm"] = b1 + b2 + p.n_done
             bar.update(task, completed=offsets[stage] + p.n_done,
                        description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
@@ -155,6 +156,7 @@ def optimize(
            "best_params": {k: v.best_params for k, v in res.stages.items()},
            "skipped": res.skipped, "figure": str(fig), "superseded": res.superseded,
            "nominal_moved_into_box": res.nominal_moved_into_box,
+           "nominal_kept": res.nominal_kept,
            "resumed_trials": sum(v.n_resumed for v in res.stages.values())}
     if as_json:
         emit(out, as_json, "optimize")
@@ -169,6 +171,9 @@ def optimize(
     out_console.print(stages)
     for name, why in res.skipped.items():
         out_console.print(f"{name} skipped: {why}", markup=False, highlight=False)
+    for name, why in res.nominal_kept.items():
+        out_console.print(f"{name} keeps the nominal parameters: {why}", markup=False,
+                          highlight=False)
     out_console.print(f"optimized skill saved in {rd.skill(subject)}; costs per trial: {fig}",
                       markup=False, highlight=False)
 

@@ -6,7 +6,8 @@ The three optimizations run one after the other (stage 1, stage 2, pushing), so 
 insertion at the trial stage 1 would return from its first k trials (nominal push); within
 stage 2, stage 1's result refined by stage 2's first trials; within the push, the whole
 insertion and the push from its first trials; within the push's confirmation, the
-candidate that succeeded most often over the re-runs so far. Each point re-uses the trials already run
+candidate that succeeded most often over the re-runs so far (or the nominal push, where it ran
+there and did better). Each point re-uses the trials already run
 (the stores of the optimization) and executes that skill for the campaign's repetitions at
 the same execution layouts as the HMM and HMM+BO columns, so k = 0 is the nominal skill
 and the last point the optimized one.
@@ -25,6 +26,7 @@ from assemblylearn.evaluation.optimize_skill import (
     STAGES,
     SubjectOptimization,
     push_candidates,
+    push_reference,
     search_values,
 )
 from assemblylearn.evaluation.results import SuccessCurve
@@ -80,9 +82,11 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         if n <= 0:
             break
         if stage == CONFIRM:
+            reference = push_reference(opt, stores["push"].header.space)
             if rankings.candidates is None:
-                rankings.candidates = _candidates(opt, stores["push"], snap, rule)
-            entry = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT)
+                rankings.candidates = _candidates(opt, stores["push"], snap, rule, reference)
+            entry = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT,
+                              reference=reference)
         elif (stage, n) in rankings.picks:
             entry = rankings.picks[stage, n]
         else:
@@ -91,6 +95,11 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         if entry is None:  # pragma: no cover - n >= 1 finished trials
             raise OptimizationError(f"{snap.directory}: no finished trial")
         picked["push" if stage == CONFIRM else stage] = dict(entry.params)
+        if stage == "push" and entry.penalized:
+            # no push succeeded yet: the robot keeps the push it had (optimize_subject)
+            reference = push_reference(opt, snap.header.space)
+            if reference is not None:
+                picked["push"] = dict(reference)
         spent += len(snap.trials)
         if n < len(snap.trials):
             break
@@ -105,13 +114,14 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
 
 
 def _candidates(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSnapshot,
-                rule: str) -> list[TrialEntry]:
+                rule: str, reference: dict[str, float] | None) -> list[TrialEntry]:
     """The pushes the optimization chose to re-run (``push_candidates``, the same ranking);
-    OptimizationError if the confirmation store re-ran others."""
-    _, n_cand, _ = opt.cfg.push.confirm_plan()
+    OptimizationError if the confirmation store re-ran others than them and ``reference``
+    (the nominal push, where it lies outside the push's ranges)."""
+    _, n_cand, _ = opt.cfg.push.confirm_plan(reference=reference is not None)
     candidates = push_candidates(push.trials, push.header.space, rule, seed=push.header.seed,
                                  n=n_cand)
-    chosen = [c.params for c in candidates]
+    chosen = [c.params for c in candidates] + ([] if reference is None else [reference])
     for t in confirm.trials:
         if {k: v for k, v in t.params.items() if k != REPEAT} not in chosen:
             raise OptimizationError(f"{confirm.directory}: a re-run of a push that is not one "

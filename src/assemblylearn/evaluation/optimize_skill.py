@@ -24,7 +24,10 @@ skill is never worse than the nominal one as the robot measured both.
 The push's last trials confirm: its best candidates (successes, ranked by the stage's
 rule) run again at tooth phases of their own, and the push returns the candidate that
 succeeded most often (``PushConfig.confirm_plan``; the re-runs carry a ``repeat`` number,
-which only draws the phase).
+which only draws the phase). Where the nominal push lies outside the push's ranges (so that
+trial 0 runs it brought into them), the confirmation runs the nominal push itself as often,
+and the push keeps it if it succeeded in a larger share of its runs than the best
+candidate; if no pushing trial succeeded, the push keeps the nominal one, not trial 0.
 
 Each stage has its own trial store (``optimization/ID/stage1``, ``stage2``, ``push``,
 ``confirm``), so a killed optimization resumes in the stage it was in, and finished stages
@@ -295,14 +298,30 @@ def _set_aside(store_dir: Path, superseded: dict[str, str]) -> None:
     superseded[store_dir.name] = str(target)
 
 
-def confirmation_space(push: SearchSpace, runs: int) -> SearchSpace:
-    """The push's space and the re-run's number (which only draws the tooth phase)."""
-    return SearchSpace(push.parameters + (Parameter(name=REPEAT, low=0.0, high=float(max(runs, 1)),
-                                                    unit="-"),))
+def confirmation_space(push: SearchSpace, runs: int,
+                       reference: dict[str, float] | None = None) -> SearchSpace:
+    """The push's space, widened to hold ``reference`` (the nominal push, where it lies
+    outside the ranges), and the re-run's number (which only draws the tooth phase)."""
+    params = tuple(p if reference is None else
+                   dataclasses.replace(p, low=min(p.low, reference[p.name]),
+                                       high=max(p.high, reference[p.name]))
+                   for p in push.parameters)
+    return SearchSpace(params + (Parameter(name=REPEAT, low=0.0, high=float(max(runs, 1)),
+                                           unit="-"),))
 
 
-def confirmation_points(candidates: list[TrialEntry], runs: int) -> list[dict[str, float]]:
-    return [{**c.params, REPEAT: float(j)} for c in candidates for j in range(1, runs + 1)]
+def confirmation_points(candidates: list[TrialEntry], runs: int,
+                        reference: dict[str, float] | None = None) -> list[dict[str, float]]:
+    """Each candidate's re-runs, then the nominal push's (``reference``; none if None)."""
+    points = [c.params for c in candidates] + ([] if reference is None else [reference])
+    return [{**p, REPEAT: float(j)} for p in points for j in range(1, runs + 1)]
+
+
+def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
+    """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
+    ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
+    nominal = opt.push_nominal()
+    return nominal if nominal_point(push, nominal)[1] else None
 
 
 def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int,
@@ -365,7 +384,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     # the push could never press; the range is taken below the push's learned final pose.
     s3 = pushing_space(z_opt_m=float(opt.push_final[2]), cfg=cfg.push)
     first3, moved["push"] = nominal_point(s3, opt.push_nominal())
-    n_search, n_cand, n_runs = cfg.push.confirm_plan()
+    reference = push_reference(opt, s3)
+    n_search, n_cand, n_runs = cfg.push.confirm_plan(reference=reference is not None)
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
@@ -374,21 +394,38 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
+    kept: dict[str, str] = {}
     if candidates and n_runs:
-        points = confirmation_points(candidates, n_runs)
-        conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs), objective3, cfg, directory,
-                          len(points), resume=resume, subject=subject, progress=progress,
-                          initial=points, superseded=superseded, start=best2,
-                          made_by=made_by, redraw=opt.redraw)
-        pick = confirmed(candidates, conf.trials, label=REPEAT)
-        results[CONFIRM] = dataclasses.replace(conf, best=None)
-        results["push"] = dataclasses.replace(results["push"], best=pick)
+        points = confirmation_points(candidates, n_runs, reference)
+        conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs, reference), objective3, cfg,
+                          directory, len(points), resume=resume, subject=subject,
+                          progress=progress, initial=points, superseded=superseded,
+                          start=best2, made_by=made_by, redraw=opt.redraw)
+        pick = confirmed(candidates, conf.trials, label=REPEAT, reference=reference)
+        if pick is not None and pick.params == reference:
+            # the nominal push succeeded more often than every candidate: the confirmation
+            # returns it (one of its runs), the push's search none
+            kept["push"] = (f"the nominal push succeeded in a larger share of its "
+                            f"{n_runs} runs than the best candidate of its {1 + n_runs}")
+            results[CONFIRM] = dataclasses.replace(conf, best=pick)
+            results["push"] = dataclasses.replace(results["push"], best=None)
+        else:
+            results[CONFIRM] = dataclasses.replace(conf, best=None)
+            results["push"] = dataclasses.replace(results["push"], best=pick)
+        best3 = dict(pick.params) if pick is not None else _best(results["push"], "push")
     else:
         _set_aside(directory / CONFIRM, superseded)
-    best3 = _best(results["push"], "push")
+        if reference is not None and not candidates:
+            # no push succeeded: the robot keeps the push it had, not the failed trial 0
+            # (the nominal brought into the ranges)
+            kept["push"] = "no pushing trial succeeded"
+            results["push"] = dataclasses.replace(results["push"], best=None)
+            best3 = dict(reference)
+        else:
+            best3 = _best(results["push"], "push")
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
                                    "push": opt.push_parameters(best3, best2)}, skipped={},
-                    moved=moved, superseded=superseded, directory=directory)
+                    moved=moved, superseded=superseded, directory=directory, kept=kept)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -419,6 +456,9 @@ class OptimizationSummary:
     skipped: per skipped stage, why (the push when the best insertion failed).
     superseded: per stage started again on resume, where its earlier store was kept.
     nominal_moved_into_box: per stage, the nominal parameters that lay outside its ranges.
+    nominal_kept: per subtask whose optimization returns the nominal parameters from outside
+        its ranges (the push: none of its trials succeeded, or the nominal push did better
+        in the confirmation than every candidate), why.
     stages: per stage (``stage1``, ``stage2``, ``push``, ``confirm``) its trials.
     trials: all trials of the subject's optimization.
     robot_time_s: the robot time they took (``StageSummary.robot_time_s``) [s].
@@ -432,6 +472,7 @@ class OptimizationSummary:
     stages: dict[str, StageSummary]
     trials: int
     layout: dict[str, float]
+    nominal_kept: dict[str, str] = dataclasses.field(default_factory=dict)
 
     @property
     def robot_time_s(self) -> float:
@@ -442,17 +483,17 @@ class OptimizationSummary:
 
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
              parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
-             moved: dict[str, list[str]], superseded: dict[str, str], directory: Path
-             ) -> OptimizationSummary:
+             moved: dict[str, list[str]], superseded: dict[str, str], directory: Path,
+             kept: dict[str, str] | None = None) -> OptimizationSummary:
     if opt.cfg.keep_records == "returned":
-        # the full records of the trials each stage returns stay (the confirmation's
-        # re-runs return none: the push's pick is kept in the push's store)
+        # the full records of the trials each stage returns stay (the confirmation returns
+        # one only where the nominal push did better than every candidate)
         for stage, r in results.items():
-            TrialStore.thin(directory / stage, keep=set() if r.best is None or stage == CONFIRM
-                            else {r.best.index})
+            TrialStore.thin(directory / stage, keep=set() if r.best is None else {r.best.index})
     return OptimizationSummary(
         parameters=parameters, skipped=skipped, superseded=superseded,
         nominal_moved_into_box={s: m for s, m in moved.items() if m},
+        nominal_kept=dict(kept or {}),
         stages={s: StageSummary(values=r.values, penalized=[t.penalized for t in r.trials],
                                 statuses=[t.status for t in r.trials],
                                 best_value=r.best.value if r.best else None,

@@ -144,6 +144,9 @@ class PushConfig:
         ``confirm_runs`` times each, at tooth phases of their own, and the stage returns the
         one that succeeded most often (``optimize_skill``). At most a third of the budget
         goes to it: with less budget, fewer runs, then fewer candidates. 0 turns it off.
+        Where the nominal push lies outside the ranges (so that no push trial ran it), the
+        confirmation runs it as often as each candidate, and the stage keeps it unless a
+        candidate succeeded more often (``confirm_plan(reference=True)``).
     """
 
     z_offset_m: tuple[float, float] = (-0.020, 0.0)
@@ -167,9 +170,21 @@ class PushConfig:
             require(isinstance(value, int) and not isinstance(value, bool) and value >= 0,
                     f"{name}: must be a whole number >= 0, got {value!r}")
 
-    def confirm_plan(self) -> tuple[int, int, int]:
-        """(search trials, candidates, runs per candidate) of the budget; see the class."""
+    def confirm_plan(self, reference: bool = False) -> tuple[int, int, int]:
+        """(search trials, candidates, runs per candidate) of the budget; see the class.
+
+        reference: the confirmation also runs the nominal push ``runs`` times; its runs and
+        the candidates' fit in a third of the budget rounded up (a cap of 4 still confirms
+        one candidate against the nominal push), and the search gets the rest."""
         c, r = self.confirm_candidates, self.confirm_runs
+        if reference:
+            limit = -(-self.budget // 3)
+            while c and (c + 1) * r > limit:
+                if r > 1:
+                    r -= 1
+                else:
+                    c -= 1
+            return self.budget - (c + 1) * r if c else self.budget, c, r
         while c * r > self.budget // 3:
             if r > 1:
                 r -= 1

@@ -23,11 +23,14 @@ pushes, before the rule was restricted to successes).
 The push is noisy (each trial meets the installed gear at a tooth phase of its own), so
 its best J may be a lucky draw. Its optimization ends by running its best candidates again
 (``optimize_skill``: the confirmation), and ``confirmed`` picks the one that succeeded most
-often over all its runs.
+often over all its runs; where no push trial ran the nominal push (it lies outside the
+push's ranges), the confirmation runs it too, and a candidate that succeeded less often than
+it is not returned.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -84,21 +87,34 @@ def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: 
 
 
 def confirmed(candidates: Sequence[TrialEntry], reruns: Sequence[TrialEntry],
-              label: str = "repeat") -> TrialEntry | None:
+              label: str = "repeat", reference: dict[str, float] | None = None
+              ) -> TrialEntry | None:
     """The candidate that succeeded most often over its own trial and its re-runs (ties:
     the higher mean J, then the earlier candidate); None without candidates.
 
     reruns: trials whose parameters are a candidate's plus ``label`` (the re-run's number).
+    reference: the parameters the robot had (the nominal push), run among ``reruns`` as
+        well: if the share of its runs that succeeded is larger than the pick's, its first
+        run is returned instead (its parameters without ``label``), so that a candidate
+        that did worse than the robot's own skill, as the robot measured both, is not
+        returned. A tie keeps the candidate.
     """
+    def runs_of(params: dict[str, float]) -> list[TrialEntry]:
+        return [r for r in reruns if {n: v for n, v in r.params.items() if n != label} == params]
+
     best: tuple[int, float, int] | None = None
     pick: TrialEntry | None = None
+    share = 0.0
     for k, cand in enumerate(candidates):
-        runs = [cand] + [r for r in reruns
-                         if {n: v for n, v in r.params.items() if n != label} == cand.params]
+        runs = [cand] + runs_of(cand.params)
         n_ok = sum(not r.penalized for r in runs)
         key = (n_ok, float(np.mean([r.value for r in runs])), -k)
         if best is None or key > best:
-            best, pick = key, cand
+            best, pick, share = key, cand, n_ok / len(runs)
+    own = runs_of(reference) if reference is not None and pick is not None else []
+    if own and sum(not r.penalized for r in own) / len(own) > share:
+        params = {n: v for n, v in own[0].params.items() if n != label}
+        return dataclasses.replace(own[0], params=params)
     return pick
 
 
