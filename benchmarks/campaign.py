@@ -36,6 +36,8 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="3 subjects, reduced budgets")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--budgets", default=None, help="e.g. 40,35,25")
+    ap.add_argument("--lend-wave", type=int, default=0,
+                    help="subjects lend in waves of this many (0: off)")
     ap.add_argument("--seeds", default="0", help="comma-separated campaign seeds, e.g. 0,1,2")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--json", action="store_true")
@@ -44,6 +46,8 @@ def main() -> int:
     extra: dict[str, Any] = {}
     if args.budgets:
         extra["budgets"] = tuple(int(b) for b in args.budgets.split(","))
+    if args.lend_wave:
+        extra["lend_wave"] = args.lend_wave
     try:
         seeds = [int(s) for s in args.seeds.split(",")]
     except ValueError:

@@ -303,6 +303,9 @@ def test_a_push_that_ends_short_of_the_taught_height_is_a_failure_the_robot_sees
     rec = push_record(np.full(4, -15.0))
     home = pushing_cost(rec, home_z_m=0.0815)  # 0.5 mm above where the taught pushes ended
     assert home.failure == "" and home.terms["L"] == 0.0
+    # 0.8 mm: within the 1 mm the cell calls seated, but taught pushes end up to 0.35 mm
+    # above the seat, so the gear may be stuck 1.1 mm above it
+    assert pushing_cost(rec, home_z_m=0.0812).failure == NOT_HOME_FAILURE
     short = pushing_cost(rec, home_z_m=0.0805)  # 1.5 mm: stopped short
     assert short.failure == NOT_HOME_FAILURE and short.failure_time_s == 3.0
     assert short.terms["L"] == pytest.approx(math.exp(-3.0 / 8.0), abs=TOL)

@@ -258,6 +258,10 @@ def reproduce(
     ray_address: Annotated[str | None, typer.Option(help="Ray cluster address (ray executor).")]
     = None,
     workers: Annotated[int, typer.Option(min=1, help="Parallel subjects.")] = 2,
+    lend_wave: Annotated[int, typer.Option(
+        min=0, help="Subjects lend what transfers (stage 2's stiffness; the push's depth, "
+                    "K_z, α): they run in waves of this many, each starting from the median "
+                    "of what the waves before it found. 0: none.")] = 0,
     seed: Annotated[int, typer.Option(
         help="Seed of the run: subjects' layouts, styles and demonstrations, placement "
              "errors, jitter and tooth phases (as demos synth --seed).")] = 0,
@@ -293,6 +297,8 @@ def reproduce(
         extra["subjects"] = subjects
     if reps is not None:
         extra["reps"] = reps
+    if lend_wave:
+        extra["lend_wave"] = lend_wave
     try:
         cfg = CampaignConfig.quick(**extra) if quick else CampaignConfig(**extra)
     except ConfigError as exc:  # the campaign config's own checks

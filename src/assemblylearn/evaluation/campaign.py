@@ -21,12 +21,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from assemblylearn.config import from_mapping, require
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.curve import checkpoints, success_curve
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
+    TRANSFERABLE,
     optimize_subject,
     sim_trial_cell,
 )
@@ -73,6 +76,9 @@ class CampaignConfig:
     # re-uses the HMM+BO optimization; the others run their own into optimization-NAME/)
     optimizers: tuple[str, ...] = ()
     curve_points_per_stage: int = 3
+    # subjects lend what transfers (``lending``): 0 off; else the subjects run in waves of
+    # this many, and each starts from what the subjects of the waves before it found
+    lend_wave: int = 0
 
     def __post_init__(self) -> None:
         for name in (self.optimizer, *self.optimizers):
@@ -83,6 +89,9 @@ class CampaignConfig:
         require(self.curve_points_per_stage >= 1,
                 f"curve_points_per_stage must be >= 1, got {self.curve_points_per_stage}")
         require(self.subjects >= 1, f"subjects must be >= 1, got {self.subjects}")
+        require(isinstance(self.lend_wave, int) and self.lend_wave >= 0,
+                f"lend_wave must be a whole number >= 0 (0: subjects lend nothing), got "
+                f"{self.lend_wave!r}")
         require(self.reps >= 1, f"reps must be >= 1, got {self.reps}")
         require(self.per_subtask >= 2, f"per_subtask must be >= 2, got {self.per_subtask}")
         require(self.budgets is None or all(b >= 1 for b in self.budgets),
@@ -110,6 +119,44 @@ class CampaignConfig:
         base: dict[str, Any] = {"subjects": 3, "reps": 3, "per_subtask": 3, "budgets": (16, 8, 6)}
         base.update(overrides)
         return cls(**base)
+
+
+def waves(cfg: CampaignConfig) -> list[list[int]]:
+    """The subjects in the order they may run: one wave of all without lending; else
+    waves of ``lend_wave`` subjects, each run after the waves before it finished."""
+    n, w = cfg.subjects, cfg.lend_wave or cfg.subjects
+    return [list(range(k, min(k + w, n))) for k in range(0, n, w)]
+
+
+def lenders(cfg: CampaignConfig, index: int) -> list[int]:
+    """The subjects subject ``index`` borrows from: those of the waves before its own.
+    They depend on the wave size alone, never on the worker count or on which subject
+    happened to finish first, so a campaign's result does not depend on its workers."""
+    if not cfg.lend_wave:
+        return []
+    return list(range(index - index % cfg.lend_wave))
+
+
+def lending(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[str, dict[str, float]]:
+    """The prior subject ``index`` starts from: per stage and parameter, the median of
+    what its lenders' optimizations returned that transfers (``SubjectResult.lends``:
+    stage 2's stiffness; the push's depth below the learned push, K_z, α). Only the
+    lenders' finished results are read: nothing of this subject, and nothing of where
+    any subject's parts were placed, enters it."""
+    found: dict[str, dict[str, list[float]]] = {}
+    for j in lenders(cfg, index):
+        path = rd.root / "subjects" / f"{subject_id(j)}.json"
+        done = _json_load(path)
+        if done is None:
+            raise RecordError(f"{path}: subject {subject_id(j)} lends to subject "
+                              f"{subject_id(index)} but has not finished")
+        lent = SubjectResult.from_json(done, source=str(path)).lends
+        for stage, values in lent.items():
+            for name, v in values.items():
+                if name in TRANSFERABLE.get(stage, ()):  # nothing else, whoever wrote it
+                    found.setdefault(stage, {}).setdefault(name, []).append(float(v))
+    return {stage: {name: float(np.median(v)) for name, v in sorted(values.items())}
+            for stage, values in sorted(found.items())}
 
 
 def _pin_threads() -> None:
@@ -219,9 +266,10 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                                   subject=index, reps=cfg.reps, cell=cell))
         lap("hmm_search_execution")
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
+    prior = lending(rd, cfg, index)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True,
-                           cell=sim_trial_cell(sc, cfg.seed, index))
+                           cell=sim_trial_cell(sc, cfg.seed, index), prior=prior)
     save_optimized_parameters(rd.skill(sid), opt.parameters,
                               {"optimizer": cfg.optimizer, "budgets": list(cfg.stage_budgets)})
     stage_figure(opt, rd.optimization(sid) / "costs.png", title=f"subject {sid}")
@@ -249,7 +297,8 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         wall_time_s=time.perf_counter() - wall0, step_wall_s=steps, recomputed=True,
         hmm_search_successes=None if hmm_search is None else hmm_search.successes,
         hmm_search_failure_reasons={} if hmm_search is None else hmm_search.failure_reasons,
-        search_time_s=times, failure_examples=_examples(hmm=hmm, hmm_search=hmm_search, hmm_bo=bo))
+        search_time_s=times, failure_examples=_examples(hmm=hmm, hmm_search=hmm_search, hmm_bo=bo),
+        lends=opt.lends, prior=prior)
 
 
 def _examples(**executions: ExecutionResult | None) -> dict[str, list[str]]:
@@ -319,14 +368,15 @@ def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | Non
         started = True
     try:
         task = ray.remote(num_cpus=1)(run_subject)
-        pending = [task.remote(root, cfg, i) for i in range(cfg.subjects)]
         results = []
-        while pending:
-            ready, pending = ray.wait(pending, num_returns=1)
-            r = ray.get(ready[0])
-            results.append(r)
-            if progress:
-                progress(r)
+        for wave in waves(cfg):
+            pending = [task.remote(root, cfg, i) for i in wave]
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1)
+                r = ray.get(ready[0])
+                results.append(r)
+                if progress:
+                    progress(r)
         return results
     finally:
         if started:
@@ -358,9 +408,10 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
                    "per_subtask": cfg.per_subtask, "reps": cfg.reps,
                    "budgets": list(cfg.stage_budgets), "optimizer": cfg.optimizer,
-                   "recommend": recommend, "search": sc.search.enabled},
+                   "recommend": recommend, "search": sc.search.enabled,
+                   "lend_wave": cfg.lend_wave},
                   identity=("scenario", "seed", "per_subtask", "reps", "budgets", "optimizer",
-                            "recommend", "search"), scenario=sc)
+                            "recommend", "search", "lend_wave"), scenario=sc)
     wall0, started = time.perf_counter(), time.time()
     results: list[SubjectResult] = []
     if executor not in ("local", "ray"):
@@ -456,12 +507,13 @@ def _run_on_pool(root: str, cfg: CampaignConfig, workers: int, results: list[Sub
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker,
                                initargs=(os.getpid(),))
     try:
-        futs = [pool.submit(run_subject, root, cfg, i) for i in range(cfg.subjects)]
-        for fut in as_completed(futs):
-            r = fut.result()
-            results.append(r)
-            if progress:
-                progress(r)
+        for wave in waves(cfg):
+            futs = [pool.submit(run_subject, root, cfg, i) for i in wave]
+            for fut in as_completed(futs):
+                r = fut.result()
+                results.append(r)
+                if progress:
+                    progress(r)
     except KeyboardInterrupt:
         procs = list(getattr(pool, "_processes", {}).values())
         for proc in procs:

@@ -317,6 +317,44 @@ def confirmation_points(candidates: list[TrialEntry], runs: int,
     return [{**p, REPEAT: float(j)} for p in points for j in range(1, runs + 1)]
 
 
+# What one subject's optimization found that holds for the cell's other subjects: the
+# parts, not where they were placed. Stage 2's stiffness and the push's depth below the
+# learned push, K_z and α concern the same gear, shaft and installed gear for every
+# subject; x, y, ψ (and stage 2's depth) follow a subject's own demonstrations and layout
+# and never transfer.
+TRANSFERABLE = {"stage2": (*TRANSLATIONAL_STIFFNESS, *ROTATIONAL_STIFFNESS, *SHARED_STIFFNESS),
+                "push": ("z_offset_m", "k_z_n_per_m", "alpha_rad")}
+
+
+def transferable(insert_best: Mapping[str, float], push_best: Mapping[str, float] | None, *,
+                 push_final_z_m: float) -> dict[str, dict[str, float]]:
+    """Per stage, the returned parameters that transfer (``TRANSFERABLE``); the push only
+    where it returned one of its own trials (``push_best``; None: skipped, or the nominal
+    push kept), its depth as the offset below the learned push's final height."""
+    out = {"stage2": {k: float(v) for k, v in insert_best.items() if k in TRANSFERABLE["stage2"]}}
+    if push_best is not None:
+        out["push"] = {"z_offset_m": float(push_best["z_m"]) - push_final_z_m,
+                       "k_z_n_per_m": float(push_best["k_z_n_per_m"]),
+                       "alpha_rad": float(push_best["alpha_rad"])}
+    return {k: v for k, v in out.items() if v}
+
+
+def _lent(prior: Mapping[str, Mapping[str, float]] | None, stage: str) -> dict[str, float]:
+    """The prior's values for ``stage``, only under names that transfer."""
+    given = (prior or {}).get(stage, {})
+    return {k: float(v) for k, v in given.items() if k in TRANSFERABLE[stage]}
+
+
+def _prior_point(space: SearchSpace, first: dict[str, float], lent: Mapping[str, float]
+                 ) -> list[dict[str, float]]:
+    """The stage's nominal point with the lent values over it, in the box; [] if nothing
+    was lent or it is the nominal point."""
+    if not lent:
+        return []
+    point, _ = nominal_point(space, {**first, **{k: v for k, v in lent.items() if k in first}})
+    return [] if point == first else [point]
+
+
 def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
     """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
     ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
@@ -333,11 +371,17 @@ def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
                      cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
                      progress: Callable[[str, LoopProgress], None] | None = None,
-                     cell: TrialCell | None = None) -> OptimizationSummary:
+                     cell: TrialCell | None = None,
+                     prior: Mapping[str, Mapping[str, float]] | None = None
+                     ) -> OptimizationSummary:
     """Run the three optimizations and the push's confirmation; returns per stage the
     trials' costs and the trial it returns (the robot's successes ranked by
     ``cfg.recommend``; the push: its most often confirmed candidate), and the optimized
-    parameters per subtask (``insert``, ``push``)."""
+    parameters per subtask (``insert``, ``push``).
+
+    prior: what other subjects of the cell found that transfers (``transferable``, under
+        ``TRANSFERABLE``'s names): stage 2 and the push run it as their second trial,
+        after the nominal point, with this subject's own x, y, ψ and depth."""
     directory = Path(directory)
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg, cell=cell)
     made_by = provenance(scenario)
@@ -358,11 +402,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})
+    initial2 = [first2] + _prior_point(s2, first2, _lent(prior, "stage2"))
     # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
     searched = search_values(best1)
     results["stage2"] = _run_stage("stage2", s2, lambda p: opt.insert_objective({**searched, **p}),
                                    cfg, directory, cfg.stage2.budget, resume=resume,
-                                   subject=subject, progress=progress, initial=[first2],
+                                   subject=subject, progress=progress, initial=initial2,
                                    superseded=superseded,
                                    made_by=made_by,
                                    start={"search": searched} if searched else None, redraw=opt.redraw)
@@ -377,19 +422,24 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
             _set_aside(directory / stage, superseded)
         return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
                         skipped={"push": f"the best insertion failed: {insert_failure}"},
-                        moved=moved, superseded=superseded, directory=directory)
+                        moved=moved, superseded=superseded, directory=directory,
+                        lends=transferable(best2, None, push_final_z_m=0.0))
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
     # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
     # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
     # the push could never press; the range is taken below the push's learned final pose.
     s3 = pushing_space(z_opt_m=float(opt.push_final[2]), cfg=cfg.push)
     first3, moved["push"] = nominal_point(s3, opt.push_nominal())
+    lent3 = dict(_lent(prior, "push"))
+    if "z_offset_m" in lent3:  # the depth below this subject's own learned push
+        lent3["z_m"] = float(opt.push_final[2]) + lent3.pop("z_offset_m")
+    initial3 = [first3] + _prior_point(s3, first3, lent3)
     reference = push_reference(opt, s3)
     n_search, n_cand, n_runs = cfg.push.confirm_plan(reference=reference is not None)
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
-                                 initial=[first3], superseded=superseded, start=best2,
+                                 initial=initial3, superseded=superseded, start=best2,
                                  made_by=made_by, redraw=opt.redraw)
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
@@ -423,9 +473,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
             best3 = dict(reference)
         else:
             best3 = _best(results["push"], "push")
+    lends = transferable(best2, None if "push" in kept or not candidates else best3,
+                         push_final_z_m=float(opt.push_final[2]))
     return _summary(opt, results, {"insert": opt.insert_parameters(best2),
                                    "push": opt.push_parameters(best3, best2)}, skipped={},
-                    moved=moved, superseded=superseded, directory=directory, kept=kept)
+                    moved=moved, superseded=superseded, directory=directory, kept=kept,
+                    lends=lends)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -459,6 +512,7 @@ class OptimizationSummary:
     nominal_kept: per subtask whose optimization returns the nominal parameters from outside
         its ranges (the push: none of its trials succeeded, or the nominal push did better
         in the confirmation than every candidate), why.
+    lends: what transfers to the cell's other subjects (``transferable``).
     stages: per stage (``stage1``, ``stage2``, ``push``, ``confirm``) its trials.
     trials: all trials of the subject's optimization.
     robot_time_s: the robot time they took (``StageSummary.robot_time_s``) [s].
@@ -473,6 +527,7 @@ class OptimizationSummary:
     trials: int
     layout: dict[str, float]
     nominal_kept: dict[str, str] = dataclasses.field(default_factory=dict)
+    lends: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
 
     @property
     def robot_time_s(self) -> float:
@@ -484,7 +539,8 @@ class OptimizationSummary:
 def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
              parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
              moved: dict[str, list[str]], superseded: dict[str, str], directory: Path,
-             kept: dict[str, str] | None = None) -> OptimizationSummary:
+             kept: dict[str, str] | None = None,
+             lends: dict[str, dict[str, float]] | None = None) -> OptimizationSummary:
     if opt.cfg.keep_records == "returned":
         # the full records of the trials each stage returns stay (the confirmation returns
         # one only where the nominal push did better than every candidate)
@@ -493,7 +549,7 @@ def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
     return OptimizationSummary(
         parameters=parameters, skipped=skipped, superseded=superseded,
         nominal_moved_into_box={s: m for s, m in moved.items() if m},
-        nominal_kept=dict(kept or {}),
+        nominal_kept=dict(kept or {}), lends=dict(lends or {}),
         stages={s: StageSummary(values=r.values, penalized=[t.penalized for t in r.trials],
                                 statuses=[t.status for t in r.trials],
                                 best_value=r.best.value if r.best else None,

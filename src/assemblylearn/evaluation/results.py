@@ -166,6 +166,10 @@ class SubjectResult:
     # robot time the optimization took: trials and an arm's returns to their start [s]
     # (0 in results older than it)
     robot_time_s: float = 0.0
+    # what its optimization found that transfers to other subjects of the cell, per stage
+    # (``optimize_skill.transferable``), and the prior it started from (``lending``)
+    lends: dict[str, dict[str, float]] = field(default_factory=dict)
+    prior: dict[str, dict[str, float]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -21,7 +21,7 @@ from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.storage import temp_beside
 
 # run.json files written before the search by touch existed ran without it
-ASSUMED_INFO = {"search": False}
+ASSUMED_INFO = {"search": False, "lend_wave": 0}
 
 
 @dataclass(frozen=True)

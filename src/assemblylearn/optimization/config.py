@@ -267,12 +267,18 @@ class StopConfig:
     min_trials: ``settled`` never stops a stage before this many trials.
     patience: trials the recommendation must survive unchanged.
     ei_tolerance: the expected improvement left below which it may stop, in J's units.
+    ei_test: false: no expected-improvement test, the recommendation's survival alone.
+    wait_for_design: no stage stops before its engine's design (given and space-filling
+        points) and ``patience`` more trials ran; false: a recommendation may also settle
+        while the design runs (each of its points a trial that did not displace it).
     """
 
     rule: str = "fixed"
     min_trials: int = 4
     patience: int = 3
     ei_tolerance: float = 0.05
+    ei_test: bool = True
+    wait_for_design: bool = True
 
     def __post_init__(self) -> None:
         require(self.rule in STOP_RULES,
@@ -283,6 +289,9 @@ class StopConfig:
                 f"stop.patience: expected an integer >= 1, got {self.patience!r}")
         require(math.isfinite(self.ei_tolerance) and self.ei_tolerance > 0,
                 f"stop.ei_tolerance: expected a number > 0, got {self.ei_tolerance!r}")
+        for name in ("ei_test", "wait_for_design"):
+            require(isinstance(getattr(self, name), bool),
+                    f"stop.{name}: expected true or false, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -114,8 +114,11 @@ class PushCostConfig:
         overshoot up to 2 |f_z^d|; from the first press on it sees both.
     home_tolerance_m: a push that ends with the TCP higher than the taught pushes ended by
         more than this is a failure the robot sees ("not home"); 0 turns the test off (the
-        paper's J#3 as written). 1 mm, the seated tolerance the cell is judged by: the
-        taught final heights of the 15 subjects of `paper` lie within 0.35 mm of the seat.
+        paper's J#3 as written). 0.6 mm: the cell judges a gear seated within 1 mm of the
+        seat, and the taught pushes themselves ended up to 0.35 mm above it (the 15
+        subjects of `paper`), so a push the robot sees home is one the cell sees seated.
+        With 1 mm, pushes stuck 1.0-1.1 mm above the seat (a soft K_z that stopped pressing)
+        passed as successes (3 pushing trials of 15 subjects, `paper` seed 2, caps 8, 6, 4).
     home_window_s: the final height is the median of the TCP height over this last time.
     ez_test: as for the insertion.
     """
@@ -131,7 +134,7 @@ class PushCostConfig:
     force_window_s: float = 1.0
     ez_threshold_m: float = 0.025
     subtask_time_s: float = 8.0
-    home_tolerance_m: float = 0.001
+    home_tolerance_m: float = 0.0006
     home_window_s: float = 0.1
     ez_test: str = "held"
 

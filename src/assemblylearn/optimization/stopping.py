@@ -4,8 +4,9 @@ settled (``settled``).
 Every trial on a real cell costs robot time and an operator's attention, so a budget is a
 cap and a stage may stop before it. ``settled`` stops a stage after trial n when
 
-* at least ``StopConfig.min_trials`` trials ran, and the engine's design (its given
-  points and space-filling ones, ``Engine.n_design``) and ``patience`` more,
+* at least ``StopConfig.min_trials`` trials ran, and (``wait_for_design``) the engine's
+  design (its given points and space-filling ones, ``Engine.n_design``) and ``patience``
+  more,
 * the trial the stage would return after n trials (``optimization.recommend``: a trial the
   robot saw succeed, ranked by the stage's rule) is a success, and
 * it has been the one the stage would return after each of the last ``patience`` trials:
@@ -16,6 +17,13 @@ cap and a stage may stop before it. ``settled`` stops a stage after trial n when
   ``StopConfig.ei_tolerance``, in J's units (each cost term is 1 at its reference scale,
   so 0.05 is a twentieth of one). Patience alone stops a model-guided search that has not
   yet found the optimum's basin; the EI alone trusts a model fitted to few trials.
+  ``ei_test = false`` leaves this test out.
+
+Under a small cap the design is most of a stage (2 d + 1 Sobol points after the nominal
+one), and a GP fitted to a handful of trials, penalties among them, sees a large
+improvement left everywhere, so the waiting and the EI test keep every stage to its cap.
+``wait_for_design = false, ei_test = false`` is the rule for small caps: a recommendation
+that the next ``patience`` trials, space-filling or suggested, did not displace is kept.
 
 The rule reads the stored trials only, so a resumed stage decides as the uninterrupted one
 did, and a stage stopped at its cap and resumed with a larger one goes on where it stopped
@@ -58,19 +66,23 @@ def stop_check(cfg: StopConfig, space: SearchSpace, recommend_rule: str, *, seed
 
     def settled(trials: list[TrialEntry]) -> str:
         n = len(trials)
-        if n < max(cfg.min_trials, n_design + cfg.patience, cfg.patience + 1):
+        design = n_design + cfg.patience if cfg.wait_for_design else 0
+        if n < max(cfg.min_trials, design, cfg.patience + 1):
             return ""
         best = picked(trials, n)
         if best is None or best > n - 1 - cfg.patience:
             return ""
         if not all(picked(trials, k) == best for k in range(n - cfg.patience, n)):
             return ""
+        held = (f"settled: trial {best} has been the one to return for the last "
+                f"{cfg.patience} trials")
+        if not cfg.ei_test:
+            return held
         ei = expected_improvement_left(space, [t.params for t in trials],
                                        np.array([t.value for t in trials], dtype=float),
                                        trials[best].value, seed=seed)
         if ei is None or ei >= cfg.ei_tolerance:
             return ""
-        return (f"settled: trial {best} has been the one to return for the last "
-                f"{cfg.patience} trials, and the expected improvement left is {ei:.3g}")
+        return f"{held}, and the expected improvement left is {ei:.3g}"
 
     return settled

@@ -1,0 +1,124 @@
+"""Subjects of one cell lend what transfers: stage 2's stiffness and the push's depth below
+the learned push, K_z and α; never x, y, ψ, a subject's own executions, or its layout."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assemblylearn.config import from_mapping
+from assemblylearn.errors import RecordError
+from assemblylearn.evaluation.campaign import (
+    CampaignConfig,
+    lenders,
+    lending,
+    run_campaign,
+    waves,
+)
+from assemblylearn.evaluation.optimize_skill import TRANSFERABLE, optimize_subject
+from assemblylearn.evaluation.results import SubjectResult
+from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.store import TrialStore
+from tests.evaluation.test_seam import PointArm, PointCell, _vertical_skill
+
+
+def test_waves_and_lenders_follow_the_wave_size_alone() -> None:
+    cfg = CampaignConfig(subjects=5, lend_wave=2)
+    assert waves(cfg) == [[0, 1], [2, 3], [4]]
+    assert [lenders(cfg, i) for i in range(5)] == [[], [], [0, 1], [0, 1], [0, 1, 2, 3]]
+    off = CampaignConfig(subjects=5)
+    assert waves(off) == [[0, 1, 2, 3, 4]] and lenders(off, 4) == []
+    with pytest.raises(ValueError, match="lend_wave"):
+        CampaignConfig(lend_wave=-1)
+
+
+def _result(sid: str, lends: dict[str, dict[str, float]], **poison: object) -> dict[str, object]:
+    r = SubjectResult(subject=sid, reps=10, hmm_successes=3, hmm_bo_successes=9, trials=18,
+                      lends=lends)
+    return {**r.to_json(), **poison}
+
+
+def test_the_prior_is_the_median_of_the_lenders_transferable_values(tmp_path: Path) -> None:
+    """Poison test: the lenders' executions, layouts and any non-transferable value they
+    wrote (x, y, ψ) never enter the prior; the borrower's own file is never read."""
+    rd = RunDir(tmp_path)
+    (tmp_path / "subjects").mkdir()
+    cfg = CampaignConfig(subjects=4, lend_wave=2)
+    push = [{"z_offset_m": -0.004, "k_z_n_per_m": 1200.0, "alpha_rad": 0.2},
+            {"z_offset_m": -0.008, "k_z_n_per_m": 1400.0, "alpha_rad": 0.16}]
+    clean = [_result(f"{j:02d}", {"stage2": {"k_translational_n_per_m": 2000.0 + 200 * j},
+                                  "push": push[j]}) for j in range(2)]
+    for j, data in enumerate(clean):
+        (tmp_path / "subjects" / f"{j:02d}.json").write_text(json.dumps(data))
+    prior = lending(rd, cfg, 2)
+    assert prior == {"push": {"alpha_rad": pytest.approx(0.18), "k_z_n_per_m": 1300.0,
+                              "z_offset_m": pytest.approx(-0.006)},
+                     "stage2": {"k_translational_n_per_m": 2100.0}}
+    # poisoned lenders: other executions and layouts, x, y, ψ written among what they lend,
+    # and the borrower's own file full of values: the same prior
+    for j, data in enumerate(clean):
+        bad = _result(f"{j:02d}", {stage: {**v, "x_m": 9.0, "y_m": -9.0, "psi_rad": 3.0}
+                                   for stage, v in data["lends"].items()},  # type: ignore[union-attr]
+                      hmm_successes=0, hmm_bo_successes=0, layout={"x_m": 1.0, "y_m": 2.0},
+                      hmm_bo_failure_reasons={"push: goal": 10})
+        (tmp_path / "subjects" / f"{j:02d}.json").write_text(json.dumps(bad))
+    (tmp_path / "subjects" / "02.json").write_text(json.dumps(
+        _result("02", {"stage2": {"k_translational_n_per_m": 1.0}})))
+    assert lending(rd, cfg, 2) == prior
+    assert not set(prior["stage2"]) - set(TRANSFERABLE["stage2"])
+    assert lending(rd, cfg, 1) == {}  # the first wave borrows nothing
+    (tmp_path / "subjects" / "01.json").unlink()
+    with pytest.raises(RecordError, match=r"01.*lends to subject 02.*not finished"):
+        lending(rd, cfg, 2)
+
+
+def test_a_subject_takes_only_what_transfers_from_a_prior(paper, tmp_path: Path) -> None:
+    """A prior that also names x, y, ψ and depths: stage 2's second trial is the nominal
+    point with the lent stiffness alone, the push's second trial the lent K_z and α at the
+    lent depth below this subject's own learned push."""
+    base = from_mapping(OptimizationConfig, dict(paper.optimization), source="paper")
+    cfg = dataclasses.replace(base, optimizer="random", seed=0).with_budgets(4, 4, 6)
+    nominal = _vertical_skill()
+    prior = {"stage2": {"k_x_n_per_m": 1800.0, "k_psi_nm_per_rad": 900.0,
+                        "x_m": 0.9, "y_m": 0.4, "psi_rad": 1.0, "z_m": 0.0},
+             "push": {"z_offset_m": -0.005, "k_z_n_per_m": 1200.0, "alpha_rad": 0.2,
+                      "x_m": 0.9, "z_m": 0.3}}
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "o",
+                           cell=PointCell(PointArm(np.array([0.5, 0.0]), 0.13)), prior=prior)
+    s2 = TrialStore.load(tmp_path / "o" / "stage2").trials
+    first, lent = s2[0].params, s2[1].params
+    stiffness = {k for k in first if k.startswith("k_")}
+    assert {k: v for k, v in lent.items() if k not in stiffness} == \
+        {k: v for k, v in first.items() if k not in stiffness}
+    assert {k: lent[k] for k in stiffness if lent[k] != first[k]} == \
+        {"k_x_n_per_m": 1800.0, "k_psi_nm_per_rad": 900.0}
+    p = TrialStore.load(tmp_path / "o" / "push").trials[1].params
+    z_push = float(nominal["push"].final_pose[2])
+    assert p == pytest.approx({"z_m": z_push - 0.005, "k_z_n_per_m": 1200.0, "alpha_rad": 0.2})
+    assert set(res.lends) == {"stage2", "push"}
+    assert not {k for v in res.lends.values() for k in v} - {
+        k for v in TRANSFERABLE.values() for k in v}
+
+
+@pytest.mark.slow
+def test_a_lending_campaign_gives_the_same_result_with_one_and_two_workers(tmp_path: Path) -> None:
+    cfg = CampaignConfig.quick(subjects=3, reps=2, budgets=(6, 4, 6), lend_wave=2)
+    one = run_campaign(cfg, tmp_path / "one", workers=1).to_json()
+    two = run_campaign(cfg, tmp_path / "two", workers=2).to_json()
+    volatile = {"wall_time_s", "step_wall_s", "report", "recomputed_subjects", "provenance"}
+    assert {k: v for k, v in one.items() if k not in volatile} == \
+        {k: v for k, v in two.items() if k not in volatile}
+    subjects = [json.loads((tmp_path / "two" / "subjects" / f"0{j}.json").read_text())
+                for j in range(3)]
+    assert subjects[0]["prior"] == subjects[1]["prior"] == {}
+    assert subjects[2]["prior"] and "stage2" in subjects[2]["prior"]
+    for j in range(3):
+        assert subjects[j] == {**json.loads((tmp_path / "one" / "subjects" / f"0{j}.json")
+                                            .read_text()),
+                               "wall_time_s": subjects[j]["wall_time_s"],
+                               "step_wall_s": subjects[j]["step_wall_s"]}
