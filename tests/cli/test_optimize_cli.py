@@ -102,3 +102,58 @@ def test_execute_renders_a_repetition_as_it_ran(run_dir: Path, tmp_path: Path) -
                   str(tmp_path / "v.mp4"), "--video-rep", "3")
     assert bad.returncode == 2 and "--video-rep 3" in bad.stderr
     assert not (tmp_path / "v.mp4").exists()
+
+
+@pytest.mark.slow
+def test_a_twins_optimized_skill_is_each_stages_first_trial(run_dir: Path, tmp_path: Path) -> None:
+    """optimize --prior-from TWIN: every stage runs the twin's optimized skill first, its
+    nominal point second; a twin of another task is refused in one line."""
+    import shutil
+
+    from assemblylearn.optimization.store import TrialStore
+    from assemblylearn.skill.nominal import load_nominal_skill
+    from assemblylearn.skill.optimized import save_optimized_parameters
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    twin, real = tmp_path / "twin", tmp_path / "real"
+    for d in (twin, real):
+        d.mkdir()
+        for name in ("run.json", "skill-00.h5"):
+            shutil.copy(run_dir / name, d / name)
+    # what an optimization on the twin returned (offsets from the learned skill)
+    ins = SubtaskParameters(dx_m=0.0004, dy_m=-0.0003, dpsi_rad=0.004, dz_final_m=-0.003,
+                            stiffness=(2000.0, 2100.0, 2200.0, 600.0, 700.0, 800.0))
+    push = SubtaskParameters(dz_final_m=-0.006, wiggle_amplitude_rad=0.2,
+                             stiffness=(2000.0, 2100.0, 1200.0, 600.0, 700.0, 800.0))
+    save_optimized_parameters(twin / "skill-00.h5", {"insert": ins, "push": push},
+                              {"optimizer": "bo"})
+    budgets = ("--budgets", "2,2,3", "--optimizer", "random", "--json")
+    res = run_cli("optimize", str(real), "--subject", "00", "--prior-from", str(twin), *budgets)
+    assert res.returncode == 0, res.stderr
+    nominal = load_nominal_skill(real / "skill-00.h5")
+    xf = nominal["insert"].final_pose
+    s1 = TrialStore.load(real / "optimization" / "00" / "stage1")
+    first, second = (t.params for t in s1.trials[:2])
+    assert first == pytest.approx({"x_m": xf[0] + 0.0004, "y_m": xf[1] - 0.0003,
+                                   "psi_rad": xf[5] + 0.004})
+    assert second == pytest.approx({"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
+    assert s1.header.nominal_trial == 1
+    s2 = TrialStore.load(real / "optimization" / "00" / "stage2")
+    assert s2.header.nominal_trial == 1
+    assert s2.trials[0].params["z_m"] == pytest.approx(xf[2] - 0.003)
+    assert [s2.trials[0].params[k] for k in ("k_x_n_per_m", "k_psi_nm_per_rad")] == \
+        pytest.approx([2000.0, 800.0])
+    out = json.loads(res.stdout)
+    if not out["skipped"]:
+        p = TrialStore.load(real / "optimization" / "00" / "push").trials[0].params
+        assert p["z_m"] == pytest.approx(nominal["push"].final_pose[2] - 0.006)
+        assert p["alpha_rad"] >= 0.2 - 1e-12  # in the box: the paper's α from 8°
+    other = tmp_path / "other"
+    other.mkdir()
+    info = json.loads((twin / "run.json").read_text())
+    info["scenario_resolved"]["scene"] = {**info["scenario_resolved"]["scene"], "edited": 1}
+    (other / "run.json").write_text(json.dumps(info))
+    res = run_cli("optimize", str(real), "--subject", "00", "--prior-from", str(other),
+                  "--resume", *budgets)
+    assert res.returncode == 2 and "a run of another task" in res.stderr and "scene" in res.stderr
+    assert "Traceback" not in res.stderr

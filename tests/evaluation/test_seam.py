@@ -16,6 +16,7 @@ from assemblylearn.config import from_mapping
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.store import TrialStore
 from assemblylearn.seam import rotations
 from assemblylearn.seam.backend import Backend, RobotState
 from assemblylearn.seam.cell import Verdict
@@ -361,3 +362,24 @@ def test_the_push_keeps_the_nominal_one_unless_a_candidate_did_better(
         assert "push" in res.nominal_kept and push.best_index is None
         assert k_z == k_nominal and res.parameters["push"].wiggle_amplitude_rad == 0.0
         assert res.parameters["push"].dz_final_m == 0.0
+
+
+def test_a_twin_runs_first_and_a_stage_that_saw_no_success_still_returns_its_nominal_point(
+        paper, tmp_path) -> None:
+    """The twin's skill is each insertion stage's trial 0 and the nominal point trial 1;
+    when every trial fails, the stage returns trial 1 (what the robot had), not the twin's
+    point."""
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    nominal = _vertical_skill()
+    cfg = OptimizationConfig(optimizer="random", seed=0).with_budgets(4, 3, 3)
+    twin = {"insert": SubtaskParameters(dx_m=0.0005, dy_m=-0.0005, dpsi_rad=0.003)}
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "opt",
+                           cell=PointCell(FalseAlarms(np.array([0.5, 0.0]), 0.13)), twin=twin)
+    s1 = TrialStore.load(tmp_path / "opt" / "stage1")
+    xf = nominal["insert"].final_pose
+    assert s1.trials[0].params == pytest.approx({"x_m": xf[0] + 0.0005, "y_m": xf[1] - 0.0005,
+                                                 "psi_rad": xf[5] + 0.003})
+    assert all(res.stages["stage1"].penalized) and res.stages["stage1"].best_index == 1
+    ins = res.parameters["insert"]
+    assert (ins.dx_m, ins.dy_m, ins.dpsi_rad, ins.dz_final_m) == (0.0, 0.0, 0.0, 0.0)

@@ -37,13 +37,41 @@ from assemblylearn.cli.common import (
 from assemblylearn.config import from_mapping, merged, read_toml_table
 from assemblylearn.demos.record import subject_number
 from assemblylearn.errors import AssemblyLearnError, ConfigError
-from assemblylearn.provenance import describe
+from assemblylearn.provenance import describe, resolved_scenario
 from assemblylearn.scenario.loader import load_scenario
 
 KeepRecordsOpt = Annotated[KeepRecords | None, typer.Option(
     help="Which optimization trials keep their full 1 kHz record: returned (each stage's "
          "returned trial; the default), all, or none. Every trial's summary and cost terms "
          "stay in its journal.")]
+
+
+# what makes two scenarios one task: the parts and the taught geometry (the arm, its
+# name and its description may differ: a simulated Panda is the twin of a real FR3)
+TASK_SECTIONS = ("scene", "tcp_offset_m", "layout", "trial")
+
+
+def _twin_skill(run: Path, subject: str, ours: dict[str, Any]) -> dict[str, Any]:
+    """The optimized parameters of ``subject`` in the twin's run directory ``run``; a clear
+    error if it is another task (``TASK_SECTIONS`` of the resolved scenarios differ) or the
+    subject was not optimized there."""
+    from assemblylearn.evaluation.rundir import RunDir
+    from assemblylearn.skill.optimized import load_optimized_parameters
+
+    twin = RunDir(run)
+    info = twin.read_info()
+    theirs = info.get("scenario_resolved") or {}
+    differ = [k for k in TASK_SECTIONS if theirs.get(k) != ours.get(k)]
+    if differ:
+        raise AssemblyLearnError(f"--prior-from {run}: a run of another task (scenario "
+                                 f"{info.get('scenario')!r}; {', '.join(differ)} differ)")
+    if not twin.skill(subject).exists():
+        raise AssemblyLearnError(f"--prior-from {run}: no skill of subject {subject} "
+                                 f"({twin.skill(subject)} missing)")
+    params = load_optimized_parameters(twin.skill(subject))
+    if "insert" not in params:
+        raise AssemblyLearnError(f"--prior-from {twin.skill(subject)}: no optimized insertion")
+    return params
 
 
 def optimize(
@@ -70,6 +98,10 @@ def optimize(
              "each subtask's start between trials).")] = BackendName.sim,
     robot_ip: Annotated[str | None, typer.Option(help="The arm's address (--backend franka).")]
     = None,
+    prior_from: Annotated[Path | None, typer.Option(
+        help="A run directory of the same task on the simulated twin, with this subject "
+             "optimized there: each stage runs the twin's optimized skill first, then its "
+             "nominal point, and spends the rest of its budget from there.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Optimize insertion (two stages) and pushing by trials on the simulated cell or an arm."""
@@ -118,6 +150,8 @@ def optimize(
     missing = [s for s in ("approach", "insert", "push") if s not in nominal.subtasks]
     if missing:
         raise AssemblyLearnError(f"{rd.skill(subject)}: the skill lacks subtask(s) {missing}")
+    twin = None if prior_from is None else _twin_skill(prior_from, subject,
+                                                       resolved_scenario(sc))
     total = b1 + b2 + b3
     trial_cell = None
     if backend == "franka":  # before the progress bar, which would redraw over the prompt
@@ -141,7 +175,7 @@ def optimize(
 
         res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=subject_number(subject),
                                cfg=cfg, directory=rd.optimization(subject), resume=resume,
-                               progress=progress, cell=trial_cell)
+                               progress=progress, cell=trial_cell, twin=twin)
     save_optimized_parameters(rd.skill(subject), res.parameters,
                               {"optimizer": optimizer_name, "seed": seed, "budget": [b1, b2, b3],
                                "best": {k: v.best_value for k, v in res.stages.items()},

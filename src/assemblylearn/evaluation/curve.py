@@ -90,7 +90,8 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         elif (stage, n) in rankings.picks:
             entry = rankings.picks[stage, n]
         else:
-            entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed)
+            entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed,
+                              nominal=snap.header.nominal_trial)
             rankings.picks[stage, n] = entry
         if entry is None:  # pragma: no cover - n >= 1 finished trials
             raise OptimizationError(f"{snap.directory}: no finished trial")

@@ -239,14 +239,16 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                initial: list[dict[str, float]], superseded: dict[str, str],
                start: Mapping[str, object] | None = None,
                made_by: dict[str, object] | None = None,
-               redraw: Callable[[int], None] | None = None) -> OptimizationResult:
+               redraw: Callable[[int], None] | None = None,
+               nominal_index: int = 0) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
     start: what the stage's trials depend on beyond their space (the push: the insertion it
         starts from and takes x, y, ψ and stiffness from); part of the store's identity.
     made_by: the provenance a new store's header records (not part of its identity).
-    redraw: the cell's new draw for a trial run again (``run_optimization``)."""
+    redraw: the cell's new draw for a trial run again (``run_optimization``).
+    nominal_index: which of ``initial`` is the nominal point (a twin's point may run first)."""
     if stage == CONFIRM:
         seed = derived_seed(cfg.seed, subject, len(STAGES))
         digest = config_digest({"push": cfg.stage_digest("push"), "points": initial,
@@ -260,7 +262,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                              options=cfg.engine_options(stage=stage), initial=initial)
     header = StoreHeader(optimizer=engine.name, seed=seed, space=space, config_hash=digest,
                          label=f"subject {subject}, {stage}, {cfg.optimizer} with seed {cfg.seed}",
-                         provenance=made_by)
+                         provenance=made_by, nominal_trial=nominal_index)
     if resume and stage != "stage1":
         _supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume,
@@ -271,7 +273,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)), redraw=redraw,
                                   stop=stop)
-    picked = recommend(result.trials, space, cfg.recommend, seed=seed)
+    picked = recommend(result.trials, space, cfg.recommend, seed=seed, nominal=nominal_index)
     return dataclasses.replace(result, best=picked)
 
 
@@ -355,6 +357,45 @@ def _prior_point(space: SearchSpace, first: dict[str, float], lent: Mapping[str,
     return [] if point == first else [point]
 
 
+def twin_points(opt: SubjectOptimization, twin: Mapping[str, SubtaskParameters] | None,
+                stage: str, insert_best: Mapping[str, float] | None = None
+                ) -> dict[str, float]:
+    """The twin's optimized skill as a point of ``stage`` for this subject's cell: its
+    offsets from the learned skill applied to this skill's own learned poses (the same
+    task taught, its own layout), its stiffness and wiggle as they are; {} without a twin.
+    Stage 2 takes x, y, ψ from this cell's stage 1 (``insert_best``), not from the twin."""
+    if not twin:
+        return {}
+    xf, pf = opt.insert_final, opt.push_final
+    if stage == "push":
+        p = twin.get("push")
+        if p is None:
+            return {}
+        k = p.stiffness if p.stiffness is not None else tuple(float(v) for v in opt.k_default)
+        return {"z_m": float(pf[2]) + p.dz_final_m, "k_z_n_per_m": float(k[2]),
+                "alpha_rad": float(p.wiggle_amplitude_rad)}
+    ins = twin.get("insert")
+    if ins is None:
+        return {}
+    if stage == "stage1":
+        return {"x_m": float(xf[0]) + ins.dx_m, "y_m": float(xf[1]) + ins.dy_m,
+                "psi_rad": float(xf[5]) + ins.dpsi_rad}
+    k = ins.stiffness if ins.stiffness is not None else tuple(float(v) for v in opt.k_default)
+    named = {n: float(k[i]) for i, n in enumerate(TRANSLATIONAL_STIFFNESS + ROTATIONAL_STIFFNESS)}
+    named |= {SHARED_STIFFNESS[0]: float(k[0]), SHARED_STIFFNESS[1]: float(k[3])}
+    return {**dict(insert_best or {}), "z_m": float(xf[2]) + ins.dz_final_m, **named}
+
+
+def _twin_first(space: SearchSpace, first: dict[str, float], point: Mapping[str, float]
+                ) -> list[dict[str, float]]:
+    """The twin's point (in the box, the nominal one's values where it names none) to run
+    before the nominal point; [] without a twin or where it is the nominal point."""
+    if not point:
+        return []
+    p, _ = nominal_point(space, {**first, **{k: v for k, v in point.items() if k in first}})
+    return [] if p == first else [p]
+
+
 def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
     """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
     ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
@@ -372,7 +413,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                      cfg: OptimizationConfig, directory: str | Path, resume: bool = False,
                      progress: Callable[[str, LoopProgress], None] | None = None,
                      cell: TrialCell | None = None,
-                     prior: Mapping[str, Mapping[str, float]] | None = None
+                     prior: Mapping[str, Mapping[str, float]] | None = None,
+                     twin: Mapping[str, SubtaskParameters] | None = None
                      ) -> OptimizationSummary:
     """Run the three optimizations and the push's confirmation; returns per stage the
     trials' costs and the trial it returns (the robot's successes ranked by
@@ -381,7 +423,11 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
 
     prior: what other subjects of the cell found that transfers (``transferable``, under
         ``TRANSFERABLE``'s names): stage 2 and the push run it as their second trial,
-        after the nominal point, with this subject's own x, y, ψ and depth."""
+        after the nominal point, with this subject's own x, y, ψ and depth.
+    twin: the optimized parameters of the same subject's skill on its simulated twin
+        (``insert``, ``push``: offsets from the learned skill, stiffness, wiggle): each
+        stage runs them first, before its nominal point (``twin_points``); a stage that
+        sees no success still returns its nominal point."""
     directory = Path(directory)
     opt = SubjectOptimization(scenario, nominal, seed=seed, subject=subject, cfg=cfg, cell=cell)
     made_by = provenance(scenario)
@@ -393,16 +439,19 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 search=opt.skill.searches)
     first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5],
                                                  **opt.search_nominal()})
+    twin1 = _twin_first(s1, first1, twin_points(opt, twin, "stage1"))
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
-                                   progress=progress, initial=[first1], superseded=superseded,
-                                   made_by=made_by, redraw=opt.redraw)
+                                   progress=progress, initial=twin1 + [first1],
+                                   superseded=superseded, made_by=made_by, redraw=opt.redraw,
+                                   nominal_index=len(twin1))
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})
-    initial2 = [first2] + _prior_point(s2, first2, _lent(prior, "stage2"))
+    twin2 = _twin_first(s2, first2, twin_points(opt, twin, "stage2", best1))
+    initial2 = twin2 + [first2] + _prior_point(s2, first2, _lent(prior, "stage2"))
     # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
     searched = search_values(best1)
     results["stage2"] = _run_stage("stage2", s2, lambda p: opt.insert_objective({**searched, **p}),
@@ -410,7 +459,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    subject=subject, progress=progress, initial=initial2,
                                    superseded=superseded,
                                    made_by=made_by,
-                                   start={"search": searched} if searched else None, redraw=opt.redraw)
+                                   start={"search": searched} if searched else None,
+                                   redraw=opt.redraw, nominal_index=len(twin2))
     best2 = {**searched, **_best(results["stage2"], "stage2")}
     r2 = results["stage2"]
     draw2 = 0 if r2.best is None else len(r2.abandoned.get(r2.best.index, []))
@@ -433,14 +483,15 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     lent3 = dict(_lent(prior, "push"))
     if "z_offset_m" in lent3:  # the depth below this subject's own learned push
         lent3["z_m"] = float(opt.push_final[2]) + lent3.pop("z_offset_m")
-    initial3 = [first3] + _prior_point(s3, first3, lent3)
+    twin3 = _twin_first(s3, first3, twin_points(opt, twin, "push"))
+    initial3 = twin3 + [first3] + _prior_point(s3, first3, lent3)
     reference = push_reference(opt, s3)
     n_search, n_cand, n_runs = cfg.push.confirm_plan(reference=reference is not None)
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,
                                  resume=resume, subject=subject, progress=progress,
                                  initial=initial3, superseded=superseded, start=best2,
-                                 made_by=made_by, redraw=opt.redraw)
+                                 made_by=made_by, redraw=opt.redraw, nominal_index=len(twin3))
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)

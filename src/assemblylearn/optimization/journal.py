@@ -113,6 +113,9 @@ class StoreHeader:
     config_hash: a digest of the config that determines the trials (e.g.
         ``OptimizationConfig.stage_digest``), chosen by the caller.
     label: free text for people (e.g. ``subject 3, stage 1``); not compared.
+    nominal_trial: which trial runs the stage's nominal point (what the robot had), the one
+        a stage that saw no success returns; 0 unless a prior's point runs before it. It
+        follows from the given points, which ``config_hash`` covers.
     """
 
     optimizer: str
@@ -122,13 +125,15 @@ class StoreHeader:
     label: str = ""
     # what made the store (``assemblylearn.provenance``): for people and reports; not compared
     provenance: dict[str, Any] | None = None
+    nominal_trial: int = 0
 
     def to_json(self) -> dict[str, Any]:
         return {"schema": STORE_SCHEMA, "schema_version": STORE_SCHEMA_VERSION,
                 "optimizer": self.optimizer, "seed": self.seed, "space": self.space.to_json(),
                 "config_hash": self.config_hash, "label": self.label,
                 "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-                **({} if self.provenance is None else {"provenance": self.provenance})}
+                **({} if self.provenance is None else {"provenance": self.provenance}),
+                **({"nominal_trial": self.nominal_trial} if self.nominal_trial else {})}
 
     @classmethod
     def from_json(cls, data: Any, *, source: str) -> StoreHeader:
@@ -142,7 +147,7 @@ class StoreHeader:
                        space=SearchSpace.from_json(data["space"]), config_hash=str(data["config_hash"]),
                        label=str(data.get("label", "")),
                        provenance=data.get("provenance") if isinstance(data.get("provenance"), dict)
-                       else None)
+                       else None, nominal_trial=int(data.get("nominal_trial", 0)))
         except (KeyError, TypeError, ValueError, OptimizationError) as exc:
             raise OptimizationError(f"{source}: malformed trial store header ({exc})") from exc
 

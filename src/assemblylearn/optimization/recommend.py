@@ -49,18 +49,19 @@ MIN_TRIALS_FOR_MODEL = 5
 MIN_LENGTHSCALE = 0.35  # of the unit cube; see the module docstring
 
 
-def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
-              ) -> TrialEntry | None:
+def recommend(entries: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0,
+              nominal: int = 0) -> TrialEntry | None:
     """The trial to return under ``rule`` (``observed`` or ``model``); None if no trial."""
-    ranked = rank(entries, space, rule, seed=seed)
+    ranked = rank(entries, space, rule, seed=seed, nominal=nominal)
     return ranked[0] if ranked else None
 
 
-def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0
-         ) -> list[TrialEntry]:
+def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: int = 0,
+         nominal: int = 0) -> list[TrialEntry]:
     """The trials the robot saw succeed, best first under ``rule``, each parameter set once
-    (its best-ranked trial); if none did, the first trial alone (the stage's nominal
-    point: what the robot had before it)."""
+    (its best-ranked trial); if none did, the stage's nominal point alone (trial
+    ``nominal``, by default the first: what the robot had before it; the first trial until
+    the nominal one ran)."""
     if rule not in RECOMMENDATIONS:
         raise ValueError(f"recommendation must be one of {RECOMMENDATIONS}, got {rule!r}")
     entries = list(entries)
@@ -74,7 +75,7 @@ def rank(entries: Sequence[TrialEntry], space: SearchSpace, rule: str, *, seed: 
             score = mean
     ok = [i for i, e in enumerate(entries) if not e.penalized]
     if not ok:
-        return [entries[0]]
+        return [entries[nominal if nominal < len(entries) else 0]]
     order = sorted(ok, key=lambda i: (-score[i], i))
     out: list[TrialEntry] = []
     seen: set[tuple[tuple[str, float], ...]] = set()
