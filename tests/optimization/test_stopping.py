@@ -94,3 +94,41 @@ def test_an_interrupted_trial_is_finished_before_the_rule_is_asked(tmp_path: Pat
     assert again.n_rerun == 1 and again.trials[n].params == started
     assert len(again.trials) > n and again.stopped
     assert TrialStore.load(tmp_path / "s").stopped == (len(again.trials), again.stopped)
+
+
+def _entries(values: list[float], failed: set[int] = frozenset()) -> list:  # type: ignore[assignment]
+    from assemblylearn.optimization.trial import TrialEntry
+
+    rng = np.random.default_rng(0)
+    return [TrialEntry(index=i, params=SPACE.from_unit(rng.random(SPACE.dim)), value=v,
+                       terms={}, status="success", reason="", penalized=i in failed,
+                       record_file=None) for i, v in enumerate(values)]
+
+
+def test_under_small_caps_a_recommendation_that_survives_patience_trials_stops_the_stage(
+        ) -> None:
+    """wait_for_design = false, ei_test = false: the stage stops after the first trial n
+    (n >= min_trials) that ends ``patience`` trials none of which displaced the success it
+    would return, whatever the engine's design; never on a failure."""
+    rule = StopConfig(rule="settled", min_trials=4, patience=3, wait_for_design=False,
+                      ei_test=False)
+    check = stop_check(rule, SPACE, "observed", seed=0, n_design=20)
+    assert check is not None
+    trials = _entries([-1.0, -3.0, -2.5, -4.0, -0.5, -2.0, -3.0, -1.5])
+    verdicts = [check(trials[:n]) for n in range(1, len(trials) + 1)]
+    # the nominal held through trials 1-3: stop after 4
+    assert [bool(v) for v in verdicts[:4]] == [False, False, False, True]
+    assert "trial 0" in verdicts[3]
+    # trial 4 displaced it: not before 3 more trials held trial 4
+    later = [check(trials[:n]) for n in range(5, 9)]
+    assert [bool(v) for v in later] == [False, False, False, True] and "trial 4" in later[3]
+    # a stage whose every trial failed never settles (it returns its nominal point)
+    failing = _entries([-9.0] * 8, failed=set(range(8)))
+    fresh = stop_check(rule, SPACE, "observed", seed=0, n_design=20)  # one per stage
+    assert fresh is not None and not any(fresh(failing[:n]) for n in range(1, 9))
+    # waiting for the design keeps the same stage going
+    waiting = stop_check(dataclasses.replace(rule, wait_for_design=True), SPACE, "observed",
+                         seed=0, n_design=20)
+    assert waiting is not None and not any(waiting(trials[:n]) for n in range(1, 9))
+    with pytest.raises(ConfigError, match=r"stop\.ei_test"):
+        StopConfig(ei_test=1)  # type: ignore[arg-type]
