@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -140,12 +141,18 @@ def test_optimizers_give_success_versus_trials_curves(tmp_path: Path) -> None:
         assert c["trials"] == [0, 2, 4, 6, 7, 9, 10, 11, 13, 14]
         assert c["success_rate"][0] == res["hmm_success_rate"]  # k = 0: the nominal skill
         assert all(lo <= r <= hi for r, (lo, hi) in zip(c["success_rate"], c["ci"], strict=True))
+        # and the robot minutes those trials took: 0 at the start, growing by at least a
+        # trial's return (5.8 s) per trial
+        m = c["robot_minutes"]
+        assert m[0] == 0.0 and len(m) == len(c["trials"])
+        steps = itertools.pairwise(zip(c["trials"], m, strict=True))
+        assert all(b - a >= (kb - ka) * 5.8 / 60 - 1e-3 for (ka, a), (kb, b) in steps)
     # the last point of the campaign's own optimizer is its HMM+BO column
     assert curves["bo"]["success_rate"][-1] == res["hmm_bo_success_rate"]
     assert (tmp_path / "run" / "optimization-random" / "00" / "stage1" / "trials.jsonl").exists()
     assert (tmp_path / "run" / "report" / "success_vs_trials.png").stat().st_size > 5_000
     text = (tmp_path / "run" / "report" / "README.md").read_text()
-    assert "k=14" in text and "attempts abandoned |" in text
+    assert "k=14" in text and "attempts abandoned |" in text and "bo: robot minutes" in text
     # the results depend on the budgets: the same directory refuses other ones
     from assemblylearn.errors import RecordError
 

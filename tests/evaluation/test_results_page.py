@@ -196,3 +196,20 @@ def test_a_campaign_report_is_brought_in_without_the_places_that_made_it(tmp_pat
     assert main(["--folder", str(folder), "--add", str(report), "--as", "relocated-seed1",
                  "--replace"]) == 0
     assert main(["--folder", str(folder), "--add", str(report)]) == 2  # no --as
+
+
+def test_a_campaign_whose_subjects_lent_says_so_in_its_budgets() -> None:
+    """Lending changes what each subject starts from: the row says it, from the summary's
+    field or, in a summary written before the field, from the command that made it."""
+    from assemblylearn.evaluation.results import CampaignSummary
+    from assemblylearn.evaluation.results_page import _budgets
+
+    base = summary(Path("/x"), scenario="paper", seed=3, subjects=[(5, None, 10)],
+                   cis={"hmm": [0.2, 0.8], "hmm_bo": [0.7, 1.0], "hmm_search": [0, 0]})
+    plain = CampaignSummary.from_json(base)
+    assert _budgets(plain) == "4+3+3 (10)"
+    field = CampaignSummary.from_json({**base, "lend_wave": 3})
+    assert _budgets(field) == "4+3+3 (10), lent in waves of 3"
+    older = CampaignSummary.from_json({**base, "provenance": {
+        **PROVENANCE, "command": ["campaign.py", "--lend-wave", "2", "--seeds", "8"]}})
+    assert _budgets(older) == "4+3+3 (10), lent in waves of 2"

@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from assemblylearn.errors import OptimizationError
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import (
@@ -35,7 +37,7 @@ from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
 from assemblylearn.optimization.trial import TrialEntry
 from assemblylearn.scenario.loader import Scenario
-from assemblylearn.seam.cell import Cell, TrialCell
+from assemblylearn.seam.cell import Cell, TrialCell, return_time_s
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters
 
@@ -178,4 +180,19 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
         successes.append(n_ok)
     return SuccessCurve(optimizer=cfg.optimizer, trials=trials, successes=successes, reps=reps,
                         trials_run=total,
-                        abandoned_trials=sum(s.n_abandoned for s in stores.values()))
+                        abandoned_trials=sum(s.n_abandoned for s in stores.values()),
+                        robot_minutes=robot_minutes(stores, points, trial_cell.return_time_s
+                                                    if trial_cell is not None
+                                                    else return_time_s()))
+
+
+def robot_minutes(stores: dict[str, StoreSnapshot], points: list[int], return_s: float
+                  ) -> list[float]:
+    """Per point k, the robot time of the chain's first k trials (stage 1, stage 2, push,
+    confirmation), each with an arm's return ``return_s`` [min]; [] if any trial's
+    duration is not known (journaled before durations were kept)."""
+    chain = [t for stage in (*STAGES, CONFIRM) if stage in stores for t in stores[stage].trials]
+    if any(t.robot_time_s <= 0 for t in chain):
+        return []
+    spent = np.cumsum([0.0] + [t.robot_time_s + return_s for t in chain])
+    return [round(float(spent[min(k, len(chain))]) / 60, 3) for k in points]

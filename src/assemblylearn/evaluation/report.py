@@ -81,7 +81,8 @@ def summarize(cfg: Any, results: list[SubjectResult], *, wall_time_s: float) -> 
         success_vs_trials=success_vs_trials(results), cost_audit=cost_audit(results),
         abandoned_trials=sum(sum(r.abandoned_trials.values()) for r in results),
         failure_examples=_examples(results),
-        robot_minutes_per_subject=[round(r.robot_time_s / 60, 2) for r in results])
+        robot_minutes_per_subject=[round(r.robot_time_s / 60, 2) for r in results],
+        lend_wave=cfg.lend_wave)
 
 
 def _examples(results: list[SubjectResult]) -> dict[str, list[str]]:
@@ -165,10 +166,14 @@ def success_vs_trials(results: list[SubjectResult]) -> dict[str, CurveSummary]:
             raise ValueError(f"curves of {name!r} were measured at different trial counts")
         n = sum(c.reps for c in curves)
         ok = [sum(c.successes[i] for c in curves) for i in range(len(trials))]
+        known = all(len(c.robot_minutes) == len(trials) for c in curves)
+        minutes = [round(float(np.mean([c.robot_minutes[i] for c in curves])), 2)
+                   for i in range(len(trials))] if known else []
         out[name] = CurveSummary(trials=trials, successes=ok, repetitions=n,
                                  success_rate=[k / n for k in ok],
                                  ci=[list(wilson_interval(k, n)) for k in ok],
-                                 abandoned_trials=sum(c.abandoned_trials for c in curves))
+                                 abandoned_trials=sum(c.abandoned_trials for c in curves),
+                                 robot_minutes=minutes)
     return out
 
 
@@ -226,12 +231,27 @@ def _figures(rd: RunDir, summary: CampaignSummary, results: list[SubjectResult])
     save_figure(fig, out / "costs_per_trial.png", dpi=100)
     names.append("costs_per_trial.png")
     if summary.success_vs_trials:
-        fig, ax = plt.subplots(figsize=(6.4, 4.0))
+        timed = all(c.robot_minutes for c in summary.success_vs_trials.values())
+        fig, axes = plt.subplots(1, 2 if timed else 1, figsize=(12.4 if timed else 6.4, 4.0),
+                                 squeeze=False)
+        ax = axes[0][0]
         for name, c in summary.success_vs_trials.items():
             lo = [ci[0] for ci in c.ci]
             hi = [ci[1] for ci in c.ci]
             ax.plot(c.trials, c.success_rate, "o-", ms=3.5, label=name)
             ax.fill_between(c.trials, lo, hi, alpha=0.15)
+            if timed:
+                axes[0][1].plot(c.robot_minutes, c.success_rate, "o-", ms=3.5, label=name)
+                axes[0][1].fill_between(c.robot_minutes, lo, hi, alpha=0.15)
+        if timed:
+            side = axes[0][1]
+            side.axhline(summary.paper_hmm_bo_success_rate, color="0.4", lw=0.8, ls="--",
+                         label="paper HMM+BO (about 30 min)")
+            side.set_xlabel("robot minutes spent (mean per subject; trials and returns)")
+            side.set_ylim(0, 1.02)
+            side.grid(alpha=0.3)
+            side.legend(fontsize=7)
+            side.set_title("success versus robot time")
         bounds = np.cumsum(summary.budgets)[:-1]
         for b in bounds:
             ax.axvline(b, color="0.6", lw=0.8, ls=":")
@@ -400,6 +420,8 @@ def write_report(rd: RunDir, cfg: Any, results: list[SubjectResult], *,
                   "|---|" + "---|" * (len(trials) + 1)]
         lines += [f"| {name} | " + " | ".join(pct(v) for v in c.success_rate)
                   + f" | {c.abandoned_trials} |" for name, c in curves.items()]
+        lines += [f"| {name}: robot minutes | " + " | ".join(f"{m:.1f}" for m in c.robot_minutes)
+                  + " | |" for name, c in curves.items() if c.robot_minutes]
         lines.append("")
     lines += [f"![{f}]({f})" for f in figures]
     if summary.videos:

@@ -118,6 +118,9 @@ class SuccessCurve:
     wall_time_s: float = 0.0
     # the optimization's attempts the simulator's own trouble ended (run again, never scored)
     abandoned_trials: int = 0
+    # per point, the robot time the trials up to it took, with an arm's returns [min]
+    # (empty where a trial's duration is not known)
+    robot_minutes: list[float] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -191,6 +194,8 @@ class CurveSummary:
     success_rate: list[float]
     ci: list[list[float]]
     abandoned_trials: int = 0  # over all subjects' optimizations with this optimizer
+    # per point, the subjects' mean robot minutes spent by then (empty: not known for all)
+    robot_minutes: list[float] = field(default_factory=list)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -260,6 +265,8 @@ class CampaignSummary:
     failure_examples: dict[str, list[str]] = field(default_factory=dict)
     # per subject, the robot time its optimization took [min] (absent before it was kept)
     robot_minutes_per_subject: list[float] = field(default_factory=list)
+    # subjects lent what transfers in waves of this many (0: none; absent before lending)
+    lend_wave: int = 0
 
     @property
     def worst_subject(self) -> SubjectLine:

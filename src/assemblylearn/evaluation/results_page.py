@@ -21,6 +21,7 @@ report's path the one relative to the run).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import sys
@@ -68,13 +69,26 @@ def _rate(rate: float | None, ci: Sequence[float] | None) -> str:
     return f"{_pct(rate)} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]"
 
 
+def _lend_wave(s: CampaignSummary) -> int:
+    """The summary's lending wave; in a summary written before it was kept, the one its
+    command line gave (``--lend-wave N``), else 0."""
+    if s.lend_wave:
+        return s.lend_wave
+    command = [str(c) for c in (s.provenance or {}).get("command", [])]
+    for flag, value in itertools.pairwise(command):
+        if flag == "--lend-wave" and value.isdigit():
+            return int(value)
+    return 0
+
+
 def _budgets(s: CampaignSummary) -> str:
     text = "+".join(str(b) for b in s.budgets) or "—"
     trials = s.trials_per_subject
-    if not trials:
-        return text
-    lo, hi = min(trials), max(trials)
-    return f"{text} ({lo})" if lo == hi else f"{text} ({lo}–{hi})"
+    if trials:
+        lo, hi = min(trials), max(trials)
+        text = f"{text} ({lo})" if lo == hi else f"{text} ({lo}–{hi})"
+    wave = _lend_wave(s)
+    return f"{text}, lent in waves of {wave}" if wave else text
 
 
 def _worst(s: CampaignSummary) -> str:
