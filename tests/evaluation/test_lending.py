@@ -12,27 +12,19 @@ import pytest
 
 from assemblylearn.config import from_mapping
 from assemblylearn.errors import RecordError
-from assemblylearn.evaluation.campaign import (
-    CampaignConfig,
-    lenders,
-    lending,
-    run_campaign,
-    waves,
-)
-from assemblylearn.evaluation.optimize_skill import TRANSFERABLE, optimize_subject
+from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+from assemblylearn.evaluation.optimize_skill import optimize_subject
+from assemblylearn.evaluation.priors import TRANSFERABLE, lenders, lending, waves
 from assemblylearn.evaluation.results import SubjectResult
-from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.store import TrialStore
 from tests.evaluation.test_seam import PointArm, PointCell, _vertical_skill
 
 
 def test_waves_and_lenders_follow_the_wave_size_alone() -> None:
-    cfg = CampaignConfig(subjects=5, lend_wave=2)
-    assert waves(cfg) == [[0, 1], [2, 3], [4]]
-    assert [lenders(cfg, i) for i in range(5)] == [[], [], [0, 1], [0, 1], [0, 1, 2, 3]]
-    off = CampaignConfig(subjects=5)
-    assert waves(off) == [[0, 1, 2, 3, 4]] and lenders(off, 4) == []
+    assert waves(5, 2) == [[0, 1], [2, 3], [4]]
+    assert [lenders(i, 2) for i in range(5)] == [[], [], [0, 1], [0, 1], [0, 1, 2, 3]]
+    assert waves(5, 0) == [[0, 1, 2, 3, 4]] and lenders(4, 0) == []
     with pytest.raises(ValueError, match="lend_wave"):
         CampaignConfig(lend_wave=-1)
 
@@ -46,16 +38,19 @@ def _result(sid: str, lends: dict[str, dict[str, float]], **poison: object) -> d
 def test_the_prior_is_the_median_of_the_lenders_transferable_values(tmp_path: Path) -> None:
     """Poison test: the lenders' executions, layouts and any non-transferable value they
     wrote (x, y, ψ) never enter the prior; the borrower's own file is never read."""
-    rd = RunDir(tmp_path)
     (tmp_path / "subjects").mkdir()
-    cfg = CampaignConfig(subjects=4, lend_wave=2)
+
+    def prior_of(index: int) -> dict[str, dict[str, float]]:
+        return lending([tmp_path / "subjects" / f"{j:02d}.json" for j in lenders(index, 2)],
+                       f"{index:02d}")
+
     push = [{"z_offset_m": -0.004, "k_z_n_per_m": 1200.0, "alpha_rad": 0.2},
             {"z_offset_m": -0.008, "k_z_n_per_m": 1400.0, "alpha_rad": 0.16}]
     clean = [_result(f"{j:02d}", {"stage2": {"k_translational_n_per_m": 2000.0 + 200 * j},
                                   "push": push[j]}) for j in range(2)]
     for j, data in enumerate(clean):
         (tmp_path / "subjects" / f"{j:02d}.json").write_text(json.dumps(data))
-    prior = lending(rd, cfg, 2)
+    prior = prior_of(2)
     assert prior == {"push": {"alpha_rad": pytest.approx(0.18), "k_z_n_per_m": 1300.0,
                               "z_offset_m": pytest.approx(-0.006)},
                      "stage2": {"k_translational_n_per_m": 2100.0}}
@@ -69,12 +64,12 @@ def test_the_prior_is_the_median_of_the_lenders_transferable_values(tmp_path: Pa
         (tmp_path / "subjects" / f"{j:02d}.json").write_text(json.dumps(bad))
     (tmp_path / "subjects" / "02.json").write_text(json.dumps(
         _result("02", {"stage2": {"k_translational_n_per_m": 1.0}})))
-    assert lending(rd, cfg, 2) == prior
+    assert prior_of(2) == prior
     assert not set(prior["stage2"]) - set(TRANSFERABLE["stage2"])
-    assert lending(rd, cfg, 1) == {}  # the first wave borrows nothing
+    assert prior_of(1) == {}  # the first wave borrows nothing
     (tmp_path / "subjects" / "01.json").unlink()
     with pytest.raises(RecordError, match=r"01.*lends to subject 02.*not finished"):
-        lending(rd, cfg, 2)
+        prior_of(2)
 
 
 def test_a_subject_takes_only_what_transfers_from_a_prior(paper, tmp_path: Path) -> None:

@@ -183,12 +183,13 @@ def test_the_push_confirmation_takes_at_most_a_third_of_its_budget() -> None:
 
 def test_stage_digests_of_a_config_without_a_search_are_those_of_earlier_runs() -> None:
     """Stores written before the search by touch existed keep their identity: the digests
-    of the default config as it was then (e_z failing at its first sample over ē_z),
-    pinned from the release before it; the e_z test held to the end makes other stores."""
+    of the default config as it was then (e_z failing at its first sample over ē_z, a push
+    home within 1 mm), pinned from the release before it; the e_z test held to the end and
+    the 0.6 mm home make other stores."""
     now = OptimizationConfig()
     c = dataclasses.replace(
         now, insertion_cost=dataclasses.replace(now.insertion_cost, ez_test="first"),
-        push_cost=dataclasses.replace(now.push_cost, ez_test="first"))
+        push_cost=dataclasses.replace(now.push_cost, ez_test="first", home_tolerance_m=0.001))
     assert c.stage_digest("stage1").startswith("82c1613390be4bcf")
     assert c.stage_digest("stage2").startswith("26db1d14e18fb1e6")
     assert c.stage_digest("push").startswith("1a3762808c220437")

@@ -21,18 +21,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from assemblylearn.config import from_mapping, require
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.curve import checkpoints, success_curve
 from assemblylearn.evaluation.execute import execute_skill
-from assemblylearn.evaluation.optimize_skill import (
-    TRANSFERABLE,
-    optimize_subject,
-    sim_trial_cell,
-)
+from assemblylearn.evaluation.optimize_skill import optimize_subject, sim_trial_cell
+from assemblylearn.evaluation.priors import lenders, lending, waves
 from assemblylearn.evaluation.report import write_report
 from assemblylearn.evaluation.results import (
     CampaignSummary,
@@ -119,44 +114,6 @@ class CampaignConfig:
         base: dict[str, Any] = {"subjects": 3, "reps": 3, "per_subtask": 3, "budgets": (16, 8, 6)}
         base.update(overrides)
         return cls(**base)
-
-
-def waves(cfg: CampaignConfig) -> list[list[int]]:
-    """The subjects in the order they may run: one wave of all without lending; else
-    waves of ``lend_wave`` subjects, each run after the waves before it finished."""
-    n, w = cfg.subjects, cfg.lend_wave or cfg.subjects
-    return [list(range(k, min(k + w, n))) for k in range(0, n, w)]
-
-
-def lenders(cfg: CampaignConfig, index: int) -> list[int]:
-    """The subjects subject ``index`` borrows from: those of the waves before its own.
-    They depend on the wave size alone, never on the worker count or on which subject
-    happened to finish first, so a campaign's result does not depend on its workers."""
-    if not cfg.lend_wave:
-        return []
-    return list(range(index - index % cfg.lend_wave))
-
-
-def lending(rd: RunDir, cfg: CampaignConfig, index: int) -> dict[str, dict[str, float]]:
-    """The prior subject ``index`` starts from: per stage and parameter, the median of
-    what its lenders' optimizations returned that transfers (``SubjectResult.lends``:
-    stage 2's stiffness; the push's depth below the learned push, K_z, α). Only the
-    lenders' finished results are read: nothing of this subject, and nothing of where
-    any subject's parts were placed, enters it."""
-    found: dict[str, dict[str, list[float]]] = {}
-    for j in lenders(cfg, index):
-        path = rd.root / "subjects" / f"{subject_id(j)}.json"
-        done = _json_load(path)
-        if done is None:
-            raise RecordError(f"{path}: subject {subject_id(j)} lends to subject "
-                              f"{subject_id(index)} but has not finished")
-        lent = SubjectResult.from_json(done, source=str(path)).lends
-        for stage, values in lent.items():
-            for name, v in values.items():
-                if name in TRANSFERABLE.get(stage, ()):  # nothing else, whoever wrote it
-                    found.setdefault(stage, {}).setdefault(name, []).append(float(v))
-    return {stage: {name: float(np.median(v)) for name, v in sorted(values.items())}
-            for stage, values in sorted(found.items())}
 
 
 def _pin_threads() -> None:
@@ -266,7 +223,8 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                                   subject=index, reps=cfg.reps, cell=cell))
         lap("hmm_search_execution")
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
-    prior = lending(rd, cfg, index)
+    prior = lending([rd.root / "subjects" / f"{subject_id(j)}.json"
+                     for j in lenders(index, cfg.lend_wave)], sid)
     opt = optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                            directory=rd.optimization(sid), resume=True,
                            cell=sim_trial_cell(sc, cfg.seed, index), prior=prior)
@@ -369,7 +327,7 @@ def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | Non
     try:
         task = ray.remote(num_cpus=1)(run_subject)
         results = []
-        for wave in waves(cfg):
+        for wave in waves(cfg.subjects, cfg.lend_wave):
             pending = [task.remote(root, cfg, i) for i in wave]
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
@@ -507,7 +465,7 @@ def _run_on_pool(root: str, cfg: CampaignConfig, workers: int, results: list[Sub
     pool = ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker,
                                initargs=(os.getpid(),))
     try:
-        for wave in waves(cfg):
+        for wave in waves(cfg.subjects, cfg.lend_wave):
             futs = [pool.submit(run_subject, root, cfg, i) for i in wave]
             for fut in as_completed(futs):
                 r = fut.result()

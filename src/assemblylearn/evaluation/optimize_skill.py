@@ -39,12 +39,20 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.optimization_summary import OptimizationSummary, summarize
+from assemblylearn.evaluation.priors import (
+    lent,
+    lent_point,
+    nominal_point,
+    transferable,
+    twin_first,
+    twin_points,
+)
 from assemblylearn.optimization.config import STAGES, OptimizationConfig, config_digest
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
 from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed
@@ -201,6 +209,13 @@ class SubjectOptimization:
 
         return objective
 
+    def twin_point(self, twin: Mapping[str, SubtaskParameters] | None, stage: str,
+                   insert_best: Mapping[str, float] | None = None) -> dict[str, float]:
+        """The twin's optimized skill as a point of ``stage`` (``priors.twin_points``)."""
+        return twin_points(twin, stage, insert_final=self.insert_final,
+                           push_final=self.push_final, k_default=self.k_default,
+                           insert_best=insert_best)
+
     # --------------------------------------------------------------- nominal points
     def nominal_stiffness_params(self) -> dict[str, float]:
         """The controller's stiffness under the names of stage 2's space (both modes)."""
@@ -219,18 +234,6 @@ class SubjectOptimization:
 def search_values(params: dict[str, float]) -> dict[str, float]:
     """The search's parameters among a stage's parameters (stage 1's ``search_*``)."""
     return {k: v for k, v in params.items() if k.startswith(SEARCH_PREFIX)}
-
-
-def nominal_point(space: SearchSpace, values: dict[str, float]) -> tuple[dict[str, float], list[str]]:
-    """``values`` (a superset of the space's names) brought into the box, and the names
-    that had to be moved."""
-    point, moved = {}, []
-    for p in space.parameters:
-        v = float(values[p.name])
-        point[p.name] = min(max(v, p.low), p.high)
-        if point[p.name] != v:
-            moved.append(p.name)
-    return point, moved
 
 
 def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
@@ -319,83 +322,6 @@ def confirmation_points(candidates: list[TrialEntry], runs: int,
     return [{**p, REPEAT: float(j)} for p in points for j in range(1, runs + 1)]
 
 
-# What one subject's optimization found that holds for the cell's other subjects: the
-# parts, not where they were placed. Stage 2's stiffness and the push's depth below the
-# learned push, K_z and α concern the same gear, shaft and installed gear for every
-# subject; x, y, ψ (and stage 2's depth) follow a subject's own demonstrations and layout
-# and never transfer.
-TRANSFERABLE = {"stage2": (*TRANSLATIONAL_STIFFNESS, *ROTATIONAL_STIFFNESS, *SHARED_STIFFNESS),
-                "push": ("z_offset_m", "k_z_n_per_m", "alpha_rad")}
-
-
-def transferable(insert_best: Mapping[str, float], push_best: Mapping[str, float] | None, *,
-                 push_final_z_m: float) -> dict[str, dict[str, float]]:
-    """Per stage, the returned parameters that transfer (``TRANSFERABLE``); the push only
-    where it returned one of its own trials (``push_best``; None: skipped, or the nominal
-    push kept), its depth as the offset below the learned push's final height."""
-    out = {"stage2": {k: float(v) for k, v in insert_best.items() if k in TRANSFERABLE["stage2"]}}
-    if push_best is not None:
-        out["push"] = {"z_offset_m": float(push_best["z_m"]) - push_final_z_m,
-                       "k_z_n_per_m": float(push_best["k_z_n_per_m"]),
-                       "alpha_rad": float(push_best["alpha_rad"])}
-    return {k: v for k, v in out.items() if v}
-
-
-def _lent(prior: Mapping[str, Mapping[str, float]] | None, stage: str) -> dict[str, float]:
-    """The prior's values for ``stage``, only under names that transfer."""
-    given = (prior or {}).get(stage, {})
-    return {k: float(v) for k, v in given.items() if k in TRANSFERABLE[stage]}
-
-
-def _prior_point(space: SearchSpace, first: dict[str, float], lent: Mapping[str, float]
-                 ) -> list[dict[str, float]]:
-    """The stage's nominal point with the lent values over it, in the box; [] if nothing
-    was lent or it is the nominal point."""
-    if not lent:
-        return []
-    point, _ = nominal_point(space, {**first, **{k: v for k, v in lent.items() if k in first}})
-    return [] if point == first else [point]
-
-
-def twin_points(opt: SubjectOptimization, twin: Mapping[str, SubtaskParameters] | None,
-                stage: str, insert_best: Mapping[str, float] | None = None
-                ) -> dict[str, float]:
-    """The twin's optimized skill as a point of ``stage`` for this subject's cell: its
-    offsets from the learned skill applied to this skill's own learned poses (the same
-    task taught, its own layout), its stiffness and wiggle as they are; {} without a twin.
-    Stage 2 takes x, y, ψ from this cell's stage 1 (``insert_best``), not from the twin."""
-    if not twin:
-        return {}
-    xf, pf = opt.insert_final, opt.push_final
-    if stage == "push":
-        p = twin.get("push")
-        if p is None:
-            return {}
-        k = p.stiffness if p.stiffness is not None else tuple(float(v) for v in opt.k_default)
-        return {"z_m": float(pf[2]) + p.dz_final_m, "k_z_n_per_m": float(k[2]),
-                "alpha_rad": float(p.wiggle_amplitude_rad)}
-    ins = twin.get("insert")
-    if ins is None:
-        return {}
-    if stage == "stage1":
-        return {"x_m": float(xf[0]) + ins.dx_m, "y_m": float(xf[1]) + ins.dy_m,
-                "psi_rad": float(xf[5]) + ins.dpsi_rad}
-    k = ins.stiffness if ins.stiffness is not None else tuple(float(v) for v in opt.k_default)
-    named = {n: float(k[i]) for i, n in enumerate(TRANSLATIONAL_STIFFNESS + ROTATIONAL_STIFFNESS)}
-    named |= {SHARED_STIFFNESS[0]: float(k[0]), SHARED_STIFFNESS[1]: float(k[3])}
-    return {**dict(insert_best or {}), "z_m": float(xf[2]) + ins.dz_final_m, **named}
-
-
-def _twin_first(space: SearchSpace, first: dict[str, float], point: Mapping[str, float]
-                ) -> list[dict[str, float]]:
-    """The twin's point (in the box, the nominal one's values where it names none) to run
-    before the nominal point; [] without a twin or where it is the nominal point."""
-    if not point:
-        return []
-    p, _ = nominal_point(space, {**first, **{k: v for k, v in point.items() if k in first}})
-    return [] if p == first else [p]
-
-
 def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
     """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
     ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
@@ -439,7 +365,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 search=opt.skill.searches)
     first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5],
                                                  **opt.search_nominal()})
-    twin1 = _twin_first(s1, first1, twin_points(opt, twin, "stage1"))
+    twin1 = twin_first(s1, first1, opt.twin_point(twin, "stage1"))
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.budget, resume=resume, subject=subject,
                                    progress=progress, initial=twin1 + [first1],
@@ -450,8 +376,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})
-    twin2 = _twin_first(s2, first2, twin_points(opt, twin, "stage2", best1))
-    initial2 = twin2 + [first2] + _prior_point(s2, first2, _lent(prior, "stage2"))
+    twin2 = twin_first(s2, first2, opt.twin_point(twin, "stage2", best1))
+    initial2 = twin2 + [first2] + lent_point(s2, first2, lent(prior, "stage2"))
     # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
     searched = search_values(best1)
     results["stage2"] = _run_stage("stage2", s2, lambda p: opt.insert_objective({**searched, **p}),
@@ -470,21 +396,23 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         # earlier run's push are set aside, so that nothing reads them as this run's)
         for stage in ("push", CONFIRM):
             _set_aside(directory / stage, superseded)
-        return _summary(opt, results, {"insert": opt.insert_parameters(best2)},
-                        skipped={"push": f"the best insertion failed: {insert_failure}"},
-                        moved=moved, superseded=superseded, directory=directory,
-                        lends=transferable(best2, None, push_final_z_m=0.0))
+        return summarize(results, {"insert": opt.insert_parameters(best2)},
+                         skipped={"push": f"the best insertion failed: {insert_failure}"},
+                         moved=moved, superseded=superseded, directory=directory,
+                         lends=transferable(best2, None, push_final_z_m=0.0),
+                         keep_records=opt.cfg.keep_records, return_s=opt.cell.return_time_s,
+                         layout=opt.cell.layout)
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
     # insertion's optimum) and as "exploiting x_f#3 selected by the HMM". Here the
     # insertion stops 10 mm onto a 30 mm shaft, so z_opt − 20 mm is the seat itself and
     # the push could never press; the range is taken below the push's learned final pose.
     s3 = pushing_space(z_opt_m=float(opt.push_final[2]), cfg=cfg.push)
     first3, moved["push"] = nominal_point(s3, opt.push_nominal())
-    lent3 = dict(_lent(prior, "push"))
+    lent3 = lent(prior, "push")
     if "z_offset_m" in lent3:  # the depth below this subject's own learned push
         lent3["z_m"] = float(opt.push_final[2]) + lent3.pop("z_offset_m")
-    twin3 = _twin_first(s3, first3, twin_points(opt, twin, "push"))
-    initial3 = twin3 + [first3] + _prior_point(s3, first3, lent3)
+    twin3 = twin_first(s3, first3, opt.twin_point(twin, "push"))
+    initial3 = twin3 + [first3] + lent_point(s3, first3, lent3)
     reference = push_reference(opt, s3)
     n_search, n_cand, n_runs = cfg.push.confirm_plan(reference=reference is not None)
     objective3 = opt.push_objective(start, best2)
@@ -526,100 +454,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
             best3 = _best(results["push"], "push")
     lends = transferable(best2, None if "push" in kept or not candidates else best3,
                          push_final_z_m=float(opt.push_final[2]))
-    return _summary(opt, results, {"insert": opt.insert_parameters(best2),
-                                   "push": opt.push_parameters(best3, best2)}, skipped={},
-                    moved=moved, superseded=superseded, directory=directory, kept=kept,
-                    lends=lends)
-
-
-@dataclass(frozen=True, kw_only=True)
-class StageSummary:
-    """One stage's trials and the trial it returns (None: the confirmation returns none)."""
-
-    values: list[float]
-    penalized: list[bool]
-    statuses: list[str]
-    best_value: float | None
-    best_params: dict[str, float] | None
-    best_index: int | None
-    n_resumed: int
-    n_rerun: int
-    # attempts the simulator's own trouble ended, run again with a new draw (never scored)
-    abandoned: int = 0
-    # why the stopping rule ended the stage before its cap ("": it ran to the cap)
-    stopped: str = ""
-    # robot time its trials took: their durations and an arm's returns to their start [s]
-    robot_time_s: float = 0.0
-
-
-@dataclass(frozen=True, kw_only=True)
-class OptimizationSummary:
-    """What ``optimize_subject`` returns.
-
-    parameters: the optimized parameters per subtask (``insert``, ``push``).
-    skipped: per skipped stage, why (the push when the best insertion failed).
-    superseded: per stage started again on resume, where its earlier store was kept.
-    nominal_moved_into_box: per stage, the nominal parameters that lay outside its ranges.
-    nominal_kept: per subtask whose optimization returns the nominal parameters from outside
-        its ranges (the push: none of its trials succeeded, or the nominal push did better
-        in the confirmation than every candidate), why.
-    lends: what transfers to the cell's other subjects (``transferable``).
-    stages: per stage (``stage1``, ``stage2``, ``push``, ``confirm``) its trials.
-    trials: all trials of the subject's optimization.
-    robot_time_s: the robot time they took (``StageSummary.robot_time_s``) [s].
-    layout: the layout it ran at.
-    """
-
-    parameters: dict[str, SubtaskParameters]
-    skipped: dict[str, str]
-    superseded: dict[str, str]
-    nominal_moved_into_box: dict[str, list[str]]
-    stages: dict[str, StageSummary]
-    trials: int
-    layout: dict[str, float]
-    nominal_kept: dict[str, str] = dataclasses.field(default_factory=dict)
-    lends: dict[str, dict[str, float]] = dataclasses.field(default_factory=dict)
-
-    @property
-    def robot_time_s(self) -> float:
-        """0 (unknown) if a stage's trials were journaled without their durations."""
-        times = [s.robot_time_s for s in self.stages.values()]
-        return 0.0 if any(t <= 0 for t in times) else sum(times)
-
-
-def _summary(opt: SubjectOptimization, results: dict[str, OptimizationResult],
-             parameters: dict[str, SubtaskParameters], skipped: dict[str, str],
-             moved: dict[str, list[str]], superseded: dict[str, str], directory: Path,
-             kept: dict[str, str] | None = None,
-             lends: dict[str, dict[str, float]] | None = None) -> OptimizationSummary:
-    if opt.cfg.keep_records == "returned":
-        # the full records of the trials each stage returns stay (the confirmation returns
-        # one only where the nominal push did better than every candidate)
-        for stage, r in results.items():
-            TrialStore.thin(directory / stage, keep=set() if r.best is None else {r.best.index})
-    return OptimizationSummary(
-        parameters=parameters, skipped=skipped, superseded=superseded,
-        nominal_moved_into_box={s: m for s, m in moved.items() if m},
-        nominal_kept=dict(kept or {}), lends=dict(lends or {}),
-        stages={s: StageSummary(values=r.values, penalized=[t.penalized for t in r.trials],
-                                statuses=[t.status for t in r.trials],
-                                best_value=r.best.value if r.best else None,
-                                best_params=dict(r.best.params) if r.best else None,
-                                best_index=r.best.index if r.best else None,
-                                n_resumed=r.n_resumed, n_rerun=r.n_rerun,
-                                abandoned=r.n_abandoned, stopped=r.stopped,
-                                robot_time_s=_robot_time_s(r.trials, opt.cell.return_time_s))
-                for s, r in results.items()},
-        trials=sum(len(r.trials) for r in results.values()),
-        layout=dict(opt.cell.layout))
-
-
-def _robot_time_s(trials: list[TrialEntry], return_s: float) -> float:
-    """The robot time ``trials`` took with an arm's return after each [s]; 0 (unknown) if
-    any was journaled without its duration (before durations were kept)."""
-    if any(t.robot_time_s <= 0 for t in trials):
-        return 0.0
-    return sum(t.robot_time_s for t in trials) + len(trials) * return_s
+    return summarize(results, {"insert": opt.insert_parameters(best2),
+                               "push": opt.push_parameters(best3, best2)}, skipped={},
+                     moved=moved, superseded=superseded, directory=directory, kept=kept,
+                     lends=lends,
+                         keep_records=opt.cfg.keep_records, return_s=opt.cell.return_time_s,
+                         layout=opt.cell.layout)
 
 
 def _best(result: OptimizationResult, stage: str) -> dict[str, float]:

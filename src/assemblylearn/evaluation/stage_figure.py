@@ -6,7 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from assemblylearn.evaluation.optimize_skill import CONFIRM, OptimizationSummary
+from assemblylearn.evaluation.optimization_summary import OptimizationSummary
+from assemblylearn.evaluation.optimize_skill import CONFIRM
 from assemblylearn.figures import pyplot, save_figure
 
 
