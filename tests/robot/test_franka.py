@@ -515,16 +515,20 @@ def test_an_optimization_runs_its_trials_on_the_arm_in_a_simulated_cell(tmp_path
     """The chained optimization on the real-robot path, against the served cell: each trial
     on the arm through pylibfranka, the arm lifting the gear straight off the shaft and
     moving back to the subtask's start in between (a tiny budget). The costs come from the
-    robot's records alone, and the nominal insertion, the first trial, seats."""
+    robot's records alone. With a simulated twin's skill as the prior (``--prior-from``),
+    the first served-cell trial is the twin's insertion, and the nominal insertion, the
+    second, seats."""
     import dataclasses
 
     from assemblylearn.evaluation.optimize_skill import optimize_subject
     from assemblylearn.franka.cells import FrankaTrialCell, franka_backend
     from assemblylearn.optimization.config import OptimizationConfig
+    from assemblylearn.optimization.store import TrialStore
     from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
     from assemblylearn.skill.nominal import nominal_from_plans
+    from assemblylearn.skill.skill import SubtaskParameters
 
     sc = load_scenario("paper-fr3")
     nominal = nominal_from_plans(scripted_plans(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial))
@@ -532,18 +536,26 @@ def test_an_optimization_runs_its_trials_on_the_arm_in_a_simulated_cell(tmp_path
     cfg = dataclasses.replace(base.with_budgets(2, 2, 3),
                               push=dataclasses.replace(base.push, budget=3, confirm_candidates=1,
                                                        confirm_runs=1))
+    # what the twin's optimization returned: within the capture radius of the nominal
+    twin = {"insert": SubtaskParameters(dx_m=0.0005, dy_m=-0.0004, dpsi_rad=0.002)}
     truth, ip = tmp_path / "truth.json", _loopback()
     proc = _serve_cell(ip, truth)
     try:
         res = optimize_subject(sc, nominal, seed=0, subject=0, cfg=cfg,
                                directory=tmp_path / "opt",
-                               cell=FrankaTrialCell(franka_backend(ip, sc), move_s=2.0))
+                               cell=FrankaTrialCell(franka_backend(ip, sc), move_s=2.0),
+                               twin=twin)
         after = json.loads(truth.read_text())
     finally:
         _stop(proc)
     assert res.layout == {}  # the real cell does not know where its parts are
     assert [len(res.stages[s].values) for s in ("stage1", "stage2")] == [2, 2]
     assert res.trials >= 4 and "insert" in res.parameters
+    xf = nominal["insert"].final_pose
+    first, second = (t.params for t in TrialStore.load(tmp_path / "opt" / "stage1").trials)
+    assert first == pytest.approx({"x_m": xf[0] + 0.0005, "y_m": xf[1] - 0.0004,
+                                   "psi_rad": xf[5] + 0.002})
+    assert second == pytest.approx({"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
     s1 = res.stages["stage1"]
-    assert not s1.penalized[0] and all(np.isfinite(s1.values)), (s1.values, s1.statuses)
+    assert not s1.penalized[1] and all(np.isfinite(s1.values)), (s1.values, s1.statuses)
     assert after["engagement_m"] > 0.0  # the last trial left the gear on the shaft
