@@ -184,15 +184,17 @@ def _needless_local_imports(trees: dict[str, ast.Module]) -> list[str]:
             for node in ast.walk(fn):
                 if not isinstance(node, ast.Import | ast.ImportFrom):
                     continue
-                name = _imported(node)[0]
-                if name.split(".")[0] == "assemblylearn":
-                    target = name if name in MODULES else name.rsplit(".", 1)[0]
-                    cycle = m in _loads(target, packages=False)[0]
-                    needed = cycle or bool(_loads(target, packages=True)[1] - mine)
-                else:
-                    needed = name.split(".")[0] in HEAVY - mine
-                if not needed:
-                    needless.append(f"{m}:{node.lineno} {name}")
+                names = _imported(node)
+                # each name of `import a, b` on its own; `from pkg import sub`: the submodules
+                for name in names[1:] or names if isinstance(node, ast.ImportFrom) else names:
+                    if name.split(".")[0] == "assemblylearn":
+                        target = name if name in MODULES else name.rsplit(".", 1)[0]
+                        cycle = m in _loads(target, packages=False)[0]
+                        needed = cycle or bool(_loads(target, packages=True)[1] - mine)
+                    else:
+                        needed = name.split(".")[0] in HEAVY - mine
+                    if not needed:
+                        needless.append(f"{m}:{node.lineno} {name}")
     return needless
 
 
@@ -205,14 +207,15 @@ def test_a_function_local_import_breaks_a_cycle_or_defers_a_heavy_library() -> N
 
 
 def test_the_local_import_checker_sees_a_needless_one() -> None:
-    tree = ast.parse("import json\n\ndef f():\n    import os\n    import mujoco\n"
+    tree = ast.parse("import json\n\ndef f():\n    import os\n    import mujoco, re\n"
                      "    from assemblylearn.seam.plan import SUBTASKS\n"
                      "    from assemblylearn.sim.cells import SimCell\n")
     assert _module_level_imports(tree) == ["json"]
     # in the scenario package, which loads no MuJoCo: the standard library and a light
     # module of the package are needless inside a function, MuJoCo and the simulator not
     assert _needless_local_imports({"assemblylearn.scenario.x": tree}) == [
-        "assemblylearn.scenario.x:4 os", "assemblylearn.scenario.x:6 assemblylearn.seam.plan"]
+        "assemblylearn.scenario.x:4 os", "assemblylearn.scenario.x:5 re",
+        "assemblylearn.scenario.x:6 assemblylearn.seam.plan"]
     assert "assemblylearn.sim.simulator" in _loads("assemblylearn.sim.cells", packages=False)[0]
     assert "mujoco" in _loads("assemblylearn.sim.cells", packages=True)[1]
     assert "mujoco" not in _loads("assemblylearn.franka.cells", packages=True)[1]

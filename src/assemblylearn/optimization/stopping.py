@@ -25,6 +25,10 @@ improvement left everywhere, so the waiting and the EI test keep every stage to 
 ``wait_for_design = false, ei_test = false`` is the rule for small caps: a recommendation
 that the next ``patience`` trials, space-filling or suggested, did not displace is kept.
 
+For the push, the rule judges its search (the trials before the confirmation) by the
+recommendation, which is the confirmation's first candidate; the confirmation then decides
+among the candidates and the nominal push, so a settled search may still return another.
+
 The rule reads the stored trials only, so a resumed stage decides as the uninterrupted one
 did, and a stage stopped at its cap and resumed with a larger one goes on where it stopped
 (a stage the rule stopped stays stopped: the same trials give the same verdict). The rule
