@@ -117,3 +117,23 @@ def test_a_lending_campaign_gives_the_same_result_with_one_and_two_workers(tmp_p
                                             .read_text()),
                                "wall_time_s": subjects[j]["wall_time_s"],
                                "step_wall_s": subjects[j]["step_wall_s"]}
+
+
+def test_the_twins_point_carries_the_search_it_tuned() -> None:
+    """With a search by touch, stage 1's point from the twin is the twin's offsets and the
+    search parameters it tuned, under stage 1's names."""
+    from assemblylearn.evaluation.priors import twin_points
+    from assemblylearn.optimization.space import SEARCH_PREFIX
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    tuned = load_scenario("paper-search").search.defaults
+    ins = SubtaskParameters(dx_m=0.001, search=tuned)
+    pose = np.array([0.5, 0.0, 0.12, np.pi, 0.0, 0.1])
+    point = twin_points({"insert": ins}, "stage1", insert_final=pose, push_final=pose,
+                        k_default=np.full(6, 2500.0))
+    assert point["x_m"] == pytest.approx(0.501) and point["psi_rad"] == pytest.approx(0.1)
+    assert {k: v for k, v in point.items() if k.startswith(SEARCH_PREFIX)} == {
+        SEARCH_PREFIX + k: pytest.approx(v) for k, v in tuned.to_dict().items()}
+    assert twin_points(None, "stage1", insert_final=pose, push_final=pose,
+                       k_default=np.full(6, 2500.0)) == {}

@@ -383,3 +383,21 @@ def test_a_twin_runs_first_and_a_stage_that_saw_no_success_still_returns_its_nom
     assert all(res.stages["stage1"].penalized) and res.stages["stage1"].best_index == 1
     ins = res.parameters["insert"]
     assert (ins.dx_m, ins.dy_m, ins.dpsi_rad, ins.dz_final_m) == (0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_push_too_short_to_confirm_returns_its_best_success_and_lends_it(
+        paper, tmp_path) -> None:
+    """A push cap of 3 leaves no room to confirm against the nominal push: the push
+    returns its best success (not the nominal push, as if none had succeeded), and lends
+    it; a stage 2 that succeeded lends its stiffness."""
+    base = from_mapping(OptimizationConfig, dict(paper.optimization), source="paper")
+    cfg = dataclasses.replace(base, optimizer="random", seed=0).with_budgets(4, 3, 3)
+    assert cfg.push.confirm_plan(reference=True) == (3, 0, 1)
+    res = optimize_subject(paper, _vertical_skill(), seed=0, subject=0, cfg=cfg,
+                           directory=tmp_path / "opt",
+                           cell=PointCell(PointArm(np.array([0.5, 0.0]), 0.13)))
+    push = res.stages["push"]
+    assert not all(push.penalized) and "push" not in res.nominal_kept
+    assert push.best_index is not None and not push.penalized[push.best_index]
+    assert res.parameters["push"].stiffness[2] <= cfg.push.k_z_n_per_m[1]
+    assert set(res.lends) == {"stage2", "push"}

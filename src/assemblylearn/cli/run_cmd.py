@@ -60,7 +60,11 @@ def _twin_skill(run: Path, subject: str, ours: dict[str, Any]) -> dict[str, Any]
 
     twin = RunDir(run)
     info = twin.read_info()
-    theirs = info.get("scenario_resolved") or {}
+    theirs = info.get("scenario_resolved")
+    if not isinstance(theirs, dict):
+        raise AssemblyLearnError(f"--prior-from {run}: its run.json does not record the "
+                                 "resolved scenario (made before it was kept), so it cannot "
+                                 "be told to be a run of the same task")
     differ = [k for k in TASK_SECTIONS if theirs.get(k) != ours.get(k)]
     if differ:
         raise AssemblyLearnError(f"--prior-from {run}: a run of another task (scenario "

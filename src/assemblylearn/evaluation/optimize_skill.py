@@ -349,7 +349,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
 
     prior: what other subjects of the cell found that transfers (``transferable``, under
         ``TRANSFERABLE``'s names): stage 2 and the push run it as their second trial,
-        after the nominal point, with this subject's own x, y, ψ and depth.
+        right after the nominal point, with this subject's own x, y, ψ and depth.
     twin: the optimized parameters of the same subject's skill on its simulated twin
         (``insert``, ``push``: offsets from the learned skill, stiffness, wiggle): each
         stage runs them first, before its nominal point (``twin_points``); a stage that
@@ -399,7 +399,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         return summarize(results, {"insert": opt.insert_parameters(best2)},
                          skipped={"push": f"the best insertion failed: {insert_failure}"},
                          moved=moved, superseded=superseded, directory=directory,
-                         lends=transferable(best2, None, push_final_z_m=0.0),
+                         lends={},  # an insertion the robot saw fail lends nothing
                          keep_records=opt.cfg.keep_records, return_s=opt.cell.return_time_s,
                          layout=opt.cell.layout)
     # The paper gives the pushing depth range both as [z_opt − 20 mm, z_opt] (z_opt the
@@ -423,6 +423,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
+    pushed = any(not t.penalized for t in results["push"].trials)  # a push succeeded
     kept: dict[str, str] = {}
     if candidates and n_runs:
         points = confirmation_points(candidates, n_runs, reference)
@@ -444,7 +445,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         best3 = dict(pick.params) if pick is not None else _best(results["push"], "push")
     else:
         _set_aside(directory / CONFIRM, superseded)
-        if reference is not None and not candidates:
+        if reference is not None and not pushed:
             # no push succeeded: the robot keeps the push it had, not the failed trial 0
             # (the nominal brought into the ranges)
             kept["push"] = "no pushing trial succeeded"
@@ -452,14 +453,15 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
             best3 = dict(reference)
         else:
             best3 = _best(results["push"], "push")
-    lends = transferable(best2, None if "push" in kept or not candidates else best3,
+    # what transfers, only from returned trials the robot saw succeed
+    lends = transferable(best2 if r2.best is not None and not r2.best.penalized else {},
+                         None if "push" in kept or not pushed else best3,
                          push_final_z_m=float(opt.push_final[2]))
     return summarize(results, {"insert": opt.insert_parameters(best2),
                                "push": opt.push_parameters(best3, best2)}, skipped={},
                      moved=moved, superseded=superseded, directory=directory, kept=kept,
-                     lends=lends,
-                         keep_records=opt.cfg.keep_records, return_s=opt.cell.return_time_s,
-                         layout=opt.cell.layout)
+                     lends=lends, keep_records=opt.cfg.keep_records,
+                     return_s=opt.cell.return_time_s, layout=opt.cell.layout)
 
 
 def _best(result: OptimizationResult, stage: str) -> dict[str, float]:

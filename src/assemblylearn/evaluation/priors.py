@@ -27,6 +27,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.results import SubjectResult
 from assemblylearn.optimization.space import (
     ROTATIONAL_STIFFNESS,
+    SEARCH_PREFIX,
     SHARED_STIFFNESS,
     TRANSLATIONAL_STIFFNESS,
     SearchSpace,
@@ -143,9 +144,11 @@ def twin_points(twin: Mapping[str, SubtaskParameters] | None, stage: str, *,
     ins = twin.get("insert")
     if ins is None:
         return {}
-    if stage == "stage1":
+    if stage == "stage1":  # with the search the twin tuned, where it searched
+        searched = {} if ins.search is None else {
+            SEARCH_PREFIX + k: float(v) for k, v in ins.search.to_dict().items()}
         return {"x_m": float(xf[0]) + ins.dx_m, "y_m": float(xf[1]) + ins.dy_m,
-                "psi_rad": float(xf[5]) + ins.dpsi_rad}
+                "psi_rad": float(xf[5]) + ins.dpsi_rad, **searched}
     k = ins.stiffness if ins.stiffness is not None else tuple(float(v) for v in k_default)
     named = {n: float(k[i]) for i, n in enumerate(TRANSLATIONAL_STIFFNESS + ROTATIONAL_STIFFNESS)}
     named |= {SHARED_STIFFNESS[0]: float(k[0]), SHARED_STIFFNESS[1]: float(k[3])}

@@ -78,6 +78,9 @@ def _lend_wave(s: CampaignSummary) -> int:
     for flag, value in itertools.pairwise(command):
         if flag == "--lend-wave" and value.isdigit():
             return int(value)
+    for arg in command:
+        if arg.startswith("--lend-wave=") and arg.split("=", 1)[1].isdigit():
+            return int(arg.split("=", 1)[1])
     return 0
 
 

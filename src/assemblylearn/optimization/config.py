@@ -145,8 +145,10 @@ class PushConfig:
         one that succeeded most often (``optimize_skill``). At most a third of the budget
         goes to it: with less budget, fewer runs, then fewer candidates. 0 turns it off.
         Where the nominal push lies outside the ranges (so that no push trial ran it), the
-        confirmation runs it as often as each candidate, and the stage keeps it unless a
-        candidate succeeded more often (``confirm_plan(reference=True)``).
+        confirmation runs it as often as each candidate is re-run, within a third of the
+        budget rounded up (``confirm_plan(reference=True)``), and the stage keeps it unless
+        the best candidate succeeded in at least as large a share of its runs (its own
+        trial and its re-runs; a tie keeps the candidate).
     """
 
     z_offset_m: tuple[float, float] = (-0.020, 0.0)

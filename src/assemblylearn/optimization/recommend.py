@@ -24,8 +24,8 @@ The push is noisy (each trial meets the installed gear at a tooth phase of its o
 its best J may be a lucky draw. Its optimization ends by running its best candidates again
 (``optimize_skill``: the confirmation), and ``confirmed`` picks the one that succeeded most
 often over all its runs; where no push trial ran the nominal push (it lies outside the
-push's ranges), the confirmation runs it too, and a candidate that succeeded less often than
-it is not returned.
+push's ranges), the confirmation runs it too, and a candidate whose share of successful runs
+is smaller than the nominal push's is not returned.
 """
 
 from __future__ import annotations
