@@ -18,9 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import secrets
-import signal
 import subprocess
 import sys
 import tempfile
@@ -42,6 +40,7 @@ from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
 from assemblylearn.skill.nominal import nominal_from_plans
 from assemblylearn.skill.skill import Skill
+from assemblylearn.workers import stop_process
 
 SERVED = "paper-fr3"
 
@@ -58,20 +57,8 @@ def serve(ip: str, truth: Path) -> subprocess.Popen[str]:
         if "Connect to the server" in log.read_text():
             return proc
         time.sleep(0.1)
-    stop(proc)
+    stop_process(proc)
     raise RuntimeError(f"sim serve did not start: {log.read_text()[-2000:]}")
-
-
-def stop(proc: subprocess.Popen[str]) -> None:
-    """Stop the server by its PID: SIGTERM, then SIGKILL after 10 s."""
-    if proc.poll() is not None:
-        return
-    os.kill(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
 
 
 def on_served_cell(sc: Any, nominal: Any, cfg: OptimizationConfig, twin: Any, reps: int,
@@ -98,7 +85,7 @@ def on_served_cell(sc: Any, nominal: Any, cfg: OptimizationConfig, twin: Any, re
         ex = execute_skill(sc, Skill(nominal=nominal, parameters=res.parameters), seed=0,
                            subject=0, reps=reps, cell=FrankaCell(robot, ask=operator, move_s=3.0))
     finally:
-        stop(proc)
+        stop_process(proc)
     return {"trials": res.trials, "per_stage": {s: len(v.values) for s, v in res.stages.items()},
             "stopped": {s: v.stopped for s, v in res.stages.items() if v.stopped},
             "robot_minutes": round(res.robot_time_s / 60, 2), "wall_s": round(wall, 1),

@@ -23,18 +23,14 @@ from assemblylearn.franka.backend import FrankaBackend, RobotConnectionError
 from assemblylearn.optimization.costs import insertion_cost
 from assemblylearn.seam.plan import SubtaskPlan
 from assemblylearn.seam.trajectory import min_jerk
+from assemblylearn.workers import stop_process
 
 FRANKY_SIM = Path(sys.executable).with_name("franky-sim")
 
 
 def _stop(proc: subprocess.Popen[str]) -> None:
     """Stop a server by its PID: SIGTERM, then SIGKILL after 10 s."""
-    os.kill(proc.pid, signal.SIGTERM)
-    try:
-        proc.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait()
+    stop_process(proc)
 
 
 def _loopback() -> str:
@@ -201,6 +197,7 @@ SILENCED_MOTION = """
 import sys, time
 import numpy as np
 from assemblylearn.franka.backend import FrankaBackend, RobotConnectionError
+from assemblylearn.workers import stop_process
 from assemblylearn.seam.plan import SubtaskPlan
 from assemblylearn.seam.trajectory import min_jerk
 
