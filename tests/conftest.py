@@ -24,3 +24,11 @@ def corner_layouts(sc: Scenario) -> list[Layout]:
     phases = [0.0, 0.4, -0.45, 0.2, -0.1]  # fractions of a pitch, both signs
     return [Layout(x_m=ls.nominal_x_m + dx, y_m=ls.nominal_y_m + dy, psi_rad=dpsi,
                    tooth_phase_rad=f * pitch) for (dx, dy, dpsi), f in zip(pts, phases, strict=False)]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _part_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    """Decompositions made by the tests go to a folder of the session's own."""
+    import os
+
+    os.environ["ASSEMBLYLEARN_CACHE"] = str(tmp_path_factory.mktemp("cache"))

@@ -101,9 +101,9 @@ def test_no_source_file_is_over_500_lines() -> None:
 # function so that importing the module does not load it (the CLI's --help, the real arm's
 # path where MuJoCo is absent, BoTorch only for the engine that needs it)
 HEAVY = frozenset({
-    "botorch", "cma", "franky_sim", "gpytorch", "h5py", "hmmlearn", "imageio",
+    "botorch", "cma", "coacd", "franky_sim", "gpytorch", "h5py", "hmmlearn", "imageio",
     "linear_operator", "matplotlib", "mujoco", "optuna", "pylibfranka", "ray", "rich",
-    "rosbags", "scipy", "sklearn", "torch", "typer"})
+    "manifold3d", "rosbags", "scipy", "sklearn", "torch", "trimesh", "typer"})
 
 
 def _module_name(path: Path) -> str:

@@ -81,6 +81,9 @@ def _convert(value: Any, tp: Any, where: str, source: str) -> Any:
 # a dataclass field's metadata key: the value follows from other fields (the metadata says
 # from what); configs never set it, ``to_mapping`` leaves it out
 DERIVED = "derived"
+# a dataclass field's metadata key: an optional table that ``to_mapping`` leaves out while
+# it is None, so that configs written before it existed keep their digests
+OMIT_IF_NONE = "omit_if_none"
 
 
 def from_mapping(cls: type[T], data: Mapping[str, Any], *, source: str = "<config>",
@@ -164,6 +167,8 @@ def to_mapping(cfg: Any) -> dict[str, Any]:
         if DERIVED in f.metadata:  # follows from the fields that are written
             continue
         v = getattr(cfg, f.name)
+        if v is None and OMIT_IF_NONE in f.metadata:
+            continue
         if dataclasses.is_dataclass(v):
             out[f.name] = to_mapping(v)
         elif isinstance(v, tuple):

@@ -33,6 +33,7 @@ from assemblylearn.cli.common import (
     fail,
     guarded,
     out_console,
+    refuse_mesh_task,
 )
 from assemblylearn.config import from_mapping, merged, read_toml_table
 from assemblylearn.demos.record import subject_number
@@ -287,8 +288,7 @@ def reproduce(
     reps: Annotated[int | None, typer.Option(
         min=1, help="Repetitions per method (default 10; --quick: 3).")] = None,
     out: Annotated[Path | None, typer.Option(
-        help="The run directory (default runs/SCENARIO, with --quick runs/SCENARIO-quick).")]
-    = None,
+        help="The run directory (default runs/SCENARIO, with --quick runs/SCENARIO-quick).")] = None,
     quick: Annotated[bool, typer.Option(
         help="3 subjects, 3 repetitions, 3 demonstrations, budgets 16,8,6.")] = False,
     executor: Annotated[ExecutorName, typer.Option(
@@ -345,6 +345,7 @@ def reproduce(
         from assemblylearn.sim.video import check_rendering
 
         check_rendering()
+    refuse_mesh_task(scenario)
     if out is None:
         out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
     check_out_dir(out, "--out")

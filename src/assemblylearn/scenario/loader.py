@@ -10,15 +10,16 @@ keys and bad values are errors that name the file and the dotted field.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
-from assemblylearn.config import from_mapping, merged, read_toml, require
+from assemblylearn.config import OMIT_IF_NONE, from_mapping, merged, read_toml, require
 from assemblylearn.errors import ConfigError
 from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.layout import Layout, LayoutSampling
@@ -26,6 +27,7 @@ from assemblylearn.scenario.monitors import MonitorConfig
 from assemblylearn.scenario.scene import GearboxConfig
 from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.scenario.sim import MismatchConfig, SimConfig
+from assemblylearn.scenario.task import InsertionConfig, PartConfig, PartsConfig
 from assemblylearn.scenario.trial import ScriptedTrialConfig
 
 
@@ -74,8 +76,14 @@ class Scenario:
     # overrides of the optimization's config (its [optimization] table), kept as given:
     # the simulated cell does not know the optimizer; the campaign applies them
     optimization: dict[str, Any] = field(default_factory=dict)
+    # a task of the user's parts (scenario.task): its meshes and insertion; None for the
+    # gearbox of [scene.*]
+    parts: PartsConfig | None = field(default=None, metadata={OMIT_IF_NONE: True})
+    insertion: InsertionConfig | None = field(default=None, metadata={OMIT_IF_NONE: True})
 
     def __post_init__(self) -> None:
+        require((self.parts is None) == (self.insertion is None),
+                "a task needs both [parts] and [insertion] (or neither, for the gearbox)")
         if self.search.capture_radius_m != self.scene.capture_radius_m:  # one definition
             object.__setattr__(self, "search", dataclasses.replace(
                 self.search, capture_radius_m=self.scene.capture_radius_m))
@@ -86,7 +94,16 @@ class Scenario:
         require(0.05 <= self.tcp_offset_m <= 0.3,
                 f"tcp_offset_m must be in [0.05, 0.3], got {self.tcp_offset_m}")
 
+    @property
+    def is_mesh_task(self) -> bool:
+        return self.parts is not None
+
     def sim_config(self) -> SimConfig:
+        if self.parts is not None:
+            raise ConfigError(
+                f"scenario {self.name!r} is a task of meshes ([parts], [insertion]): "
+                f"'assemblylearn task check' measures it; the simulated arm's cell, the "
+                f"teacher and the optimization run the gearbox scenarios only")
         return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
                          monitors=self.monitors, tcp_offset_m=self.tcp_offset_m,
                          robot=self.robot)
@@ -173,6 +190,7 @@ def _raw_scenario(name_or_path: str | Path, seen: tuple[str, ...] = ()) -> tuple
         here: Path | None = None
     else:
         data, source, here = read_toml(p), str(p), p.parent
+    _anchor_meshes(data, source, Path(source).parent)
     base = data.pop("base", None)
     if base is None:
         return data, source
@@ -187,7 +205,53 @@ def _raw_scenario(name_or_path: str | Path, seen: tuple[str, ...] = ()) -> tuple
     return merged(parent, data), source
 
 
+PART_TABLES = ("held", "fixed", "partner")
+
+
+def _anchor_meshes(data: dict[str, Any], source: str, folder: Path) -> None:
+    """Each mesh path a file names, made absolute from that file's folder (a base's meshes
+    lie beside the base)."""
+    parts = data.get("parts")
+    if not isinstance(parts, dict):
+        return
+    for name in PART_TABLES:
+        part = parts.get(name)
+        if isinstance(part, dict) and isinstance(part.get("mesh"), str) and part["mesh"]:
+            path = Path(part["mesh"])
+            part["mesh"] = str(path if path.is_absolute() else (folder / path).resolve())
+
+
+P = TypeVar("P", bound=PartConfig)
+
+
+def _mesh_part(part: P, where: str, source: str) -> P:
+    """``part`` with its mesh named by file name beside ``source_dir`` and its content hash:
+    the hash, not the machine's path, is what a result's digest carries."""
+    path = Path(part.mesh)
+    try:
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    except FileNotFoundError:
+        raise ConfigError(f"{source}: '{where}.mesh': no such file {path}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{source}: '{where}.mesh': {path} is a directory, expected an "
+                          f"OBJ or STL file") from None
+    if part.mesh_sha256 and part.mesh_sha256 != sha:
+        raise ConfigError(f"{source}: '{where}.mesh_sha256' is {part.mesh_sha256[:12]}…, but "
+                          f"{path} hashes to {sha[:12]}…: the mesh changed")
+    return dataclasses.replace(part, mesh=path.name, source_dir=str(path.parent),
+                               mesh_sha256=sha)
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """The scenario called ``name_or_path`` (a packaged name or a TOML file's path)."""
     data, source = _raw_scenario(name_or_path)
-    return from_mapping(Scenario, data, source=source)
+    scenario = from_mapping(Scenario, data, source=source)
+    if scenario.parts is None:
+        return scenario
+    parts = scenario.parts
+    held = _mesh_part(parts.held, "parts.held", source)
+    fixed = _mesh_part(parts.fixed, "parts.fixed", source)
+    partner = (None if parts.partner is None
+               else _mesh_part(parts.partner, "parts.partner", source))
+    return dataclasses.replace(scenario, parts=PartsConfig(held=held, fixed=fixed,
+                                                           partner=partner))

@@ -1,0 +1,150 @@
+"""Parts the project makes itself: pegs and the blocks they go into, as closed meshes in
+millimetres (as CAD exports them), and the task files that use them.
+
+Each solid is built from convex hulls and exact booleans (manifold3d), so it is
+watertight by construction. Frames: a peg's origin is its tip's centre, z up the peg; a
+block's origin is its bottom face's centre, z up, the hole's mouth on the top face.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import manifold3d
+import numpy as np
+import trimesh
+
+SEGMENTS = 64  # facets around a round part
+
+
+def _hull(points: list[list[float]]) -> manifold3d.Manifold:
+    return manifold3d.Manifold.hull_points(np.asarray(points, np.float64))
+
+
+def _ring(radius: float, z: float, n: int = SEGMENTS) -> list[list[float]]:
+    return [[radius * math.cos(2 * math.pi * k / n), radius * math.sin(2 * math.pi * k / n), z]
+            for k in range(n)]
+
+
+def _rect(half_x: float, half_y: float, z: float) -> list[list[float]]:
+    return [[sx * half_x, sy * half_y, z] for sx in (-1, 1) for sy in (-1, 1)]
+
+
+def _mesh(solid: manifold3d.Manifold) -> trimesh.Trimesh:
+    out = solid.to_mesh()
+    mesh = trimesh.Trimesh(np.asarray(out.vert_properties)[:, :3], np.asarray(out.tri_verts))
+    mesh.merge_vertices()
+    return mesh
+
+
+def _section(shape: str, width: float, height: float, z: float) -> list[list[float]]:
+    return _ring(width / 2, z) if shape == "round" else _rect(width / 2, height / 2, z)
+
+
+def peg(shape: str, *, width_mm: float, height_mm: float = 0.0, length_mm: float = 40.0,
+        chamfer_mm: float = 0.5) -> trimesh.Trimesh:
+    """A peg, round (``width_mm`` across) or rectangular (``width_mm`` × ``height_mm``),
+    with a 45° chamfer of ``chamfer_mm`` round its tip."""
+    c = chamfer_mm
+    solid = _hull(_section(shape, width_mm - 2 * c, height_mm - 2 * c, 0.0)
+                  + _section(shape, width_mm, height_mm, c)
+                  + _section(shape, width_mm, height_mm, length_mm))
+    return _mesh(solid)
+
+
+def block(shape: str, *, hole_width_mm: float, hole_height_mm: float = 0.0,
+          hole_depth_mm: float = 25.0, chamfer_mm: float = 0.5,
+          size_mm: tuple[float, float, float] = (60.0, 60.0, 100.0)) -> trimesh.Trimesh:
+    """A block with a blind hole in its top face, round or rectangular, its mouth
+    chamfered at 45° by ``chamfer_mm``."""
+    sx, sy, sz = size_mm
+    body = _hull(_rect(sx / 2, sy / 2, 0.0) + _rect(sx / 2, sy / 2, sz))
+    w, h, c = hole_width_mm, hole_height_mm, chamfer_mm
+    hole = _hull(_section(shape, w, h, sz - hole_depth_mm) + _section(shape, w, h, sz + 1.0))
+    # the chamfer's cone runs on 1 mm above the top, so no face of it lies in the top's plane
+    mouth = _hull(_section(shape, w, h, sz - c) + _section(shape, w + 2 * (c + 1.0),
+                                                           h + 2 * (c + 1.0), sz + 1.0))
+    return _mesh(body - hole - mouth)
+
+
+@dataclass(frozen=True)
+class PegTask:
+    """A packaged peg-in-hole task: the peg's and the hole's section, in millimetres."""
+
+    name: str
+    shape: str  # "round" or "rect"
+    peg_mm: tuple[float, float]  # width, height (height unused for round)
+    clearance_mm: float  # radial (per side)
+    chamfer_mm: float
+    depth_mm: float
+    symmetry: str
+    description: str
+
+
+PEG_TASKS = (
+    PegTask(name="round-peg", shape="round", peg_mm=(10.0, 0.0), clearance_mm=0.1,
+            chamfer_mm=0.5, depth_mm=15.0, symmetry="round",
+            description="A 10 mm round peg into a blind hole with 0.1 mm radial clearance, "
+                        "0.5 mm chamfers on both"),
+    PegTask(name="keyed-peg", shape="rect", peg_mm=(10.0, 6.0), clearance_mm=0.1,
+            chamfer_mm=0.5, depth_mm=15.0, symmetry="2",
+            description="A 10 × 6 mm rectangular peg into a blind slot with 0.1 mm clearance "
+                        "per side, 0.5 mm chamfers on both"),
+)
+BLOCK_HEIGHT_MM = 100.0  # the mouth stands where the gearbox's housing top does
+
+
+def task_toml(task: PegTask, mesh_dir: str = "meshes") -> str:
+    return f'''# {task.description}.
+# Made by assemblylearn.sim.partgen (meshes in millimetres, as CAD exports them).
+base = "paper"
+name = "{task.name}"
+description = "{task.description}"
+
+[parts.held]
+mesh = "{mesh_dir}/{task.name}-held.obj"
+scale = 0.001
+rpy_deg = [180.0, 0.0, 0.0]   # the peg's z runs up the peg; the TCP's z points down
+
+[parts.fixed]
+mesh = "{mesh_dir}/{task.name}-fixed.obj"
+scale = 0.001
+
+[insertion]
+mouth_m = [0.0, 0.0, {BLOCK_HEIGHT_MM / 1000:g}]
+axis = [0.0, 0.0, -1.0]
+depth_m = {task.depth_mm / 1000:g}
+symmetry = "{task.symmetry}"
+'''
+
+
+def task_meshes(task: PegTask) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    w, h = task.peg_mm
+    c = task.clearance_mm
+    held = peg(task.shape, width_mm=w, height_mm=h, chamfer_mm=task.chamfer_mm)
+    fixed = block(task.shape, hole_width_mm=w + 2 * c, hole_height_mm=h + 2 * c if h else 0.0,
+                  chamfer_mm=task.chamfer_mm, size_mm=(60.0, 60.0, BLOCK_HEIGHT_MM))
+    return held, fixed
+
+
+def write_task(task: PegTask, folder: Path) -> Path:
+    """Write ``task``'s meshes (``folder/meshes``) and its task file; the file's path."""
+    meshes = folder / "meshes"
+    meshes.mkdir(parents=True, exist_ok=True)
+    held, fixed = task_meshes(task)
+    for part, mesh in (("held", held), ("fixed", fixed)):
+        (meshes / f"{task.name}-{part}.obj").write_text(
+            trimesh.exchange.obj.export_obj(mesh, include_normals=False, digits=6,
+                                            header=None))
+    path = folder / f"{task.name}.toml"
+    path.write_text(task_toml(task))
+    return path
+
+
+def peg_task(name: str) -> PegTask:
+    for t in PEG_TASKS:
+        if t.name == name:
+            return t
+    raise KeyError(name)

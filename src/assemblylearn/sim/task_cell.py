@@ -1,0 +1,259 @@
+"""A task of meshes as a MuJoCo cell: its parts checked against each other before anything
+is simulated, their collision geometry, and a cell where the held part hangs in an ideal
+Cartesian impedance (the controller's default stiffness and the arm's apparent inertia,
+no arm), in which ``task_check`` measures what the rest of the pipeline needs.
+
+Frames (scenario.task): the layout frame L on the table; the fixed part's frame F placed
+in L by ``parts.fixed``; the insertion stated in F. The TCP frame T has z along the
+insertion axis when aligned; the held part's frame H is placed in T by ``parts.held``.
+With ψ = 0 the TCP's x axis is F's x axis turned onto the plane normal to the axis (the
+gearbox's tool-down orientation for a vertical axis).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import manifold3d
+import numpy as np
+import trimesh
+from numpy.typing import NDArray
+
+from assemblylearn.errors import ConfigError
+from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.task import PartConfig
+from assemblylearn.seam import rotations
+from assemblylearn.sim import parts as partlib
+from assemblylearn.sim.parts import PartGeometry
+
+FloatArray = NDArray[np.float64]
+
+HELD_BIT, FIXED_BIT = 2, 4
+# the decomposition may stand this fraction of the clearance into the free space near the
+# axis (more, and it narrows or closes the hole the held part must pass)
+CLEARANCE_FRACTION = 0.25
+NEAR_MARGIN_M = 0.002  # the errors that matter: within the held part's radius + this
+
+
+@dataclass(frozen=True)
+class Placed:
+    """A part's mesh (metres, in its own frame) and its frame in the parent frame."""
+
+    name: str
+    config: PartConfig
+    mesh: trimesh.Trimesh
+    pos: FloatArray
+    rot: FloatArray
+
+    def in_parent(self) -> trimesh.Trimesh:
+        tf = np.eye(4)
+        tf[:3, :3], tf[:3, 3] = self.rot, self.pos
+        return self.mesh.copy().apply_transform(tf)
+
+
+def tcp_rotation_in_fixed(axis: FloatArray) -> FloatArray:
+    """The TCP frame's rotation in F when aligned at ψ = 0: z along ``axis``, x the
+    fixed frame's x made normal to it (for a vertical axis: turned π about x)."""
+    z = axis / np.linalg.norm(axis)
+    x = np.array([1.0, 0.0, 0.0]) - z[0] * z
+    if np.linalg.norm(x) < 1e-6:
+        x = np.array([0.0, 1.0, 0.0]) - z[1] * z
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def _manifold(mesh: trimesh.Trimesh) -> manifold3d.Manifold:
+    return manifold3d.Manifold(manifold3d.Mesh(
+        vert_properties=np.asarray(mesh.vertices, np.float32),
+        tri_verts=np.asarray(mesh.faces, np.uint32)))
+
+
+@dataclass(frozen=True)
+class TaskGeometry:
+    """The task's parts, checked: the insertion path is free, the held part fits the hole
+    with ``clearance_m`` between them when in, and each part's collision geometry keeps
+    the hole open."""
+
+    held: Placed  # in the TCP frame
+    fixed: Placed  # in the layout frame
+    mouth_f: FloatArray  # the mouth and the unit insertion axis in F
+    axis_f: FloatArray
+    depth_m: float
+    clearance_m: float
+    held_radius_m: float  # the held part's reach from its axis
+    held_length_m: float  # along its axis, from the TCP
+    held_geometry: PartGeometry
+    fixed_geometry: PartGeometry
+
+    def mouth_in_layout(self) -> tuple[FloatArray, FloatArray]:
+        return self.fixed.rot @ self.mouth_f + self.fixed.pos, self.fixed.rot @ self.axis_f
+
+
+def task_geometry(scenario: Scenario) -> TaskGeometry:
+    """The checked parts of a task; ConfigError naming the part's file and what is wrong
+    (a mesh that is not a solid or not in metres, an axis that misses the hole, a held part
+    wider than the hole, collision geometry that would close it)."""
+    if scenario.parts is None or scenario.insertion is None:
+        raise ConfigError(f"scenario {scenario.name!r} has no [parts] and [insertion]: it is "
+                          f"the gearbox, not a task of meshes")
+    ins = scenario.insertion
+    held_cfg, fixed_cfg = scenario.parts.held, scenario.parts.fixed
+    held = Placed("parts.held", held_cfg, partlib.load_mesh(held_cfg, "parts.held"),
+                  *partlib.part_pose(held_cfg))
+    fixed = Placed("parts.fixed", fixed_cfg, partlib.load_mesh(fixed_cfg, "parts.fixed"),
+                   *partlib.part_pose(fixed_cfg))
+    axis = np.asarray(ins.unit_axis)
+    mouth = np.asarray(ins.mouth_m, float)
+    fixed_q = trimesh.proximity.ProximityQuery(fixed.mesh)
+    # the path: from above the mouth to the depth, on the axis, must be free
+    ts = np.linspace(-0.003, ins.depth_m, 61)
+    inside = fixed_q.signed_distance(mouth + np.outer(ts, axis)) > 0  # trimesh: > 0 inside
+    if inside.any():
+        t = float(ts[np.argmax(inside)])
+        raise ConfigError(
+            f"insertion: the axis from mouth_m {list(ins.mouth_m)} along {list(ins.axis)} runs "
+            f"through the solid of parts.fixed ({fixed_cfg.path}) {t * 1e3:.1f} mm past the "
+            f"mouth: it misses the hole (or depth_m {ins.depth_m} goes past its bottom)")
+    # the held part in F when it is in: TCP at the depth, aligned
+    tcp_rot = tcp_rotation_in_fixed(axis)
+    tcp_pos = mouth + ins.depth_m * axis
+    held_tcp = held.in_parent()
+    in_f = held_tcp.copy().apply_transform(_tf(tcp_rot, tcp_pos))
+    overlap = (_manifold(in_f) ^ _manifold(fixed.mesh)).volume()
+    if overlap > 1e-12:
+        r_cross = (overlap / max(float(in_f.area), 1e-12)) * 1e3
+        raise ConfigError(
+            f"parts.held ({held_cfg.path}): inserted {ins.depth_m * 1e3:g} mm at the mouth it "
+            f"overlaps parts.fixed ({fixed_cfg.path}) by {overlap * 1e9:.3g} mm³ (about "
+            f"{r_cross:.3g} mm deep): it is wider than the hole, or its pose in the TCP "
+            f"frame does not put it on the axis")
+    clearance = float(_manifold(in_f).min_gap(_manifold(fixed.mesh), 0.005))
+    # the held part's extent about its axis (the TCP frame's z), from the TCP
+    v = np.asarray(held_tcp.vertices)
+    held_radius = float(np.max(np.linalg.norm(v[:, :2], axis=1)))
+    held_length = float(np.max(-v[:, 2]))
+    near = held_radius + NEAR_MARGIN_M
+    # the held part's axis in its own frame, and the decompositions
+    held_axis_point = held.rot.T @ (np.zeros(3) - held.pos)
+    held_axis_dir = held.rot.T @ np.array([0.0, 0.0, 1.0])
+    held_geo = partlib.collision_geometry(held_cfg, "parts.held", held.mesh,
+                                          axis_point=held_axis_point, axis_dir=held_axis_dir,
+                                          near_m=near)
+    fixed_geo = partlib.collision_geometry(fixed_cfg, "parts.fixed", fixed.mesh,
+                                           axis_point=mouth, axis_dir=axis, near_m=near)
+    for placed, geo in ((held, held_geo), (fixed, fixed_geo)):
+        if geo.out_near_m > CLEARANCE_FRACTION * clearance:
+            raise ConfigError(
+                f"{placed.name} ({placed.config.path}): its collision geometry ({geo.method}, "
+                f"{geo.n_pieces} pieces) stands up to {geo.out_near_m * 1e3:.3f} mm out of the "
+                f"mesh within {near * 1e3:.1f} mm of the insertion axis, more than "
+                f"{CLEARANCE_FRACTION:g} of the {clearance * 1e3:.3f} mm clearance: it would "
+                f"close the hole; use decomposition = 'auto' or 'sectors', or a lower "
+                f"coacd_threshold")
+    return TaskGeometry(held=held, fixed=fixed, mouth_f=mouth, axis_f=axis,
+                        depth_m=ins.depth_m, clearance_m=clearance, held_radius_m=held_radius,
+                        held_length_m=held_length, held_geometry=held_geo,
+                        fixed_geometry=fixed_geo)
+
+
+def _tf(rot: FloatArray, pos: FloatArray) -> FloatArray:
+    tf = np.eye(4)
+    tf[:3, :3], tf[:3, 3] = rot, pos
+    return tf
+
+
+def _f(values: object) -> str:
+    return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
+
+
+def _quat(rot: FloatArray) -> str:
+    return _f(rotations.matrix_to_quat_wxyz(rot))
+
+
+def _geoms(name: str, geo: PartGeometry, cls: str) -> tuple[str, str]:
+    """(mesh assets, geoms) of a part's collision geometry, in its mesh frame."""
+    if geo.kind in ("box", "cylinder"):
+        p = geo.primitive
+        return "", (f'<geom name="{name}" class="{cls}" type="{geo.kind}" size="{_f(p["size"])}" '
+                    f'pos="{_f(p["pos"])}" quat="{_f(p["quat"])}"/>')
+    assets, geoms = [], []
+    for i, piece in enumerate(geo.pieces):
+        verts = " ".join(f"{c:.9g}" for v in piece for c in v)
+        assets.append(f'<mesh name="{name}{i}" vertex="{verts}"/>')
+        geoms.append(f'<geom name="{name}{i}" class="{cls}" type="mesh" mesh="{name}{i}"/>')
+    return "".join(assets), "".join(geoms)
+
+
+def _inertial(placed: Placed) -> str:
+    cfg, mesh = placed.config, placed.mesh
+    volume = float(mesh.volume)
+    mass = cfg.mass_kg if cfg.mass_kg > 0 else cfg.density_kg_m3 * volume
+    com = np.asarray(mesh.center_mass)
+    inertia = np.asarray(mesh.moment_inertia) * (mass / max(float(mesh.mass), 1e-12))
+    full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
+            inertia[1, 2]]
+    return f'<inertial pos="{_f(com)}" mass="{mass:.9g}" fullinertia="{_f(full)}"/>'
+
+
+def check_cell_xml(scenario: Scenario, geo: TaskGeometry, layout: Layout) -> str:
+    """The cell of ``task check``: the fixed part at ``layout``, the held part on a hand
+    of six joints (x, y, z, then turns about x, y, z at the TCP) held by position servos
+    whose gains are the controller's default impedance and the arm's apparent inertia."""
+    ctrl, phys = scenario.control, scenario.scene.physics
+    held_assets, held_geoms = _geoms("held", geo.held_geometry, "held")
+    fixed_assets, fixed_geoms = _geoms("fixed", geo.fixed_geometry, "fixed")
+    k_t, k_r = ctrl.stiffness_translational_n_per_m, ctrl.stiffness_rotational_nm_per_rad
+    m_t, m_r = ctrl.mass_translational_kg, ctrl.mass_rotational_kg_m2
+    zeta = ctrl.damping_ratio
+    lq = (math.cos(layout.psi_rad / 2), 0.0, 0.0, math.sin(layout.psi_rad / 2))
+    contact = f'solref="{phys.contact_solref_s} 1"'
+    fr_h, fr_f = geo.held.config.friction, geo.fixed.config.friction
+    joints, actuators = [], []
+    for i, (kind, ax) in enumerate([("slide", "1 0 0"), ("slide", "0 1 0"), ("slide", "0 0 1"),
+                                    ("hinge", "1 0 0"), ("hinge", "0 1 0"), ("hinge", "0 0 1")]):
+        m, k = (m_t[i], k_t) if kind == "slide" else (m_r[i - 3], k_r)
+        name = "xyz"[i % 3] if kind == "slide" else "r" + "xyz"[i % 3]
+        joints.append(f'<joint name="{name}" type="{kind}" axis="{ax}" armature="{m:.9g}"/>')
+        kv = 2 * zeta * math.sqrt(k * m)
+        actuators.append(f'<position name="{name}" joint="{name}" kp="{k:.9g}" kv="{kv:.9g}"/>')
+    # the TCP's orientation in the world when aligned at ψ = 0
+    fixed_world = rotations.rot_z(layout.psi_rad) @ geo.fixed.rot
+    tcp_world = fixed_world @ tcp_rotation_in_fixed(geo.axis_f)
+    return f"""<mujoco model="task-check">
+<compiler angle="radian" autolimits="true"/>
+<option timestep="{phys.timestep_s}" integrator="implicitfast" solver="Newton" cone="elliptic"
+ iterations="{phys.solver_iterations}" ls_iterations="{phys.ls_iterations}"><flag energy="disable"/></option>
+<visual><global offwidth="960" offheight="720"/></visual>
+<default>
+<default class="held"><geom contype="{HELD_BIT}" conaffinity="0" {contact} friction="{fr_h} 0.005 0.0001"
+ density="0" rgba="0.8 0.6 0.2 1"/></default>
+<default class="fixed"><geom contype="0" conaffinity="{HELD_BIT}" {contact} friction="{fr_f} 0.005 0.0001"
+ density="0" rgba="0.45 0.5 0.6 1"/></default>
+</default>
+<asset>
+<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7"
+ width="256" height="256"/>
+<material name="grid" texture="grid" texrepeat="8 8"/>
+{held_assets}{fixed_assets}
+</asset>
+<worldbody>
+<light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
+<geom name="table" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="{HELD_BIT}"/>
+<body name="layout" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{_f(lq)}">
+<body name="fixed" pos="{_f(geo.fixed.pos)}" quat="{_quat(geo.fixed.rot)}">{fixed_geoms}</body>
+</body>
+<body name="hand" gravcomp="1">
+{"".join(joints)}
+<inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>
+<body name="tcp" quat="{_quat(tcp_world)}" gravcomp="1">
+<site name="tcp" size="0.002"/>
+<body name="held" pos="{_f(geo.held.pos)}" quat="{_quat(geo.held.rot)}" gravcomp="1">
+{_inertial(geo.held)}{held_geoms}
+</body>
+</body>
+</body>
+</worldbody>
+<actuator>{"".join(actuators)}</actuator>
+</mujoco>"""

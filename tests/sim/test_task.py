@@ -1,0 +1,119 @@
+"""Tasks of meshes: peg tasks from meshes the tests make, checked and measured in MuJoCo
+(``task check``), and the packaged ones equal to what the generator makes."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+from typer.testing import CliRunner
+
+from assemblylearn.cli.app import app
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.sim import partgen
+from assemblylearn.sim.task_check import TaskCheck, check_task
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module", params=[t.name for t in partgen.PEG_TASKS])
+def checked(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+            ) -> tuple[partgen.PegTask, TaskCheck, object]:
+    task = partgen.peg_task(request.param)
+    path = partgen.write_task(task, tmp_path_factory.mktemp(task.name))
+    result, cell = check_task(load_scenario(path))
+    return task, result, cell
+
+
+def test_a_peg_task_made_here_passes_its_check_and_measures_its_own_geometry(checked) -> None:
+    task, result, _ = checked
+    assert result.passed, result.problems
+    assert result.warnings == 0
+    # the insertion at the mouth reaches its depth and the parts stay apart to 0.1 mm
+    assert result.depth_reached_mm >= task.depth_mm - 0.5
+    assert result.insertion_penetration_mm <= 0.1
+    assert result.max_penetration_mm <= 0.5
+    # the clearance is the mesh's, and the hole captures within its clearance and chamfers
+    assert result.clearance_mm == pytest.approx(task.clearance_mm, abs=0.01)
+    expected = task.clearance_mm + 2 * task.chamfer_mm
+    assert abs(result.capture_radius_mm - expected) <= 0.2, result.capture_by_direction_mm
+    # the block's top is the mouth's height, and the peg stays on it out to the block's edge
+    assert abs(result.top_height_mm) <= 0.5
+    half_diagonal = math.hypot(*task.peg_mm) / 2 if task.shape == "rect" else task.peg_mm[0] / 2
+    assert 30.0 - 1.0 <= result.fall_radius_mm <= 30.0 + half_diagonal + 1.0
+    # each part's collision geometry is named, counted and measured against its mesh
+    held, fixed = result.parts
+    assert held.method == "hull" and held.pieces == 1
+    assert fixed.method.startswith("sectors") and fixed.pieces > 4
+    assert max(held.worst_error_mm, fixed.worst_error_mm) <= 0.01
+
+
+def test_ten_millimetres_off_the_mouth_the_peg_stops_on_the_block(checked) -> None:
+    _, _, cell = checked
+    for direction in ((1.0, 0.0), (0.0, -1.0)):
+        off = cell.descend(0.010, direction)
+        assert abs(off.depth_m) <= 0.0005, off  # on the top face, at the mouth's height
+        assert off.lateral_m == pytest.approx(0.010, abs=0.001)
+    on = cell.descend(0.0)
+    assert on.depth_m >= cell.geo.depth_m - 0.0005
+
+
+def test_the_packaged_tasks_are_what_the_generator_makes() -> None:
+    for task in partgen.PEG_TASKS:
+        sc = load_scenario(task.name)
+        assert sc.parts is not None and sc.insertion is not None
+        assert sc.insertion.symmetry == task.symmetry
+        made = partgen.task_meshes(task)
+        for part, mesh in zip((sc.parts.held, sc.parts.fixed), made, strict=True):
+            packaged = trimesh.load(part.path, force="mesh")
+            assert len(packaged.vertices) == len(mesh.vertices)
+            # the same solid (the OBJ keeps 6 digits of millimetres)
+            assert packaged.volume == pytest.approx(mesh.volume, rel=1e-6)
+            d = np.linalg.norm(np.sort(packaged.vertices, axis=0) - np.sort(mesh.vertices, axis=0),
+                               axis=1)
+            assert d.max() <= 1e-5
+            assert len(part.mesh_sha256) == 64
+
+
+def test_task_check_writes_a_cell_that_mujoco_loads_and_says_what_made_it(tmp_path: Path) -> None:
+    res = CliRunner().invoke(app, ["task", "check", "round-peg", "--out", str(tmp_path), "--json"])
+    assert res.exit_code == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["passed"] and out["warnings"] == 0
+    model = mujoco.MjModel.from_xml_path(str(tmp_path / "scene.xml"))
+    assert model.body("held").id > 0 and model.body("fixed").id > 0
+    saved = json.loads((tmp_path / "check.json").read_text())
+    assert saved["check"]["capture_radius_mm"] == out["capture_radius_mm"]
+    made = saved["made_by"]
+    assert made["scenario_digest"].startswith("sha256:")
+    held = made["scenario"]["parts"]["held"]
+    assert held["mesh"] == "round-peg-held.obj" and len(held["mesh_sha256"]) == 64
+    assert "source_dir" not in held  # the machine's folder is not part of the task
+
+
+def test_a_decomposition_is_made_once_per_mesh_and_made_again_when_the_mesh_changes(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from assemblylearn.sim import parts
+
+    monkeypatch.setenv("ASSEMBLYLEARN_CACHE", str(tmp_path / "cache"))
+    task = partgen.peg_task("keyed-peg")
+    sc = load_scenario(partgen.write_task(task, tmp_path))
+    assert sc.parts is not None
+    fixed = sc.parts.fixed
+    mesh = parts.load_mesh(fixed, "parts.fixed")
+    axis = dict(axis_point=np.array([0.0, 0.0, 0.1]), axis_dir=np.array([0.0, 0.0, -1.0]),
+                near_m=0.008)
+    first = parts.collision_geometry(fixed, "parts.fixed", mesh, **axis)
+    made = sorted((tmp_path / "cache" / "parts").iterdir())
+    assert len(made) == 1
+    again = parts.collision_geometry(fixed, "parts.fixed", mesh, **axis)
+    assert again == first  # read back whole, the time it took included
+    other = mesh.copy()
+    other.apply_translation([0.0, 0.0, 1e-4])
+    parts.collision_geometry(fixed, "parts.fixed", other, **axis)
+    assert len(list((tmp_path / "cache" / "parts").iterdir())) == 2
