@@ -117,3 +117,26 @@ def test_a_decomposition_is_made_once_per_mesh_and_made_again_when_the_mesh_chan
     other.apply_translation([0.0, 0.0, 1e-4])
     parts.collision_geometry(fixed, "parts.fixed", other, **axis)
     assert len(list((tmp_path / "cache" / "parts").iterdir())) == 2
+
+
+def test_the_gearbox_exported_as_meshes_measures_as_its_primitives(paper, tmp_path: Path) -> None:
+    """The gear (its teeth a solid ring) and the shaft exported as meshes from the gearbox's
+    primitives: the task check finds the primitives' clearance and capture (0.3 mm and
+    3.3 mm, whose scene guides the gear in from 3.2 mm and not from 3.5 mm along a side,
+    tests/sim/test_solids.py), and the golden descents stop on the shaft's top."""
+    sc = load_scenario(partgen.write_gearbox_task(paper.scene, tmp_path))
+    result, cell = check_task(sc)
+    assert result.passed, result.problems
+    assert result.clearance_mm == pytest.approx(paper.scene.gear.hole_clearance_m * 1e3, abs=0.01)
+    assert abs(result.capture_radius_mm - paper.scene.capture_radius_m * 1e3) <= 0.3, \
+        result.capture_by_direction_mm
+    assert max(result.capture_by_direction_mm) - min(result.capture_by_direction_mm) <= 0.3
+    assert abs(result.top_height_mm) <= 0.5
+    for off in (0.015, 0.025, 0.035):
+        for direction in ((1.0, 0.0), (0.0, -1.0), (-0.6, 0.8)):
+            rest = cell.descend(off, direction)
+            assert abs(rest.depth_m) <= 0.0005, (off, direction, rest)
+    # the disc reaches past the shaft's chamfered top by its tip radius, and no farther
+    top_half = (paper.scene.shaft.side_m / 2 - paper.scene.shaft.tip_chamfer_m) * 1e3
+    tip = paper.scene.gear.tip_radius_m * 1e3
+    assert tip <= result.fall_radius_mm <= tip + top_half + 4.0, result.fall_by_direction_mm

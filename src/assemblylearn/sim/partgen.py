@@ -16,6 +16,8 @@ import manifold3d
 import numpy as np
 import trimesh
 
+from assemblylearn.scenario.scene import GearboxConfig
+
 SEGMENTS = 64  # facets around a round part
 
 
@@ -148,3 +150,65 @@ def peg_task(name: str) -> PegTask:
         if t.name == name:
             return t
     raise KeyError(name)
+
+
+def gearbox_meshes(scene: GearboxConfig) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """The gearbox's gear and shaft as meshes in millimetres, from its primitives' sizes.
+
+    Held: the gear as a solid disc out to its tip circle (its teeth a full ring: no tooth
+    phase, no partner), the square hole with its entry chamfer; origin at its bottom face's
+    centre, z up the gear. Fixed: the shaft's body, its chamfered tip (the frustum of
+    ``sim.scene``) and the shoulder, standing on the housing's top; origin on the shaft's
+    axis at the housing's top (the gearbox frame G), z up.
+    """
+    s, g, h = scene.shaft, scene.gear, scene.housing
+    mm = 1000.0
+    r, t = g.tip_radius_m * mm, g.thickness_m * mm
+    half, c = scene.hole_half_m * mm, g.hole_chamfer_m * mm
+    disc = _hull(_ring(r, 0.0, 128) + _ring(r, t, 128))
+    hole = _hull(_rect(half, half, -1.0) + _rect(half, half, t + 1.0))
+    entry = _hull(_rect(half + c + 1.0, half + c + 1.0, -1.0) + _rect(half, half, c))
+    held = _mesh(disc - hole - entry)
+    side, tip = s.side_m / 2 * mm, s.tip_chamfer_m * mm
+    seat, top = scene.seat_z_m * mm, scene.shaft_top_z_m * mm
+    sh, hs = s.shoulder_half_width_m * mm, h.half_size_m * mm
+    cd = scene.centre_distance_m * mm / 2
+    housing = _hull([[x, y + cd, z] for x in (-hs, hs) for y in (-hs, hs)
+                     for z in (-h.height_m * mm, 0.0)])
+    shoulder = _hull(_rect(sh, sh, -0.5) + _rect(sh, sh, seat))
+    body = _hull(_rect(side, side, seat - 0.5) + _rect(side, side, top - tip)
+                 + _rect(side - tip, side - tip, top))
+    return held, _mesh(housing + shoulder + body)
+
+
+def write_gearbox_task(scene: GearboxConfig, folder: Path, *, base: str = "paper") -> Path:
+    """The gearbox exported as a task of meshes (``gearbox_meshes``) into ``folder``."""
+    meshes = folder / "meshes"
+    meshes.mkdir(parents=True, exist_ok=True)
+    held, fixed = gearbox_meshes(scene)
+    for part, mesh in (("held", held), ("fixed", fixed)):
+        (meshes / f"gearbox-{part}.obj").write_text(
+            trimesh.exchange.obj.export_obj(mesh, include_normals=False, digits=6, header=None))
+    path = folder / "gearbox-meshes.toml"
+    path.write_text(f'''# The gearbox's gear and shaft exported as meshes (assemblylearn.sim.partgen).
+base = "{base}"
+name = "gearbox-meshes"
+
+[parts.held]
+mesh = "meshes/gearbox-held.obj"
+scale = 0.001
+rpy_deg = [180.0, 0.0, 0.0]
+mass_kg = {scene.gear.mass_kg}
+
+[parts.fixed]
+mesh = "meshes/gearbox-fixed.obj"
+scale = 0.001
+pos_m = [0.0, 0.0, {scene.housing.height_m}]
+
+[insertion]
+mouth_m = [0.0, 0.0, {scene.shaft_top_z_m}]
+axis = [0.0, 0.0, -1.0]
+depth_m = {scene.shaft.length_m}
+symmetry = "4"
+''')
+    return path

@@ -34,7 +34,8 @@ HELD_BIT, FIXED_BIT = 2, 4
 # the decomposition may stand this fraction of the clearance into the free space near the
 # axis (more, and it narrows or closes the hole the held part must pass)
 CLEARANCE_FRACTION = 0.25
-NEAR_MARGIN_M = 0.002  # the errors that matter: within the held part's radius + this
+NEAR_MARGIN_M = 0.002
+SEAT_MARGIN_M = 0.0005  # the errors that matter: within the held part's radius + this
 
 
 @dataclass(frozen=True)
@@ -107,40 +108,64 @@ def task_geometry(scenario: Scenario) -> TaskGeometry:
     axis = np.asarray(ins.unit_axis)
     mouth = np.asarray(ins.mouth_m, float)
     fixed_q = trimesh.proximity.ProximityQuery(fixed.mesh)
-    # the path: from above the mouth to the depth, on the axis, must be free
+    held_tcp = held.in_parent()
+    # a peg (solid on its axis behind the TCP) goes into a hole: the path must be free; a
+    # part with a hole (a gear) goes onto a peg: the path must run into the fixed solid
+    peg = bool(trimesh.proximity.ProximityQuery(held_tcp).signed_distance(
+        [[0.0, 0.0, -min(0.001, held_tcp.extents[2] / 4)]])[0] > 0)
     ts = np.linspace(-0.003, ins.depth_m, 61)
     inside = fixed_q.signed_distance(mouth + np.outer(ts, axis)) > 0  # trimesh: > 0 inside
-    if inside.any():
+    if peg and inside.any():
         t = float(ts[np.argmax(inside)])
         raise ConfigError(
             f"insertion: the axis from mouth_m {list(ins.mouth_m)} along {list(ins.axis)} runs "
             f"through the solid of parts.fixed ({fixed_cfg.path}) {t * 1e3:.1f} mm past the "
             f"mouth: it misses the hole (or depth_m {ins.depth_m} goes past its bottom)")
-    # the held part in F when it is in: TCP at the depth, aligned
-    tcp_rot = tcp_rotation_in_fixed(axis)
-    tcp_pos = mouth + ins.depth_m * axis
-    held_tcp = held.in_parent()
-    in_f = held_tcp.copy().apply_transform(_tf(tcp_rot, tcp_pos))
-    overlap = (_manifold(in_f) ^ _manifold(fixed.mesh)).volume()
-    if overlap > 1e-12:
-        r_cross = (overlap / max(float(in_f.area), 1e-12)) * 1e3
+    if not peg and not inside[ts > 0.0005].all():
         raise ConfigError(
-            f"parts.held ({held_cfg.path}): inserted {ins.depth_m * 1e3:g} mm at the mouth it "
-            f"overlaps parts.fixed ({fixed_cfg.path}) by {overlap * 1e9:.3g} mm³ (about "
-            f"{r_cross:.3g} mm deep): it is wider than the hole, or its pose in the TCP "
-            f"frame does not put it on the axis")
-    clearance = float(_manifold(in_f).min_gap(_manifold(fixed.mesh), 0.005))
+            f"insertion: parts.held ({held_cfg.path}) has a hole on its axis, so it goes onto "
+            f"a peg of parts.fixed ({fixed_cfg.path}); but the axis from mouth_m "
+            f"{list(ins.mouth_m)} along {list(ins.axis)} leaves that solid before depth_m "
+            f"{ins.depth_m}: it misses the peg")
+    # the held part along the path: it must not meet the fixed part anywhere on the way
+    tcp_rot = tcp_rotation_in_fixed(axis)
+    fixed_m = _manifold(fixed.mesh)
+    gaps = []
+    for t in np.linspace(0.0, ins.depth_m, 9)[1:]:
+        at_t = _manifold(held_tcp.copy().apply_transform(_tf(tcp_rot, mouth + t * axis)))
+        overlap = (at_t ^ fixed_m).volume()
+        if t <= ins.depth_m - SEAT_MARGIN_M:  # short of a seat the held part may rest on
+            gaps.append(float(at_t.min_gap(fixed_m, 0.005)))
+        if overlap > 1e-12:
+            raise ConfigError(
+                f"parts.held ({held_cfg.path}): {t * 1e3:.3g} mm past the mouth on the axis it "
+                f"overlaps parts.fixed ({fixed_cfg.path}) by {overlap * 1e9:.3g} mm³: it is "
+                f"wider than the hole (or narrower than the peg), or its pose in the TCP frame "
+                f"does not put it on the axis")
+    in_f = held_tcp.copy().apply_transform(_tf(tcp_rot, mouth + ins.depth_m * axis))
+    # the clearance: the narrowest gap on the way in, short of the depth (where a seat may
+    # take the held part, as the gearbox's shoulder does)
+    clearance = min(gaps) if gaps else float(_manifold(in_f).min_gap(fixed_m, 0.005))
     # the held part's extent about its axis (the TCP frame's z), from the TCP
     v = np.asarray(held_tcp.vertices)
     held_radius = float(np.max(np.linalg.norm(v[:, :2], axis=1)))
     held_length = float(np.max(-v[:, 2]))
+    # where each part meets the other: the fixed part within the held part's reach of the
+    # axis; the held part within the reach of what of the fixed part stands on the path
+    # (a shaft's corners), or its own where that is wider
+    fv = np.asarray(fixed.mesh.vertices) - mouth
+    along = fv @ axis
+    band = (along >= -NEAR_MARGIN_M) & (along <= ins.depth_m + NEAR_MARGIN_M)
+    fixed_reach = np.linalg.norm(fv[band] - np.outer(along[band], axis), axis=1)
+    fixed_reach = fixed_reach[fixed_reach <= held_radius + NEAR_MARGIN_M]
+    held_near = float(fixed_reach.max(initial=0.0)) + NEAR_MARGIN_M
     near = held_radius + NEAR_MARGIN_M
     # the held part's axis in its own frame, and the decompositions
     held_axis_point = held.rot.T @ (np.zeros(3) - held.pos)
     held_axis_dir = held.rot.T @ np.array([0.0, 0.0, 1.0])
     held_geo = partlib.collision_geometry(held_cfg, "parts.held", held.mesh,
                                           axis_point=held_axis_point, axis_dir=held_axis_dir,
-                                          near_m=near)
+                                          near_m=min(near, held_near))
     fixed_geo = partlib.collision_geometry(fixed_cfg, "parts.fixed", fixed.mesh,
                                            axis_point=mouth, axis_dir=axis, near_m=near)
     for placed, geo in ((held, held_geo), (fixed, fixed_geo)):

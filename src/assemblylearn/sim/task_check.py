@@ -9,7 +9,7 @@ holds; where the TCP comes to rest says what happened.
   interpenetration of any contact between the parts on the way;
 - capture radius: the largest offset still guided to depth, by bisection in ±x and ±y of
   the fixed part's frame (the median of the four);
-- top: where a descent ``TOP_OFFSET_FACTOR`` × the held part's radius off the axis stops,
+- top: where a descent ``TOP_OFFSET_FACTOR`` × the capture radius off the axis stops,
   as a height above the mouth (what the search by touch reads as "on the part, off the
   hole");
 - fall radius: how far off the axis the held part still stops on that surface, by
@@ -44,7 +44,7 @@ SETTLE_S = 0.1
 STUCK_LAG_M = 0.003
 SETTLED_SPEED_M_S = 0.001
 DEPTH_TOLERANCE_M = 0.0005  # "at depth": within this of it
-TOP_OFFSET_FACTOR = 2.0
+TOP_OFFSET_FACTOR = 3.0  # × the capture radius: off the hole, beside it
 BISECTION_STEPS = 8
 FALL_DROP_M = 0.002  # a descent that ends this far below the top went down beside it
 MAX_PENETRATION_M = 0.0005  # no descent may push one part this far into the other
@@ -215,12 +215,13 @@ def check_task(scenario: Scenario, *, layout: Layout | None = None,
             captures.append(hi)  # guided in from as far as the bisection looks
             continue
         captures.append(_bisect(lambda r, dr=direction: at_depth(run(r, dr)), 0.0, hi))
-    top_offset = TOP_OFFSET_FACTOR * geo.held_radius_m
+    capture = statistics.median(captures)
+    top_offset = TOP_OFFSET_FACTOR * max(capture, geo.clearance_m)
     tops = [run(top_offset, dr) for dr in DIRECTIONS]
     top = statistics.median(-t.depth_m for t in tops)
     if any(at_depth(t) for t in tops):
-        problems.append(f"a descent {top_offset * 1e3:.1f} mm off the axis went in: the hole "
-                        f"captures farther than the part's radius")
+        problems.append(f"a descent {top_offset * 1e3:.1f} mm off the axis went in, beyond "
+                        f"the capture radius the bisection found")
 
     def on_top(r: float, direction: tuple[float, float]) -> bool:
         return -run(r, direction).depth_m >= top - FALL_DROP_M
@@ -247,7 +248,7 @@ def check_task(scenario: Scenario, *, layout: Layout | None = None,
         depth_reached_mm=zero.depth_m * 1e3,
         insertion_penetration_mm=zero.penetration_m * 1e3,
         max_penetration_mm=deepest * 1e3,
-        capture_radius_mm=statistics.median(captures) * 1e3,
+        capture_radius_mm=capture * 1e3,
         capture_by_direction_mm=[c * 1e3 for c in captures],
         top_height_mm=top * 1e3, top_offset_mm=top_offset * 1e3,
         fall_radius_mm=statistics.median(falls) * 1e3,
