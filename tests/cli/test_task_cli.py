@@ -100,15 +100,11 @@ def test_a_task_without_an_insertion_or_with_one_pointing_up_is_refused(tmp_path
     refused(tmp_path / "b" / "round-peg.toml", "[parts] and [insertion]")
 
 
-def test_commands_that_run_the_arm_refuse_a_task_of_meshes_before_making_a_folder(
-        tmp_path: Path) -> None:
-    for args in (["reproduce", "--quick", "--out", str(tmp_path / "run")],
-                 ["demos", "synth", "--subjects", "1", "--out", str(tmp_path / "demos")],
-                 ["sim", "trial"]):
-        res = CliRunner().invoke(app, [*args, "--scenario", "round-peg"])
-        assert res.exit_code == 2, res.stderr
-        assert "task of meshes" in res.stderr and "task check" in res.stderr
-    assert list(tmp_path.iterdir()) == []
+def test_a_partner_part_is_refused_until_a_cell_builds_one(tmp_path: Path) -> None:
+    task = _task(tmp_path)
+    task.write_text(task.read_text() + '\n[parts.partner]\nmesh = "meshes/round-peg-held.obj"\n'
+                    'scale = 0.001\njoint = "hinge"\n')
+    refused(task, "parts.partner", "round-peg-held.obj", "not built into the cells")
 
 
 @pytest.mark.slow

@@ -25,7 +25,6 @@ from rich.markup import escape
 from rich.table import Table
 
 from assemblylearn.errors import AssemblyLearnError
-from assemblylearn.scenario.loader import load_scenario
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -223,12 +222,6 @@ class LawName(enum.StrEnum):  # scenario.control.ImpedanceConfig.law
     shaped = "shaped"
     franka = "franka"
 ScenarioOpt = Annotated[str, typer.Option(help="Scenario name (paper, relocated) or a TOML path.")]
-
-
-def refuse_mesh_task(scenario: str) -> None:
-    """A command that runs the simulated arm refuses a task of meshes here, before it
-    makes any folder (the scenario's own message names the command that takes it)."""
-    load_scenario(scenario).sim_config()
 
 
 def emit(result: dict[str, Any], as_json: bool, title: str) -> None:

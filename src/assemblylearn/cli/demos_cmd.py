@@ -23,7 +23,6 @@ from assemblylearn.cli.common import (
     err_console,
     fail,
     guarded,
-    refuse_mesh_task,
 )
 from assemblylearn.demos.plot import plot_demonstrations
 from assemblylearn.demos.record import SUBTASKS
@@ -65,7 +64,6 @@ def demos_synth(
     if out is None:
         fail("--out is required: the folder for the subject files, e.g. runs/mine/demos")
     assert out is not None
-    refuse_mesh_task(scenario)
     check_out_dir(out, "--out")
     with Progress(console=err_console, transient=as_json) as progress:
         task = progress.add_task("subjects", total=subjects)

@@ -33,7 +33,6 @@ from assemblylearn.cli.common import (
     fail,
     guarded,
     out_console,
-    refuse_mesh_task,
 )
 from assemblylearn.config import from_mapping, merged, read_toml_table
 from assemblylearn.demos.record import subject_number
@@ -345,7 +344,6 @@ def reproduce(
         from assemblylearn.sim.video import check_rendering
 
         check_rendering()
-    refuse_mesh_task(scenario)
     if out is None:
         out = Path("runs") / (Path(scenario).stem + ("-quick" if quick else ""))
     check_out_dir(out, "--out")

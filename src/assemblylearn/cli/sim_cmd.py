@@ -91,11 +91,11 @@ def sim_scene(
     layout_seed: Annotated[int, typer.Option(help="Which layout of the scenario to draw.")] = 0,
     as_json: JsonOpt = False,
 ) -> None:
-    """Write the compiled cell (arm, hand, gear, gearbox; meshes inline) as one MJCF file
+    """Write the compiled cell (arm, hand, gear, gearbox, or a task's parts; meshes inline) as one MJCF file
     that MuJoCo's own viewer opens: ``python -m mujoco.viewer --mjcf FILE``."""
     import mujoco
 
-    from assemblylearn.sim.scene import truth_scene_xml
+    from assemblylearn.sim.models import cell_scene_xml
     from assemblylearn.storage import temp_beside
 
     if layout_seed < 0:
@@ -103,7 +103,7 @@ def sim_scene(
     check_output(out, "--out", suffixes=(".xml", ".mjcf"), kind="mjcf")
     sc = load_scenario(scenario)
     layout = sc.sample_layout(layout_seed)
-    xml = truth_scene_xml(sc.sim_config(), layout)
+    xml = cell_scene_xml(sc.sim_config(), layout)
     out.parent.mkdir(parents=True, exist_ok=True)
     try:
         fd, tmp = temp_beside(out)

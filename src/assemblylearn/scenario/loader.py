@@ -27,7 +27,7 @@ from assemblylearn.scenario.monitors import MonitorConfig
 from assemblylearn.scenario.scene import GearboxConfig
 from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.scenario.sim import MismatchConfig, SimConfig
-from assemblylearn.scenario.task import InsertionConfig, PartConfig, PartsConfig
+from assemblylearn.scenario.task import InsertionConfig, PartConfig, PartsConfig, TaskConfig
 from assemblylearn.scenario.trial import ScriptedTrialConfig
 
 
@@ -98,13 +98,14 @@ class Scenario:
     def is_mesh_task(self) -> bool:
         return self.parts is not None
 
+    def task_config(self) -> TaskConfig | None:
+        if self.parts is None or self.insertion is None:
+            return None
+        return TaskConfig(name=self.name, parts=self.parts, insertion=self.insertion)
+
     def sim_config(self) -> SimConfig:
-        if self.parts is not None:
-            raise ConfigError(
-                f"scenario {self.name!r} is a task of meshes ([parts], [insertion]): "
-                f"'assemblylearn task check' measures it; the simulated arm's cell, the "
-                f"teacher and the optimization run the gearbox scenarios only")
-        return SimConfig(scene=self.scene, mismatch=self.mismatch, control=self.control,
+        return SimConfig(task=self.task_config(), scene=self.scene, mismatch=self.mismatch,
+                         control=self.control,
                          monitors=self.monitors, tcp_offset_m=self.tcp_offset_m,
                          robot=self.robot)
 

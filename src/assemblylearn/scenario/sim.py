@@ -8,6 +8,7 @@ from assemblylearn.config import require
 from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.monitors import MonitorConfig
 from assemblylearn.scenario.scene import GearboxConfig
+from assemblylearn.scenario.task import TaskConfig
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,3 +44,5 @@ class SimConfig:
     monitors: MonitorConfig = field(default_factory=MonitorConfig)
     tcp_offset_m: float = 0.11
     robot: str = "panda"
+    # a task of meshes: its parts replace the gearbox of ``scene`` (whose physics stays)
+    task: TaskConfig | None = None

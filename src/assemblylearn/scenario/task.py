@@ -140,3 +140,12 @@ class InsertionConfig:
     def psi_period_rad(self) -> float:
         """The turn about the axis that maps the held part onto itself (2π: none)."""
         return {"round": 0.0, "4": math.pi / 2, "2": math.pi, "none": 2 * math.pi}[self.symmetry]
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskConfig:
+    """A task of meshes as the simulated cell takes it (``SimConfig.task``)."""
+
+    name: str
+    parts: PartsConfig
+    insertion: InsertionConfig

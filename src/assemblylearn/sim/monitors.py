@@ -35,6 +35,9 @@ class GearboxGeometry:
     pitch_rad: float
     line_of_centres_rad: float
     installed_offset_rad: float
+    # what the reasons call the parts (a task of meshes: "part", "fixed part")
+    held_name: str = "gear"
+    fixed_name: str = "shaft"
 
 
 def wrap(angle: FloatArray | float, period: float) -> FloatArray:
@@ -120,13 +123,15 @@ def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> s
     ax_mm = 1000 * float(state["axis_error_m"])
     eng_mm = 1000 * float(state["engagement_m"])
     height_mm = 1000 * float(state["height_above_seat_m"])
-    where = f"{ax_mm:.1f} mm from the shaft axis and {height_mm:.1f} mm above the seat"
+    g, f = geo.held_name, geo.fixed_name
+    shoulder = "shoulder" if f == "shaft" else "seat"
+    where = f"{ax_mm:.1f} mm from the {f} axis and {height_mm:.1f} mm above the seat"
     if ax_mm / 1000 <= geo.capture_radius_m and eng_mm / 1000 > ENGAGED_M:
         teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
         if abs(height_mm - teeth_mm) <= 2.0:
             return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
                     f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
-        return (f"stuck on the shaft: {height_mm:.1f} mm above the shoulder, "
+        return (f"stuck on the {f}: {height_mm:.1f} mm above the {shoulder}, "
                 f"{ax_mm:.2f} mm off the axis (engagement {eng_mm:.1f} mm)")
     known = "touches_shaft_top" in state
 
@@ -135,22 +140,22 @@ def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> s
 
     over_shaft = ax_mm / 1000 <= geo.gear_tip_radius_m + geo.shaft_half_diag_m
     if touches("shaft_top") or (not known and over_shaft and eng_mm < 1000 * ENGAGED_M):
-        return (f"blocked: gear rests on the shaft top, {ax_mm:.1f} mm off its axis "
+        return (f"blocked: {g} rests on the {f} top, {ax_mm:.1f} mm off its axis "
                 f"(engagement {eng_mm:.1f} mm)")
     if touches("installed_gear"):
-        return f"blocked: gear rests on the installed gear, {where}"
+        return f"blocked: {g} rests on the installed gear, {where}"
     if touches("housing"):
-        return f"blocked: gear rests on the housing, {where}"
+        return f"blocked: {g} rests on the housing, {where}"
     if touches("shoulder"):
-        return f"blocked: gear rests on the shaft's shoulder, {where}"
+        return f"blocked: {g} rests on the {f}'s {shoulder}, {where}"
     if touches("shaft_side"):
-        return (f"off the shaft: gear against the shaft's side, {ax_mm:.1f} mm from its axis "
+        return (f"off the {f}: {g} against the {f}'s side, {ax_mm:.1f} mm from its axis "
                 f"and {abs(eng_mm):.1f} mm below its top")
     if eng_mm < 0 and over_shaft:
-        return (f"not down: gear held {-eng_mm:.1f} mm above the shaft top, touching nothing, "
+        return (f"not down: {g} held {-eng_mm:.1f} mm above the {f} top, touching nothing, "
                 f"{ax_mm:.1f} mm off its axis")
     side = "below" if eng_mm > 0 else "above"
-    return (f"off the shaft: gear beside the shaft, {ax_mm:.1f} mm from its axis "
+    return (f"off the {f}: {g} beside the {f}, {ax_mm:.1f} mm from its axis "
             f"and {abs(eng_mm):.1f} mm {side} its top")
 
 

@@ -30,7 +30,7 @@ def scripted_plans(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: flo
     p0, q0 = sim.tcp_pose()
     p_app, q_app = sim.shaft_top_pose(height_m=cfg.approach_height_m, **off)
     p_ins, _ = sim.shaft_top_pose(height_m=-cfg.insert_engagement_m, **off)
-    seat_below_top = sim.cfg.scene.shaft.length_m
+    seat_below_top = sim.seat_below_top_m
     push_stiff = stiff.copy()
     push_stiff[2] = cfg.push_stiffness_z_n_per_m
     press = cfg.push_force_n / push_stiff[2]

@@ -34,13 +34,8 @@ from assemblylearn.seam.record import STOPPED_KEY, FailureKind, SimTruth, TrialR
 from assemblylearn.seam.trajectory import SetpointTrajectory, hold, min_jerk
 from assemblylearn.sim import fastloop, monitors
 from assemblylearn.sim.hand import HandPlan
-from assemblylearn.sim.monitors import gearbox_geometry
-from assemblylearn.sim.scene import (
-    controller_model_xml,
-    support_labels,
-    truth_panda,
-    truth_scene_xml,
-)
+from assemblylearn.sim.models import gearbox_models
+from assemblylearn.sim.scene import truth_panda
 
 FloatArray = NDArray[np.float64]
 Failure = tuple[int, str, FailureKind]  # (step, reason, kind) of a trial that failed
@@ -64,24 +59,22 @@ class Simulator:
     def __init__(self, cfg: SimConfig, layout: Layout) -> None:
         self.cfg = cfg
         self.layout = layout
-        mm = cfg.mismatch
-        on = mm.enabled
         arm_truth = truth_panda(cfg)
         self._arm = arm_spec(cfg.robot)
-        gear_mass = cfg.scene.gear.mass_kg
-        believed_mass = gear_mass * (1.0 + mm.payload_mass_error_fraction) if on else gear_mass
-        self.model = mujoco.MjModel.from_xml_string(truth_scene_xml(cfg, layout))
+        if cfg.task is None:
+            cell = gearbox_models(cfg, layout, arm_truth)
+        else:  # a task of meshes (its trimesh and CoACD load only here)
+            from assemblylearn.sim.task_scene import task_models
+
+            cell = task_models(cfg, layout, arm_truth)
+        self.model, self.ctrl_model, self.geometry = cell.model, cell.ctrl_model, cell.geometry
+        self._gear_bodies, self._support_of_geom = cell.gear_bodies, cell.support_of_geom
+        self._installed_qadr, self._bearing_qadr = cell.installed_qadr, cell.bearing_qadr
         self.data = mujoco.MjData(self.model)
-        self.ctrl_model = mujoco.MjModel.from_xml_string(
-            controller_model_xml(cfg.scene, arm_truth, gear_mass_kg=believed_mass))
         self.ctrl_data = mujoco.MjData(self.ctrl_model)
         self._tcp = self.model.site("tcp").id
         self._ctcp = self.ctrl_model.site("tcp").id
         self._cbody = self.ctrl_model.site_bodyid[self._ctcp]
-        self._installed_qadr = self.model.joint("installed_hinge").qposadr[0]
-        self._bearing_qadr = self.model.joint("bearing").qposadr[0]
-        self.geometry = gearbox_geometry(cfg.scene, layout)
-        self._gear_bodies, self._support_of_geom = support_labels(self.model)
         self._gear_geoms = np.array([i for i in range(self.model.ngeom)
                                      if self.model.geom_bodyid[i] in self._gear_bodies
                                      and self.model.geom_contype[i]])
@@ -171,6 +164,8 @@ class Simulator:
         gear stays wherever the last push left it. Restoring a snapshot would put it back
         exactly, which a real cell never does, so trials set it anew.
         """
+        if self._installed_qadr is None:
+            return  # a task without a partner to mesh with
         # the phase error grows one to one with the hinge angle, zero hinge being the
         # layout's own phase
         self.data.qpos[self._installed_qadr] = tooth_phase_rad - self.layout.tooth_phase_rad
@@ -242,6 +237,11 @@ class Simulator:
         quat = np.empty(4)
         mujoco.mju_mat2Quat(quat, dc.site_xmat[self._ctcp])
         return dc.site_xpos[self._ctcp].copy(), quat
+
+    @property
+    def seat_below_top_m(self) -> float:
+        """How far the seat lies below the shaft's top (a task's: its insertion depth)."""
+        return self.cfg.scene.shaft.length_m if self.cfg.task is None else self.cfg.task.insertion.depth_m
 
     @property
     def dt_s(self) -> float:
@@ -441,8 +441,11 @@ class Simulator:
         geo, mon = self.geometry, self.cfg.monitors
         sl = slice(0, n_done)
         xpos, xquat = log_xpos[sl], log_xquat[sl]
-        installed = log_qpos[sl, self._installed_qadr]
-        phase = monitors.phase_error(geo, xquat, installed)
+        if self._installed_qadr is None:  # nothing to mesh with: in phase
+            phase = np.zeros(n_done)
+        else:
+            installed = log_qpos[sl, self._installed_qadr]
+            phase = monitors.phase_error(geo, xquat, installed)
         final = monitors.assess_final(geo, mon, tcp_pos=xpos[-1], phase_rad=float(phase[-1]),
                                       touching=self.touching())
         status, reason, t_fail = "success", "", None
@@ -456,7 +459,8 @@ class Simulator:
             if not goal_met:
                 status, reason, t_fail = "failed", why, (n_done - 1) * self.dt_s
                 kind = FailureKind.GOAL
-        final["shaft_angle_rad"] = float(log_qpos[n_done - 1, self._bearing_qadr])
+        final["shaft_angle_rad"] = (0.0 if self._bearing_qadr is None
+                                    else float(log_qpos[n_done - 1, self._bearing_qadr]))
         return TrialRecord(
             subtask=plan.subtask,
             t=np.arange(n_done, dtype=np.float64) * self.dt_s,

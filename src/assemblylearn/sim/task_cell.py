@@ -21,9 +21,11 @@ import trimesh
 from numpy.typing import NDArray
 
 from assemblylearn.errors import ConfigError
+from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
-from assemblylearn.scenario.task import PartConfig
+from assemblylearn.scenario.scene import PhysicsConfig
+from assemblylearn.scenario.task import PartConfig, TaskConfig
 from assemblylearn.seam import rotations
 from assemblylearn.sim import parts as partlib
 from assemblylearn.sim.parts import PartGeometry
@@ -92,15 +94,23 @@ class TaskGeometry:
         return self.fixed.rot @ self.mouth_f + self.fixed.pos, self.fixed.rot @ self.axis_f
 
 
-def task_geometry(scenario: Scenario) -> TaskGeometry:
+def scenario_task(scenario: Scenario) -> TaskConfig:
+    task = scenario.task_config()
+    if task is None:
+        raise ConfigError(f"scenario {scenario.name!r} has no [parts] and [insertion]: it is "
+                          f"the gearbox, not a task of meshes")
+    return task
+
+
+def task_geometry(task: TaskConfig) -> TaskGeometry:
     """The checked parts of a task; ConfigError naming the part's file and what is wrong
     (a mesh that is not a solid or not in metres, an axis that misses the hole, a held part
     wider than the hole, collision geometry that would close it)."""
-    if scenario.parts is None or scenario.insertion is None:
-        raise ConfigError(f"scenario {scenario.name!r} has no [parts] and [insertion]: it is "
-                          f"the gearbox, not a task of meshes")
-    ins = scenario.insertion
-    held_cfg, fixed_cfg = scenario.parts.held, scenario.parts.fixed
+    ins = task.insertion
+    held_cfg, fixed_cfg = task.parts.held, task.parts.fixed
+    if task.parts.partner is not None:
+        raise ConfigError(f"parts.partner ({task.parts.partner.path}): a partner part is read "
+                          f"but not built into the cells yet; leave it out")
     held = Placed("parts.held", held_cfg, partlib.load_mesh(held_cfg, "parts.held"),
                   *partlib.part_pose(held_cfg))
     fixed = Placed("parts.fixed", fixed_cfg, partlib.load_mesh(fixed_cfg, "parts.fixed"),
@@ -197,7 +207,7 @@ def _quat(rot: FloatArray) -> str:
     return _f(rotations.matrix_to_quat_wxyz(rot))
 
 
-def _geoms(name: str, geo: PartGeometry, cls: str) -> tuple[str, str]:
+def part_geoms(name: str, geo: PartGeometry, cls: str) -> tuple[str, str]:
     """(mesh assets, geoms) of a part's collision geometry, in its mesh frame."""
     if geo.kind in ("box", "cylinder"):
         p = geo.primitive
@@ -211,10 +221,10 @@ def _geoms(name: str, geo: PartGeometry, cls: str) -> tuple[str, str]:
     return "".join(assets), "".join(geoms)
 
 
-def _inertial(placed: Placed) -> str:
+def inertial_xml(placed: Placed, *, mass_factor: float = 1.0) -> str:
     cfg, mesh = placed.config, placed.mesh
     volume = float(mesh.volume)
-    mass = cfg.mass_kg if cfg.mass_kg > 0 else cfg.density_kg_m3 * volume
+    mass = mass_factor * (cfg.mass_kg if cfg.mass_kg > 0 else cfg.density_kg_m3 * volume)
     com = np.asarray(mesh.center_mass)
     inertia = np.asarray(mesh.moment_inertia) * (mass / max(float(mesh.mass), 1e-12))
     full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
@@ -222,13 +232,13 @@ def _inertial(placed: Placed) -> str:
     return f'<inertial pos="{_f(com)}" mass="{mass:.9g}" fullinertia="{_f(full)}"/>'
 
 
-def check_cell_xml(scenario: Scenario, geo: TaskGeometry, layout: Layout) -> str:
+def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry,
+                   layout: Layout) -> str:
     """The cell of ``task check``: the fixed part at ``layout``, the held part on a hand
     of six joints (x, y, z, then turns about x, y, z at the TCP) held by position servos
     whose gains are the controller's default impedance and the arm's apparent inertia."""
-    ctrl, phys = scenario.control, scenario.scene.physics
-    held_assets, held_geoms = _geoms("held", geo.held_geometry, "held")
-    fixed_assets, fixed_geoms = _geoms("fixed", geo.fixed_geometry, "fixed")
+    held_assets, held_geoms = part_geoms("held", geo.held_geometry, "held")
+    fixed_assets, fixed_geoms = part_geoms("fixed", geo.fixed_geometry, "fixed")
     k_t, k_r = ctrl.stiffness_translational_n_per_m, ctrl.stiffness_rotational_nm_per_rad
     m_t, m_r = ctrl.mass_translational_kg, ctrl.mass_rotational_kg_m2
     zeta = ctrl.damping_ratio
@@ -275,7 +285,7 @@ def check_cell_xml(scenario: Scenario, geo: TaskGeometry, layout: Layout) -> str
 <body name="tcp" quat="{_quat(tcp_world)}" gravcomp="1">
 <site name="tcp" size="0.002"/>
 <body name="held" pos="{_f(geo.held.pos)}" quat="{_quat(geo.held.rot)}" gravcomp="1">
-{_inertial(geo.held)}{held_geoms}
+{inertial_xml(geo.held)}{held_geoms}
 </body>
 </body>
 </body>

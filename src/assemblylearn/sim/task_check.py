@@ -20,7 +20,9 @@ MuJoCo's warnings are counted over every descent; a check passes with none.
 
 from __future__ import annotations
 
+import json
 import math
+import os
 import statistics
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -29,10 +31,16 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from assemblylearn.config import to_mapping
+from assemblylearn.errors import ConfigError
+from assemblylearn.provenance import digest
+from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
-from assemblylearn.sim.parts import PartGeometry
-from assemblylearn.sim.task_cell import TaskGeometry, check_cell_xml, task_geometry
+from assemblylearn.scenario.scene import PhysicsConfig
+from assemblylearn.scenario.task import TaskConfig
+from assemblylearn.sim.parts import PartGeometry, cache_dir
+from assemblylearn.sim.task_cell import TaskGeometry, check_cell_xml, scenario_task, task_geometry
 
 APPROACH_M = 0.010
 PRESS_M = 0.002  # past the depth: 5 N at the default 2500 N/m once the part is in
@@ -48,6 +56,9 @@ TOP_OFFSET_FACTOR = 3.0  # × the capture radius: off the hole, beside it
 BISECTION_STEPS = 8
 FALL_DROP_M = 0.002  # a descent that ends this far below the top went down beside it
 MAX_PENETRATION_M = 0.0005  # no descent may push one part this far into the other
+MEASURE_VERSION = 1
+# where the simulated cell's measurements are made: the parts' own frame on the table
+MEASURE_LAYOUT = Layout(x_m=0.5, y_m=0.0, psi_rad=0.0, tooth_phase_rad=0.0)
 DIRECTIONS = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
 
@@ -107,9 +118,10 @@ class TaskCheck:
 class CheckCell:
     """The compiled check cell and its descents."""
 
-    def __init__(self, scenario: Scenario, geo: TaskGeometry, layout: Layout) -> None:
+    def __init__(self, ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry,
+                 layout: Layout) -> None:
         self.geo = geo
-        self.xml = check_cell_xml(scenario, geo, layout)
+        self.xml = check_cell_xml(ctrl, phys, geo, layout)
         self.model = mujoco.MjModel.from_xml_string(self.xml)
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -178,11 +190,17 @@ def _bisect(test: Any, lo: float, hi: float, steps: int = BISECTION_STEPS) -> fl
     return lo
 
 
-def check_task(scenario: Scenario, *, layout: Layout | None = None,
-               progress: Any = None) -> tuple[TaskCheck, CheckCell]:
-    """Measure the task ``scenario`` (see the module docstring) at ``layout`` (nominal)."""
-    geo = task_geometry(scenario)
-    cell = CheckCell(scenario, geo, layout or scenario.layout.nominal())
+def check_task(scenario: Scenario, *, progress: Any = None) -> tuple[TaskCheck, CheckCell]:
+    """Measure the task ``scenario`` (see the module docstring) at its nominal layout."""
+    return check_parts(scenario_task(scenario), scenario.control, scenario.scene.physics,
+                       scenario.layout.nominal(), progress=progress)
+
+
+def check_parts(task: TaskConfig, ctrl: ImpedanceConfig, phys: PhysicsConfig, layout: Layout,
+                *, progress: Any = None) -> tuple[TaskCheck, CheckCell]:
+    """Measure ``task`` (see the module docstring) with the parts at ``layout``."""
+    geo = task_geometry(task)
+    cell = CheckCell(ctrl, phys, geo, layout)
     warnings = 0
     problems: list[str] = []
 
@@ -244,7 +262,7 @@ def check_task(scenario: Scenario, *, layout: Layout | None = None,
     parts = [_part_report("parts.held", str(geo.held.config.path), geo.held_geometry),
              _part_report("parts.fixed", str(geo.fixed.config.path), geo.fixed_geometry)]
     result = TaskCheck(
-        task=scenario.name, clearance_mm=geo.clearance_m * 1e3, depth_mm=geo.depth_m * 1e3,
+        task=task.name, clearance_mm=geo.clearance_m * 1e3, depth_mm=geo.depth_m * 1e3,
         depth_reached_mm=zero.depth_m * 1e3,
         insertion_penetration_mm=zero.penetration_m * 1e3,
         max_penetration_mm=deepest * 1e3,
@@ -261,3 +279,31 @@ def _part_report(name: str, file: str, g: PartGeometry) -> PartReport:
     return PartReport(name=name, file=Path(file).name, kind=g.kind, method=g.method,
                       pieces=g.n_pieces, worst_error_mm=max(0.0, g.worst_error_m * 1e3),
                       near_axis_error_mm=max(0.0, g.out_near_m * 1e3), seconds=g.seconds)
+
+
+def measured(task: TaskConfig, ctrl: ImpedanceConfig, phys: PhysicsConfig) -> TaskCheck:
+    """``check_parts`` of ``task`` at a layout of its own, made once per task, stiffness and
+    physics and cached (``parts.cache_dir``): what the simulated arm's cell, its monitors
+    and the search read of the task. A task that does not pass its check is refused."""
+    key = digest({"version": MEASURE_VERSION, "task": to_mapping(task),
+                  "control": to_mapping(ctrl), "physics": to_mapping(phys)})
+    path = cache_dir() / "checks" / f"{key.split(':')[1]}.json"
+    result: TaskCheck | None = None
+    if path.is_file():
+        try:
+            data = json.loads(path.read_text())
+            data.pop("passed", None)
+            data["parts"] = [PartReport(**p) for p in data["parts"]]
+            result = TaskCheck(**data)
+        except (ValueError, TypeError, KeyError):
+            result = None  # an unreadable entry is measured again
+    if result is None:
+        result, _ = check_parts(task, ctrl, phys, MEASURE_LAYOUT)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(result.to_json()))
+        tmp.replace(path)
+    if not result.passed:
+        raise ConfigError(f"task {task.name!r} does not pass its check ("
+                          + "; ".join(result.problems) + "): run 'assemblylearn task check'")
+    return result

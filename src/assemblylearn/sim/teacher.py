@@ -147,7 +147,7 @@ def _intent(sim: Simulator, subtask: str, style: SubjectStyle, cfg: TeacherConfi
         extra["goal_z_m"] = float(p1[2])
     else:
         press = style.push_force_n / style.hand_stiffness_n_per_m
-        p1, q1 = sim.shaft_top_pose(height_m=-sim.cfg.scene.shaft.length_m - press,
+        p1, q1 = sim.shaft_top_pose(height_m=-sim.seat_below_top_m - press,
                                     dx_m=perc[0] * 0.3, dy_m=perc[1] * 0.3)
         q1 = q0  # pushing keeps the orientation the gear has on the shaft
         extra["goal_z_m"] = sim.geometry.seat_z_m
@@ -212,7 +212,7 @@ def _start_pose(sim: Simulator, subtask: str, cfg: TeacherConfig, rng: np.random
 
 def _hand_plan(sim: Simulator, subtask: str, style: SubjectStyle, intent: SetpointTrajectory,
                extra: dict[str, float], rng: np.random.Generator) -> HandPlan:
-    k = style.hand_stiffness_n_per_m
+    k = style.hand_stiffness_n_per_m * (_precision_stiffening(sim) if subtask == "insert" else 1.0)
     mass = 5.0  # the guided arm's apparent mass at the gearbox, about [kg]
     omega = 2 * np.pi * np.array(style.tremor_hz)
     # a tremor force that moves the arm by about the style's amplitude at its frequency
@@ -230,13 +230,38 @@ def _hand_plan(sim: Simulator, subtask: str, style: SubjectStyle, intent: Setpoi
         return HandPlan(goal="reach", search_max_m=0.0, search_psi_rad=0.0, **common)
     if subtask == "insert":
         return HandPlan(goal="engage", engagement_m=0.005, blocked_m=0.004,
-                        search_rate_m_s=0.002, search_max_m=0.0035,
+                        search_rate_m_s=_search_rate(sim), search_max_m=0.0035,
                         search_omega_rad_s=2 * np.pi * 1.2, search_psi_rad=math.radians(2.0),
                         goal_z_m=extra["goal_z_m"], **common)
     return HandPlan(goal="seat", blocked_m=0.004, search_rate_m_s=0.0, search_max_m=0.0,
                     search_omega_rad_s=2 * np.pi * style.push_wiggle_hz,
                     search_psi_rad=math.radians(style.push_wiggle_deg),
                     goal_z_m=extra["goal_z_m"], **common)
+
+
+# the circling search's radial speed at the gearbox, whose hole captures 3.3 mm: 1.7 mm per
+# turn at 1.2 Hz, half the capture radius
+SEARCH_RATE_M_S = 0.002
+GEARBOX_CAPTURE_M = 0.0033
+
+
+def _search_rate(sim: Simulator) -> float:
+    """How fast the hand's circle widens: the gearbox's, or for a task of meshes as much
+    slower as its measured capture radius is smaller (so the turns stay as close)."""
+    if sim.cfg.task is None:
+        return SEARCH_RATE_M_S
+    return SEARCH_RATE_M_S * min(1.0, sim.geometry.capture_radius_m / GEARBOX_CAPTURE_M)
+
+
+def _precision_stiffening(sim: Simulator) -> float:
+    """How much stiffer a person holds the arm for an insertion tighter than the gearbox's:
+    people co-contract for a fine fit (their hand's stiffness rises two- to threefold), and
+    against the arm's joint friction a soft hand cannot place a part to within a narrow
+    capture. The square root of the capture radii's ratio, up to 3; 1 for the gearbox."""
+    if sim.cfg.task is None:
+        return 1.0
+    ratio = GEARBOX_CAPTURE_M / max(sim.geometry.capture_radius_m, 1e-4)
+    return min(3.0, max(1.0, math.sqrt(ratio)))
 
 
 def draw_flaw(cfg: TeacherConfig, seq: np.random.SeedSequence) -> str | None:

@@ -1,0 +1,66 @@
+"""A task of meshes in the simulated arm's cell: the Panda holds the user's part at its
+TCP under the sensorless impedance law, and the whole pipeline (teacher, learning,
+optimization, execution, report) runs on it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+from assemblylearn.scenario.loader import load_scenario
+from assemblylearn.sim.scripted import run_scripted_trial
+from assemblylearn.sim.simulator import Simulator
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def peg_sim() -> Simulator:
+    sc = load_scenario("round-peg")
+    return Simulator(sc.sim_config(), sc.layout.nominal())
+
+
+def test_the_arm_inserts_the_peg_at_the_mouth_and_misses_it_two_and_a_half_millimetres_off(
+        peg_sim: Simulator) -> None:
+    sc = load_scenario("round-peg")
+    summary, records = run_scripted_trial(peg_sim, sc.trial)
+    assert summary["status"] == "success", summary["reason"]
+    assert summary["seated"] and summary["axis_error_m"] < 0.0005
+    assert len(records) == 3
+    # the monitors read the measured capture (1.1 mm), not the gear's 3.3 mm
+    assert peg_sim.geometry.capture_radius_m == pytest.approx(0.0011, abs=0.0002)
+    peg_sim.reset()
+    summary, records = run_scripted_trial(peg_sim, sc.trial, taught_dx_m=0.0025)
+    assert summary["status"] == "failed" and records[-1].subtask == "insert"
+    assert "part rests on the fixed part top" in summary["reason"], summary["reason"]
+    assert "gear" not in summary["reason"] and "shaft" not in summary["reason"]
+
+
+def test_the_controller_believes_the_part_lighter_than_it_is(peg_sim: Simulator) -> None:
+    truth = peg_sim.model.body("gear")
+    believed = peg_sim.ctrl_model.body("gear")
+    volume = np.pi * 0.005 ** 2 * 0.04  # the peg, within its chamfer
+    assert float(truth.mass[0]) == pytest.approx(7850 * volume, rel=0.01)
+    assert float(believed.mass[0]) == pytest.approx(0.85 * float(truth.mass[0]), rel=1e-6)
+
+
+def test_a_campaign_runs_end_to_end_on_a_task_of_meshes(tmp_path: Path) -> None:
+    cfg = CampaignConfig.quick(scenario="round-peg", subjects=1, reps=2, per_subtask=3,
+                               budgets=(4, 2, 2))
+    res = run_campaign(cfg, tmp_path / "run", workers=1).to_json()
+    for key in ("hmm_success_rate", "hmm_bo_success_rate"):
+        rate, (lo, hi) = res[key], res[key.replace("rate", "ci")]
+        assert 0.0 <= lo <= rate <= hi <= 1.0
+    assert res["trials_per_subject"][0] >= 4
+    info = json.loads((tmp_path / "run" / "run.json").read_text())
+    held = info["scenario_resolved"]["parts"]["held"]
+    assert held["mesh"] == "round-peg-held.obj" and len(held["mesh_sha256"]) == 64
+    # the report speaks of the task's parts
+    for reasons in (res["hmm_failure_reasons"], res["hmm_bo_failure_reasons"]):
+        for key in reasons:
+            for text in res["failure_examples"].get(f"hmm/{key}", []):
+                assert "gear" not in text and "shaft top" not in text, text
