@@ -109,7 +109,9 @@ def run_sim_benchmark(scenario: Scenario, *, layout_seed: int = 0, repeats: int 
     """
     results: dict[str, Any] = {"layout_seed": layout_seed, "repeats": repeats,
                                "tooth_model": scenario.scene.gear.tooth_model}
-    others = [t for t in tooth_models if t != scenario.scene.gear.tooth_model]
+    # a task of meshes has no teeth: its parts' pieces are what it runs
+    others = ([] if scenario.is_mesh_task
+              else [t for t in tooth_models if t != scenario.scene.gear.tooth_model])
     runs: dict[str, list[dict[str, float]]] = {law: [] for law in laws}
     teeth_runs: dict[str, list[dict[str, float]]] = {t: [] for t in others}
     for r in range(repeats):

@@ -232,19 +232,39 @@ def inertial_xml(placed: Placed, *, mass_factor: float = 1.0) -> str:
     return f'<inertial pos="{_f(com)}" mass="{mass:.9g}" fullinertia="{_f(full)}"/>'
 
 
+def part_classes_and_assets(geo: TaskGeometry, phys: PhysicsConfig, *, bit: int,
+                            group: int | None = None) -> tuple[str, str]:
+    """The parts' geom classes (the held part's geoms collide with the fixed part's, on
+    collision ``bit``) and the ``<asset>`` of their pieces and the floor's texture."""
+    contact = f'solref="{phys.contact_solref_s} 1"'
+    grp = "" if group is None else f' group="{group}"'
+    classes = "".join(
+        f'<default class="{name}"><geom contype="{ct}" conaffinity="{ca}" {contact} '
+        f'friction="{placed.config.friction} 0.005 0.0001"{grp} density="0" rgba="{rgba}"/>'
+        "</default>\n"
+        for name, placed, ct, ca, rgba in (("held", geo.held, bit, 0, "0.8 0.6 0.2 1"),
+                                           ("fixed", geo.fixed, 0, bit, "0.45 0.5 0.6 1")))
+    held_assets = part_geoms("held", geo.held_geometry, "held")[0]
+    fixed_assets = part_geoms("fixed", geo.fixed_geometry, "fixed")[0]
+    assets = ('<asset>\n<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" '
+              'rgb2="0.72 0.72 0.7" width="256" height="256"/>\n'
+              '<material name="grid" texture="grid" texrepeat="8 8"/>\n'
+              f"{held_assets}{fixed_assets}\n</asset>")
+    return classes, assets
+
+
 def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry,
                    layout: Layout) -> str:
     """The cell of ``task check``: the fixed part at ``layout``, the held part on a hand
     of six joints (x, y, z, then turns about x, y, z at the TCP) held by position servos
     whose gains are the controller's default impedance and the arm's apparent inertia."""
-    held_assets, held_geoms = part_geoms("held", geo.held_geometry, "held")
-    fixed_assets, fixed_geoms = part_geoms("fixed", geo.fixed_geometry, "fixed")
+    held_geoms = part_geoms("held", geo.held_geometry, "held")[1]
+    fixed_geoms = part_geoms("fixed", geo.fixed_geometry, "fixed")[1]
+    classes, assets = part_classes_and_assets(geo, phys, bit=HELD_BIT)
     k_t, k_r = ctrl.stiffness_translational_n_per_m, ctrl.stiffness_rotational_nm_per_rad
     m_t, m_r = ctrl.mass_translational_kg, ctrl.mass_rotational_kg_m2
     zeta = ctrl.damping_ratio
     lq = (math.cos(layout.psi_rad / 2), 0.0, 0.0, math.sin(layout.psi_rad / 2))
-    contact = f'solref="{phys.contact_solref_s} 1"'
-    fr_h, fr_f = geo.held.config.friction, geo.fixed.config.friction
     joints, actuators = [], []
     for i, (kind, ax) in enumerate([("slide", "1 0 0"), ("slide", "0 1 0"), ("slide", "0 0 1"),
                                     ("hinge", "1 0 0"), ("hinge", "0 1 0"), ("hinge", "0 0 1")]):
@@ -262,17 +282,8 @@ def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry
  iterations="{phys.solver_iterations}" ls_iterations="{phys.ls_iterations}"><flag energy="disable"/></option>
 <visual><global offwidth="960" offheight="720"/></visual>
 <default>
-<default class="held"><geom contype="{HELD_BIT}" conaffinity="0" {contact} friction="{fr_h} 0.005 0.0001"
- density="0" rgba="0.8 0.6 0.2 1"/></default>
-<default class="fixed"><geom contype="0" conaffinity="{HELD_BIT}" {contact} friction="{fr_f} 0.005 0.0001"
- density="0" rgba="0.45 0.5 0.6 1"/></default>
-</default>
-<asset>
-<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7"
- width="256" height="256"/>
-<material name="grid" texture="grid" texrepeat="8 8"/>
-{held_assets}{fixed_assets}
-</asset>
+{classes}</default>
+{assets}
 <worldbody>
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
 <geom name="table" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="{HELD_BIT}"/>

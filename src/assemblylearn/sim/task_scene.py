@@ -30,7 +30,13 @@ from assemblylearn.scenario.task import TaskConfig
 from assemblylearn.seam import rotations
 from assemblylearn.sim.models import CellModels
 from assemblylearn.sim.monitors import GearboxGeometry
-from assemblylearn.sim.task_cell import TaskGeometry, inertial_xml, part_geoms, task_geometry
+from assemblylearn.sim.task_cell import (
+    TaskGeometry,
+    inertial_xml,
+    part_classes_and_assets,
+    part_geoms,
+    task_geometry,
+)
 from assemblylearn.sim.task_check import TaskCheck, measured
 
 GEAR_BIT = 2  # the held part's geoms collide with the fixed part's, as the gearbox's do
@@ -83,12 +89,10 @@ def _held_body(cell: TaskCell, tcp_offset_m: float, *, collide: bool,
 def task_scene_xml(cfg: SimConfig, cell: TaskCell, layout: Layout, panda: PandaConfig) -> str:
     """The arm holding the task's part, the fixed part at ``layout``, as one MJCF document."""
     p = cfg.scene.physics
-    held_assets = part_geoms("held", cell.geometry.held_geometry, "held")[0]
-    fixed_assets, fixed_geoms = part_geoms("fixed", cell.geometry.fixed_geometry, "fixed")
+    fixed_geoms = part_geoms("fixed", cell.geometry.fixed_geometry, "fixed")[1]
+    classes, assets = part_classes_and_assets(cell.geometry, p, bit=GEAR_BIT, group=3)
     fixed = cell.geometry.fixed
     lq = (math.cos(layout.psi_rad / 2), 0.0, 0.0, math.sin(layout.psi_rad / 2))
-    contact = f'solref="{p.contact_solref_s} 1"'
-    fr_h, fr_f = fixed.config.friction, cell.geometry.held.config.friction
     arm = panda_mjcf_body(panda, tool_xml=_held_body(cell, panda.tcp_offset_m, collide=True))
     return f"""<mujoco model="task-{cell.task.name}">
 <compiler angle="radian" autolimits="true"/>
@@ -98,17 +102,8 @@ def task_scene_xml(cfg: SimConfig, cell: TaskCell, layout: Layout, panda: PandaC
 <default>
 {panda_defaults_xml()}
 <default class="visual"><geom contype="0" conaffinity="0" group="1" density="0"/></default>
-<default class="held"><geom contype="{GEAR_BIT}" conaffinity="0" {contact}
- friction="{fr_h} 0.005 0.0001" group="3" density="0" rgba="0.8 0.6 0.2 1"/></default>
-<default class="fixed"><geom contype="0" conaffinity="{GEAR_BIT}" {contact}
- friction="{fr_f} 0.005 0.0001" group="3" density="0" rgba="0.45 0.5 0.6 1"/></default>
-</default>
-<asset>
-<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" rgb2="0.72 0.72 0.7"
- width="256" height="256"/>
-<material name="grid" texture="grid" texrepeat="8 8"/>
-{held_assets}{fixed_assets}
-</asset>
+{classes}</default>
+{assets}
 <worldbody>
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
 <geom name="table" class="visual" type="plane" size="1.5 1.5 0.01" material="grid"/>
