@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import trimesh
 
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 from assemblylearn.scenario.loader import load_scenario
@@ -43,8 +44,11 @@ def test_the_arm_inserts_the_peg_at_the_mouth_and_misses_it_two_and_a_half_milli
 def test_the_controller_believes_the_part_lighter_than_it_is(peg_sim: Simulator) -> None:
     truth = peg_sim.model.body("gear")
     believed = peg_sim.ctrl_model.body("gear")
-    volume = np.pi * 0.005 ** 2 * 0.04  # the peg, within its chamfer
-    assert float(truth.mass[0]) == pytest.approx(7850 * volume, rel=0.01)
+    sc = load_scenario("round-peg")
+    assert sc.parts is not None
+    volume = trimesh.load(sc.parts.held.path, force="mesh").volume * 1e-9  # mm³ → m³
+    assert volume == pytest.approx(np.pi * 0.005 ** 2 * 0.04, rel=0.02)  # a 10 × 40 mm peg
+    assert float(truth.mass[0]) == pytest.approx(7850 * volume, rel=1e-6)
     assert float(believed.mass[0]) == pytest.approx(0.85 * float(truth.mass[0]), rel=1e-6)
 
 

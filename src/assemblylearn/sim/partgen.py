@@ -18,7 +18,13 @@ import trimesh
 
 from assemblylearn.scenario.scene import GearboxConfig
 
-SEGMENTS = 64  # facets around a round part
+# Facets around a round part: 15°, what a CAD export at 0.05 mm chordal tolerance gives for a
+# 10 mm bore (its flats 0.04 mm inside the circle). Peg and hole share the facets' azimuths,
+# so their clearance is the same all round. Each facet of the hole is a collision piece
+# against the peg: in the scripted push at 1 kHz, 64 facets ran 9.0× real time in contact,
+# 32 facets 18×, 24 facets 22× (benchmarks/mesh_speed.py), with capture 1.09, 1.11 and
+# 1.17 mm.
+SEGMENTS = 24
 
 
 def _hull(points: list[list[float]]) -> manifold3d.Manifold:
@@ -114,6 +120,11 @@ rpy_deg = [180.0, 0.0, 0.0]   # the peg's z runs up the peg; the TCP's z points 
 mesh = "{mesh_dir}/{task.name}-fixed.obj"
 scale = 0.001
 
+# no partner to mesh with: the push's wiggle only turns the peg in its hole, and a keyed
+# peg turned by more than its clearance allows (about 1°) jams
+[optimization.push]
+alpha_deg = [0.0, 0.5]
+
 [insertion]
 mouth_m = [0.0, 0.0, {BLOCK_HEIGHT_MM / 1000:g}]
 axis = [0.0, 0.0, -1.0]
@@ -204,6 +215,9 @@ mass_kg = {scene.gear.mass_kg}
 mesh = "meshes/gearbox-fixed.obj"
 scale = 0.001
 pos_m = [0.0, 0.0, {scene.housing.height_m}]
+
+[optimization.push]
+alpha_deg = [0.0, 0.5]
 
 [insertion]
 mouth_m = [0.0, 0.0, {scene.shaft_top_z_m}]
