@@ -52,19 +52,24 @@ def test_the_controller_believes_the_part_lighter_than_it_is(peg_sim: Simulator)
     assert float(believed.mass[0]) == pytest.approx(0.85 * float(truth.mass[0]), rel=1e-6)
 
 
-def test_a_campaign_runs_end_to_end_on_a_task_of_meshes(tmp_path: Path) -> None:
-    cfg = CampaignConfig.quick(scenario="round-peg", subjects=1, reps=2, per_subtask=3,
-                               budgets=(4, 2, 2))
-    res = run_campaign(cfg, tmp_path / "run", workers=1).to_json()
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_quick_reproduction_on_the_round_peg_reports_both_methods(tmp_path: Path,
+                                                                    seed: int) -> None:
+    """``reproduce --quick --scenario round-peg``: the teacher, learning, optimization and
+    execution on a task of meshes, HMM and HMM+BO reported, the optimization no worse than
+    the learned skill (on seeds 0 and 1: HMM 0/9 and 0/9, HMM+BO 0/9 and 6/9; the peg's
+    1.17 mm capture against the ±3 mm the parts are re-placed by)."""
+    cfg = CampaignConfig.quick(scenario="round-peg", seed=seed)
+    res = run_campaign(cfg, tmp_path / "run", workers=2).to_json()
     for key in ("hmm_success_rate", "hmm_bo_success_rate"):
         rate, (lo, hi) = res[key], res[key.replace("rate", "ci")]
         assert 0.0 <= lo <= rate <= hi <= 1.0
-    assert res["trials_per_subject"][0] >= 4
+    assert res["hmm_bo_success_rate"] >= res["hmm_success_rate"]
+    assert len(res["trials_per_subject"]) == 3
     info = json.loads((tmp_path / "run" / "run.json").read_text())
     held = info["scenario_resolved"]["parts"]["held"]
     assert held["mesh"] == "round-peg-held.obj" and len(held["mesh_sha256"]) == 64
     # the report speaks of the task's parts
-    for reasons in (res["hmm_failure_reasons"], res["hmm_bo_failure_reasons"]):
-        for key in reasons:
-            for text in res["failure_examples"].get(f"hmm/{key}", []):
-                assert "gear" not in text and "shaft top" not in text, text
+    for examples in res["failure_examples"].values():
+        for text in examples:
+            assert "gear" not in text and "shaft" not in text, text
