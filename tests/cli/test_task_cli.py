@@ -113,3 +113,14 @@ def test_coacd_on_the_whole_block_closes_its_hole_and_is_refused(tmp_path: Path)
     # pieces about a millimetre into a hole of 0.1 mm clearance
     task = _task(tmp_path, **{"parts_fixed.decomposition": '"coacd"'})
     refused(task, "round-peg-fixed.obj", "coacd", "close the hole")
+
+
+def test_the_served_cell_and_the_real_arm_refuse_a_task_of_meshes_before_connecting() -> None:
+    from assemblylearn.errors import AssemblyLearnError
+    from assemblylearn.franka.cells import franka_backend
+    from assemblylearn.scenario.loader import load_scenario
+
+    res = CliRunner().invoke(app, ["sim", "serve", "--scenario", "round-peg"])
+    assert res.exit_code == 2 and "task of meshes" in res.stderr, res.stderr
+    with pytest.raises(AssemblyLearnError, match="task of meshes"):
+        franka_backend("127.0.0.1", load_scenario("round-peg"))

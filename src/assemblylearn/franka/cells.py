@@ -8,6 +8,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConfig
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.seam.backend import Backend
@@ -106,6 +107,9 @@ def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",
     scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
     gear's bottom face as the end effector, with a Franka Hand's nominal end effector
     (Desk's default) beneath it."""
+    if scenario.parts is not None:
+        raise AssemblyLearnError(f"scenario {scenario.name!r} is a task of meshes: the arm is "
+                                 f"set up for the gearbox's gear only so far (its payload)")
     g = scenario.scene.gear
     m, r, h = g.mass_kg, g.tip_radius_m, g.thickness_m
     ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2  # a solid disc
