@@ -28,7 +28,7 @@ def corner_layouts(sc: Scenario) -> list[Layout]:
 
 @pytest.fixture(scope="session", autouse=True)
 def _part_cache(tmp_path_factory: pytest.TempPathFactory) -> None:
-    """Decompositions made by the tests go to a folder of the session's own."""
+    """Decompositions made by the tests go to a folder of the test run's own."""
     import os
 
     os.environ["ASSEMBLYLEARN_CACHE"] = str(tmp_path_factory.mktemp("cache"))
