@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -17,16 +16,6 @@ from assemblylearn.scenario.loader import load_scenario
 
 task_app = typer.Typer(no_args_is_help=True, rich_markup_mode=None,
                        help="Tasks defined by the parts' meshes.")
-
-
-def _write(path: Path, text: str) -> None:
-    """``text`` into ``path``, whole or not at all."""
-    from assemblylearn.storage import temp_beside
-
-    fd, tmp = temp_beside(path)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    os.replace(tmp, path)
 
 
 @task_app.command("check")
@@ -46,6 +35,7 @@ def task_check(
     on that surface. Exits 1 if a measurement fails."""
     import mujoco
 
+    from assemblylearn.optimization.journal import write_atomic
     from assemblylearn.sim.task_check import check_task
 
     if out is not None:
@@ -65,10 +55,10 @@ def task_check(
     summary: dict[str, Any] = result.to_json()
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        _write(out / "scene.xml", cell.xml)
+        write_atomic(out / "scene.xml", cell.xml.encode())
         mujoco.MjModel.from_xml_path(str(out / "scene.xml"))  # what a viewer will load
-        _write(out / "check.json", json.dumps({"check": summary, "made_by": provenance(sc)},
-                                              indent=1, sort_keys=True) + "\n")
+        write_atomic(out / "check.json", (json.dumps(
+            {"check": summary, "made_by": provenance(sc)}, indent=1, sort_keys=True) + "\n").encode())
         summary["out"] = str(out)
     if as_json:
         emit(summary, True, "task check")

@@ -107,7 +107,7 @@ def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",
     scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
     gear's bottom face as the end effector, with a Franka Hand's nominal end effector
     (Desk's default) beneath it."""
-    if scenario.parts is not None:
+    if scenario.is_mesh_task:
         raise AssemblyLearnError(f"scenario {scenario.name!r} is a task of meshes: the arm is "
                                  f"set up for the gearbox's gear only so far (its payload)")
     g = scenario.scene.gear

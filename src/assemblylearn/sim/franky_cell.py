@@ -137,7 +137,7 @@ def cell_truth(scenario: Scenario, layout: Layout, model: Any) -> CellTruth:
 def check_servable(scenario: Scenario) -> None:
     """The protocol simulator can serve ``scenario``'s cell: an FR3, franky-sim installed,
     the gearbox (a task of meshes is not served yet)."""
-    if scenario.parts is not None:
+    if scenario.is_mesh_task:
         raise AssemblyLearnError(f"scenario {scenario.name!r} is a task of meshes: the "
                                  "protocol simulator serves the gearbox only so far")
     if scenario.robot != "fr3":

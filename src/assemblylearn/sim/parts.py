@@ -20,13 +20,16 @@ anywhere, and cached by the mesh's hash and the settings (``cache_dir``).
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from typing import Any, TypeVar
 
 import numpy as np
 import trimesh
@@ -149,22 +152,37 @@ def collision_geometry(part: PartConfig, where: str, mesh: trimesh.Trimesh, *,
     axis_dir = axis_dir / np.linalg.norm(axis_dir)
     key = _key(mesh, part, (axis_point, axis_dir), near_m)
     path = (cache or cache_dir()) / "parts" / f"{key}.json"
+
+    def make() -> PartGeometry:
+        t0 = time.perf_counter()
+        made = _make(part, where, mesh, axis_point, axis_dir, near_m)
+        return dataclasses.replace(made, seconds=time.perf_counter() - t0)
+
+    def load(data: dict[str, Any]) -> PartGeometry:
+        pieces = tuple(tuple(tuple(v) for v in p) for p in data["pieces"])
+        return PartGeometry(**{**data, "pieces": pieces})
+
+    return cached_json(path, make=make, load=load, dump=asdict)
+
+
+T = TypeVar("T")
+
+
+def cached_json(path: Path, *, make: Callable[[], T], load: Callable[[dict[str, Any]], T],
+                dump: Callable[[T], dict[str, Any]]) -> T:
+    """What ``path`` holds (``load`` of its JSON), else ``make()``, written there whole or not
+    at all (a second process may be making the same); an unreadable entry is made again."""
     if path.is_file():
         try:
-            data = json.loads(path.read_text())
-            return PartGeometry(**{**data, "pieces": tuple(tuple(tuple(v) for v in p)
-                                                           for p in data["pieces"])})
+            return load(json.loads(path.read_text()))
         except (ValueError, TypeError, KeyError):
-            pass  # an unreadable cache entry is made again
-    t0 = time.perf_counter()
-    geometry = _make(part, where, mesh, axis_point, axis_dir, near_m)
-    geometry = PartGeometry(**{**asdict(geometry), "pieces": geometry.pieces,
-                               "seconds": time.perf_counter() - t0})
+            pass
+    value = make()
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(asdict(geometry)))
-    tmp.replace(path)  # whole or not at all, for a second process making the same
-    return geometry
+    tmp.write_text(json.dumps(dump(value)))
+    tmp.replace(path)
+    return value
 
 
 def _make(part: PartConfig, where: str, mesh: trimesh.Trimesh, axis_point: FloatArray,

@@ -42,8 +42,8 @@ def scripted_plans(sim: Simulator, cfg: ScriptedTrialConfig, *, taught_dx_m: flo
     push = with_psi_wiggle(
         min_jerk(pos0=p_ins, quat0=q_app, pos1=p_push, quat1=q_app,
                  duration_s=cfg.push_duration_s, dt_s=dt, hold_s=cfg.push_hold_s),
-        # the wiggle meshes teeth: a task without a partner pushes straight
-        amplitude_rad=math.radians(cfg.wiggle_amplitude_deg) if sim.cfg.task is None else 0.0,
+        # the wiggle meshes teeth: without a partner the push goes straight
+        amplitude_rad=math.radians(cfg.wiggle_amplitude_deg) if sim.has_partner else 0.0,
         omega_rad_s=cfg.wiggle_omega_rad_s)
     return [
         SubtaskPlan(subtask="approach", setpoint=approach, stiffness=stiff, goal="reach", law=law),

@@ -239,6 +239,12 @@ class Simulator:
         return dc.site_xpos[self._ctcp].copy(), quat
 
     @property
+    def has_partner(self) -> bool:
+        """Whether the held part meshes with another (the installed gear), which the push's
+        turn brings about; without one a turn only twists the part in its hole."""
+        return self._installed_qadr is not None
+
+    @property
     def seat_below_top_m(self) -> float:
         """How far the seat lies below the shaft's top (a task's: its insertion depth)."""
         return self.cfg.scene.shaft.length_m if self.cfg.task is None else self.cfg.task.insertion.depth_m

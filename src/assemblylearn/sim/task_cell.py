@@ -12,6 +12,7 @@ gearbox's tool-down orientation for a vertical axis).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -51,9 +52,7 @@ class Placed:
     rot: FloatArray
 
     def in_parent(self) -> trimesh.Trimesh:
-        tf = np.eye(4)
-        tf[:3, :3], tf[:3, 3] = self.rot, self.pos
-        return self.mesh.copy().apply_transform(tf)
+        return self.mesh.copy().apply_transform(_tf(self.rot, self.pos))
 
 
 def tcp_rotation_in_fixed(axis: FloatArray) -> FloatArray:
@@ -93,6 +92,12 @@ class TaskGeometry:
     def mouth_in_layout(self) -> tuple[FloatArray, FloatArray]:
         return self.fixed.rot @ self.mouth_f + self.fixed.pos, self.fixed.rot @ self.axis_f
 
+    def mouth_in_world(self, layout: Layout) -> tuple[FloatArray, FloatArray]:
+        """The mouth and the unit insertion axis in the world, the parts at ``layout``."""
+        rz = rotations.rot_z(layout.psi_rad)
+        mouth_l, axis_l = self.mouth_in_layout()
+        return rz @ mouth_l + np.array([layout.x_m, layout.y_m, 0.0]), rz @ axis_l
+
 
 def scenario_task(scenario: Scenario) -> TaskConfig:
     task = scenario.task_config()
@@ -102,6 +107,7 @@ def scenario_task(scenario: Scenario) -> TaskConfig:
     return task
 
 
+@functools.lru_cache(maxsize=8)  # once per process: every simulated cell of a task reads it
 def task_geometry(task: TaskConfig) -> TaskGeometry:
     """The checked parts of a task; ConfigError naming the part's file and what is wrong
     (a mesh that is not a solid or not in metres, an axis that misses the hole, a held part
@@ -199,20 +205,21 @@ def _tf(rot: FloatArray, pos: FloatArray) -> FloatArray:
     return tf
 
 
-def _f(values: object) -> str:
+def numbers(values: object) -> str:
+    """Numbers as an MJCF attribute's text."""
     return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
 
 
 def _quat(rot: FloatArray) -> str:
-    return _f(rotations.matrix_to_quat_wxyz(rot))
+    return numbers(rotations.matrix_to_quat_wxyz(rot))
 
 
 def part_geoms(name: str, geo: PartGeometry, cls: str) -> tuple[str, str]:
     """(mesh assets, geoms) of a part's collision geometry, in its mesh frame."""
     if geo.kind in ("box", "cylinder"):
         p = geo.primitive
-        return "", (f'<geom name="{name}" class="{cls}" type="{geo.kind}" size="{_f(p["size"])}" '
-                    f'pos="{_f(p["pos"])}" quat="{_f(p["quat"])}"/>')
+        return "", (f'<geom name="{name}" class="{cls}" type="{geo.kind}" size="{numbers(p["size"])}" '
+                    f'pos="{numbers(p["pos"])}" quat="{numbers(p["quat"])}"/>')
     assets, geoms = [], []
     for i, piece in enumerate(geo.pieces):
         verts = " ".join(f"{c:.9g}" for v in piece for c in v)
@@ -229,7 +236,7 @@ def inertial_xml(placed: Placed, *, mass_factor: float = 1.0) -> str:
     inertia = np.asarray(mesh.moment_inertia) * (mass / max(float(mesh.mass), 1e-12))
     full = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2],
             inertia[1, 2]]
-    return f'<inertial pos="{_f(com)}" mass="{mass:.9g}" fullinertia="{_f(full)}"/>'
+    return f'<inertial pos="{numbers(com)}" mass="{mass:.9g}" fullinertia="{numbers(full)}"/>'
 
 
 def part_classes_and_assets(geo: TaskGeometry, phys: PhysicsConfig, *, bit: int,
@@ -287,15 +294,15 @@ def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry
 <worldbody>
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
 <geom name="table" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="{HELD_BIT}"/>
-<body name="layout" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{_f(lq)}">
-<body name="fixed" pos="{_f(geo.fixed.pos)}" quat="{_quat(geo.fixed.rot)}">{fixed_geoms}</body>
+<body name="layout" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{numbers(lq)}">
+<body name="fixed" pos="{numbers(geo.fixed.pos)}" quat="{_quat(geo.fixed.rot)}">{fixed_geoms}</body>
 </body>
 <body name="hand" gravcomp="1">
 {"".join(joints)}
 <inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>
 <body name="tcp" quat="{_quat(tcp_world)}" gravcomp="1">
 <site name="tcp" size="0.002"/>
-<body name="held" pos="{_f(geo.held.pos)}" quat="{_quat(geo.held.rot)}" gravcomp="1">
+<body name="held" pos="{numbers(geo.held.pos)}" quat="{_quat(geo.held.rot)}" gravcomp="1">
 {inertial_xml(geo.held)}{held_geoms}
 </body>
 </body>

@@ -20,9 +20,7 @@ MuJoCo's warnings are counted over every descent; a check passes with none.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import statistics
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,7 +37,8 @@ from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.scenario.scene import PhysicsConfig
 from assemblylearn.scenario.task import TaskConfig
-from assemblylearn.sim.parts import PartGeometry, cache_dir
+from assemblylearn.seam import rotations
+from assemblylearn.sim.parts import PartGeometry, cache_dir, cached_json
 from assemblylearn.sim.task_cell import TaskGeometry, check_cell_xml, scenario_task, task_geometry
 
 APPROACH_M = 0.010
@@ -127,14 +126,9 @@ class CheckCell:
         m = self.model
         held = m.body("held").id
         self._is_held = np.asarray(m.geom_bodyid) == held
-        # the mouth and the axis in the world
-        c, s = math.cos(layout.psi_rad), math.sin(layout.psi_rad)
-        rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        mouth_l, axis_l = geo.mouth_in_layout()
-        self.mouth = rz @ mouth_l + np.array([layout.x_m, layout.y_m, 0.0])
-        self.axis = rz @ axis_l
-        fx = rz @ geo.fixed.rot  # the fixed frame's axes in the world, for the directions
-        self._dirs = fx
+        self.mouth, self.axis = geo.mouth_in_world(layout)
+        # the fixed frame's axes in the world, for the directions
+        self._dirs = rotations.rot_z(layout.psi_rad) @ geo.fixed.rot
         self.descents = 0
 
     def _offset(self, offset_m: float, direction: tuple[float, float]) -> np.ndarray:
@@ -288,21 +282,13 @@ def measured(task: TaskConfig, ctrl: ImpedanceConfig, phys: PhysicsConfig) -> Ta
     key = digest({"version": MEASURE_VERSION, "task": to_mapping(task),
                   "control": to_mapping(ctrl), "physics": to_mapping(phys)})
     path = cache_dir() / "checks" / f"{key.split(':')[1]}.json"
-    result: TaskCheck | None = None
-    if path.is_file():
-        try:
-            data = json.loads(path.read_text())
-            data.pop("passed", None)
-            data["parts"] = [PartReport(**p) for p in data["parts"]]
-            result = TaskCheck(**data)
-        except (ValueError, TypeError, KeyError):
-            result = None  # an unreadable entry is measured again
-    if result is None:
-        result, _ = check_parts(task, ctrl, phys, MEASURE_LAYOUT)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(result.to_json()))
-        tmp.replace(path)
+
+    def load(data: dict[str, Any]) -> TaskCheck:
+        data.pop("passed", None)
+        return TaskCheck(**{**data, "parts": [PartReport(**p) for p in data["parts"]]})
+
+    result = cached_json(path, make=lambda: check_parts(task, ctrl, phys, MEASURE_LAYOUT)[0],
+                         load=load, dump=TaskCheck.to_json)
     if not result.passed:
         raise ConfigError(f"task {task.name!r} does not pass its check ("
                           + "; ".join(result.problems) + "): run 'assemblylearn task check'")

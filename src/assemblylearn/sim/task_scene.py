@@ -33,6 +33,7 @@ from assemblylearn.sim.monitors import GearboxGeometry
 from assemblylearn.sim.task_cell import (
     TaskGeometry,
     inertial_xml,
+    numbers,
     part_classes_and_assets,
     part_geoms,
     task_geometry,
@@ -72,17 +73,13 @@ def task_cell(cfg: SimConfig) -> TaskCell:
                     check=measured(task, cfg.control, cfg.scene.physics))
 
 
-def _f(values: object) -> str:
-    return " ".join(f"{float(v):.9g}" for v in values)  # type: ignore[attr-defined]
-
-
 def _held_body(cell: TaskCell, tcp_offset_m: float, *, collide: bool,
                mass_factor: float = 1.0) -> str:
     held = cell.geometry.held
     pos = np.array([0.0, 0.0, tcp_offset_m]) + held.pos
     quat = rotations.matrix_to_quat_wxyz(held.rot)
     geoms = part_geoms("held", cell.geometry.held_geometry, "held")[1] if collide else ""
-    return (f'<body name="gear" pos="{_f(pos)}" quat="{_f(quat)}">'
+    return (f'<body name="gear" pos="{numbers(pos)}" quat="{numbers(quat)}">'
             f"{inertial_xml(held, mass_factor=mass_factor)}{geoms}</body>")
 
 
@@ -108,8 +105,8 @@ def task_scene_xml(cfg: SimConfig, cell: TaskCell, layout: Layout, panda: PandaC
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
 <geom name="table" class="visual" type="plane" size="1.5 1.5 0.01" material="grid"/>
 {arm}
-<body name="gearbox" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{_f(lq)}">
-<body name="fixed" pos="{_f(fixed.pos)}" quat="{_f(rotations.matrix_to_quat_wxyz(fixed.rot))}">
+<body name="gearbox" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{numbers(lq)}">
+<body name="fixed" pos="{numbers(fixed.pos)}" quat="{numbers(rotations.matrix_to_quat_wxyz(fixed.rot))}">
 {fixed_geoms}</body>
 </body>
 </worldbody>
@@ -137,11 +134,8 @@ def task_controller_xml(cfg: SimConfig, cell: TaskCell, panda: PandaConfig, *,
 
 def task_monitor_geometry(cell: TaskCell, layout: Layout) -> GearboxGeometry:
     """The monitors' facts of the task at ``layout``, in the world frame."""
-    c, s = math.cos(layout.psi_rad), math.sin(layout.psi_rad)
-    mouth_l, _ = cell.geometry.mouth_in_layout()
-    x = layout.x_m + c * mouth_l[0] - s * mouth_l[1]
-    y = layout.y_m + s * mouth_l[0] + c * mouth_l[1]
-    top = float(mouth_l[2])
+    mouth, _ = cell.geometry.mouth_in_world(layout)
+    x, y, top = (float(v) for v in mouth)
     chk = cell.check
     return GearboxGeometry(
         shaft_xy_m=(float(x), float(y)), shaft_top_z_m=top,

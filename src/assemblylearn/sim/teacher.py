@@ -235,7 +235,7 @@ def _hand_plan(sim: Simulator, subtask: str, style: SubjectStyle, intent: Setpoi
                         goal_z_m=extra["goal_z_m"], **common)
     # the push turns the part to bring its teeth into mesh; a task without a partner has
     # none, and a keyed part turned in its slot jams
-    turn = math.radians(style.push_wiggle_deg) if sim.cfg.task is None else 0.0
+    turn = math.radians(style.push_wiggle_deg) if sim.has_partner else 0.0
     return HandPlan(goal="seat", blocked_m=0.004, search_rate_m_s=0.0, search_max_m=0.0,
                     search_omega_rad_s=2 * np.pi * style.push_wiggle_hz, search_psi_rad=turn,
                     goal_z_m=extra["goal_z_m"], **common)
