@@ -148,6 +148,11 @@ def test_a_twins_optimized_skill_is_each_stages_first_trial(run_dir: Path, tmp_p
         p = TrialStore.load(real / "optimization" / "00" / "push").trials[0].params
         assert p["z_m"] == pytest.approx(nominal["push"].final_pose[2] - 0.006)
         assert p["alpha_rad"] >= 0.2 - 1e-12  # in the box: the paper's α from 8°
+    # resumed without the twin: refused, saying that the stage ran a prior's point first
+    res = run_cli("optimize", str(real), "--subject", "00", "--resume", *budgets)
+    assert res.returncode != 0 and "ran a prior's point first" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr
+    assert TrialStore.load(real / "optimization" / "00" / "stage1").header.nominal_trial == 1
     other = tmp_path / "other"
     other.mkdir()
     info = json.loads((twin / "run.json").read_text())

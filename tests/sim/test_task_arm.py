@@ -11,10 +11,16 @@ import numpy as np
 import pytest
 import trimesh
 
+from assemblylearn.config import from_mapping
 from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+from assemblylearn.evaluation.execute import search_config
+from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.scenario.loader import load_scenario
-from assemblylearn.sim.scripted import run_scripted_trial
+from assemblylearn.sim.scripted import run_scripted_trial, scripted_plans
 from assemblylearn.sim.simulator import Simulator
+from assemblylearn.sim.task_scene import task_cell
+from assemblylearn.skill.nominal import NominalSkill, nominal_from_plans
+from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
 pytestmark = pytest.mark.slow
 
@@ -50,6 +56,50 @@ def test_the_controller_believes_the_part_lighter_than_it_is(peg_sim: Simulator)
     assert volume == pytest.approx(np.pi * 0.005 ** 2 * 0.04, rel=0.02)  # a 10 × 40 mm peg
     assert float(truth.mass[0]) == pytest.approx(7850 * volume, rel=1e-6)
     assert float(believed.mass[0]) == pytest.approx(0.85 * float(truth.mass[0]), rel=1e-6)
+
+
+def test_the_search_reads_the_parts_measurements_not_the_gears() -> None:
+    sc = load_scenario("round-peg-relocated")
+    chk = task_cell(sc.sim_config()).check
+    search = search_config(sc)
+    assert search.enabled
+    assert search.capture_radius_m == pytest.approx(chk.capture_radius_mm / 1000, rel=1e-9)
+    assert search.capture_radius_m == pytest.approx(0.00117, abs=0.0002)  # not the gear's 3.3
+    assert search.fall_radius_m == pytest.approx(chk.fall_radius_mm / 1000, rel=1e-9)
+    assert search.defaults.radius_m == search.fall_radius_m  # give up where no top is left
+    # a spiral of pitch p passes within p/2 of every point: p <= 2 x capture cannot miss it
+    assert search.defaults.pitch_m <= 2 * search.capture_radius_m
+    assert search.defaults.psi_sweep_rad == 0.0  # a round peg's turn changes nothing
+    stage1 = from_mapping(OptimizationConfig, sc.optimization, source="round-peg-relocated").stage1
+    assert stage1.search_pitch_m is not None
+    assert stage1.search_pitch_m[1] <= 2 * search.capture_radius_m
+    assert search_config(load_scenario("keyed-peg")).defaults.psi_sweep_rad > 0
+    gearbox = load_scenario("relocated")
+    assert search_config(gearbox) is gearbox.search
+
+
+@pytest.fixture(scope="module")
+def peg_nominal(peg_sim: Simulator) -> NominalSkill:
+    return nominal_from_plans(scripted_plans(peg_sim, load_scenario("round-peg").trial))
+
+
+@pytest.mark.parametrize(("dx_mm", "dy_mm", "falls"), [(8.0, -5.0, 0), (-20.0, 12.0, 1)])
+def test_the_search_finds_a_peg_hole_the_robot_was_not_told_of(
+        peg_sim: Simulator, peg_nominal: NominalSkill, dx_mm: float, dy_mm: float,
+        falls: int) -> None:
+    """Taught at the hole, run as if the block stood off it: the peg lands on the block,
+    spirals at the measured pitch and speed, and (20 mm off) slides off the block's edge
+    once and searches again from where it fell; then it seats."""
+    sc = load_scenario("round-peg-relocated")
+    peg_sim.reset()
+    p = SubtaskParameters(dx_m=dx_mm / 1000, dy_m=dy_mm / 1000)
+    skill = Skill(nominal=peg_nominal, parameters={"approach": p, "insert": p, "push": p},
+                  search=search_config(sc))
+    records = run_skill(skill, peg_sim, default_stiffness=sc.control.stiffness())
+    assert [r.succeeded for r in records] == [True, True, True], records[-1].reason
+    info = records[1].summary["search"]
+    assert isinstance(info, dict)
+    assert info["contact"] == "shaft top" and info["engaged"] and info["falls"] == falls
 
 
 @pytest.mark.parametrize("seed", [0, 1])

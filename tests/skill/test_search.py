@@ -80,6 +80,37 @@ def test_stop_condition_ends_a_guarded_descent_on_contact(paper, cell) -> None:
     assert -rec.f_hat[-1, 2] >= 3.0
 
 
+def test_a_stopped_run_says_how_many_steps_the_physics_took(paper, cell) -> None:
+    """The step that meets the stop logs its torque and is not taken: the torques of the
+    steps taken, replayed open loop from the same start, give the very same end state
+    (``bench sim``'s check), and one more step does not."""
+    from assemblylearn.sim import fastloop
+
+    sim, _ = cell
+    sim.reset()
+    p0, q0 = sim.shaft_top_pose(height_m=0.01, dx_m=0.02)
+    sim.place_tcp(p0, q0)
+    start = sim.snapshot()
+    down = min_jerk(pos0=p0, quat0=q0, pos1=p0 - [0, 0, 0.02], quat1=q0, duration_s=0.6,
+                    dt_s=sim.dt_s)
+    rec = sim.run_subtask(SubtaskPlan(subtask="insert", goal="reach", setpoint=down,
+                                      stiffness=paper.control.stiffness(),
+                                      stop=StopCondition(press_n=3.0)))
+    end = sim.snapshot()
+    assert rec.stop is not None and sim.steps_applied == rec.t.size - 1
+
+    def replayed(n: int) -> np.ndarray:
+        sim.restore(start)
+        fastloop.replay_steps(sim.model._address, sim.data._address, sim.data.ctrl,
+                              np.ascontiguousarray(rec.tau[:n]))
+        return sim.snapshot()
+
+    nq, nv = sim.model.nq, sim.model.nv
+    physics = slice(1, 1 + nq + nv)  # after the time: qpos, qvel
+    assert np.array_equal(replayed(sim.steps_applied)[physics], end[physics])
+    assert not np.array_equal(replayed(rec.t.size)[physics], end[physics])
+
+
 def test_stop_condition_is_checked_alike_by_both_loops(paper) -> None:
     """The compiled loop and the loop on the bindings stop at the same step."""
     results = []

@@ -14,6 +14,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from assemblylearn.robot.panda import N_JOINTS
@@ -22,6 +23,15 @@ from assemblylearn.scenario.scene import TOOTH_MODELS
 from assemblylearn.sim import fastloop
 from assemblylearn.sim.scripted import scripted_plans
 from assemblylearn.sim.simulator import Simulator
+
+
+def _physics_state(sim: Simulator) -> np.ndarray:
+    """Time, positions, velocities and activations: what the physics' steps determine (a
+    run that stopped leaves its last, unapplied torque in ``ctrl``, which a replay does not)."""
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(sim.model, spec))
+    mujoco.mj_getState(sim.model, sim.data, state, spec)
+    return state
 
 
 def _replay_seconds(sim: Simulator, state: np.ndarray, tau: np.ndarray) -> float:
@@ -55,10 +65,10 @@ def _one_run(scenario: Scenario, layout_seed: int, law: str) -> dict[str, float]
         if plan.subtask != "approach" and start_contact is None:
             start_contact = start
         rec = sim.run_subtask(plan)
-        end = sim.snapshot()
-        phys = _replay_seconds(sim, start, rec.tau)
-        replayed = sim.snapshot()
-        if not np.array_equal(replayed, end):
+        end = _physics_state(sim)
+        # the torques the physics received (a stopped run logs one it never applied)
+        phys = _replay_seconds(sim, start, rec.tau[:sim.steps_applied])
+        if not np.array_equal(_physics_state(sim), end):
             raise RuntimeError("replay diverged from the closed-loop run: not deterministic")
         steps = rec.t.size
         if plan.subtask == "approach":

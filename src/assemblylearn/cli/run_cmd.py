@@ -389,7 +389,7 @@ def execute(
     as_json: JsonOpt = False,
 ) -> None:
     """Execute a subject's skill for repetitions at the execution layouts (parts re-placed)."""
-    from assemblylearn.evaluation.execute import execute_skill
+    from assemblylearn.evaluation.execute import execute_skill, search_config
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.skill.nominal import load_nominal_skill
     from assemblylearn.skill.skill import Skill
@@ -414,7 +414,7 @@ def execute(
     check_subject(subject)
     nominal = load_nominal_skill(rd.skill(subject))
     searching = sc.search.enabled if search is None else search
-    how = dataclasses.replace(sc.search, enabled=True) if searching else None
+    how = dataclasses.replace(search_config(sc), enabled=True) if searching else None
     if skill == "optimized":
         from assemblylearn.skill.optimized import load_optimized_parameters
 

@@ -25,7 +25,7 @@ from assemblylearn.config import from_mapping, require
 from assemblylearn.demos.storage import read_demonstrations, write_demonstrations
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.curve import checkpoints, success_curve
-from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.execute import execute_skill, search_config
 from assemblylearn.evaluation.optimize_skill import optimize_subject, sim_trial_cell
 from assemblylearn.evaluation.priors import lenders, lending, waves
 from assemblylearn.evaluation.report import write_report
@@ -214,7 +214,7 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
                      lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
                                            subject=index, reps=cfg.reps, cell=cell))
     lap("hmm_execution")
-    search = sc.search if sc.search.enabled else None
+    search = search_config(sc) if sc.search.enabled else None
     hmm_search = None
     if search is not None:  # the nominal skill with the search by touch: HMM+search
         hmm_search = _execution(

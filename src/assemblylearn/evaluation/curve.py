@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.evaluation.execute import execute_skill
+from assemblylearn.evaluation.execute import execute_skill, search_config
 from assemblylearn.evaluation.optimize_skill import (
     CONFIRM,
     REPEAT,
@@ -172,7 +172,7 @@ def success_curve(scenario: Scenario, nominal: NominalSkill, *, seed: int, subje
                                           cfg=cfg, cell=trial_cell)
             params = anytime_parameters(opt, stores, k_eff, cfg.recommend, rankings)
             ex = execute_skill(scenario, Skill(nominal=nominal, parameters=params,
-                                               search=scenario.search), seed=seed,
+                                               search=search_config(scenario)), seed=seed,
                                subject=subject, reps=reps, cell=cell)
             n_ok = ex.successes
             known[k_eff] = n_ok

@@ -11,10 +11,21 @@ from assemblylearn.demos.record import SUBTASKS
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.results import ExecutionResult, Repetition, add_failure_examples
 from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.seam.cell import Cell
 from assemblylearn.seam.record import TrialRecord, load_trial_record, save_trial_record
 from assemblylearn.skill.account import SearchAccount
 from assemblylearn.skill.skill import Skill, run_skill
+
+
+def search_config(scenario: Scenario) -> SearchConfig:
+    """The scenario's search by touch; for a task of meshes, set to its parts' measured
+    capture and fall radii (``sim.task_scene.task_search``), never the gearbox's."""
+    if not scenario.is_mesh_task:
+        return scenario.search
+    from assemblylearn.sim.task_scene import task_cell, task_search  # MuJoCo: tasks only
+
+    return task_search(scenario.search, task_cell(scenario.sim_config()))
 
 
 def search_account(records: list[TrialRecord]) -> dict[str, Any] | None:

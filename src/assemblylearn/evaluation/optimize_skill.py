@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.execute import search_config
 from assemblylearn.evaluation.optimization_summary import OptimizationSummary, summarize
 from assemblylearn.evaluation.priors import (
     lent,
@@ -112,7 +113,7 @@ class SubjectOptimization:
         self.cell: TrialCell = cell or sim_trial_cell(scenario, seed, subject)
         self.backend = self.cell.backend
         self.k_default = scenario.control.stiffness()
-        self.skill = Skill(nominal=nominal, search=scenario.search)
+        self.skill = Skill(nominal=nominal, search=search_config(scenario))
         start = self.skill.setpoint("approach")
         self.cell.prepare(start.pos[0], start.quat[0])
         approach = run_skill(self.skill, self.backend, default_stiffness=self.k_default,

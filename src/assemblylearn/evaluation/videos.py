@@ -14,7 +14,7 @@ import tempfile
 from dataclasses import dataclass
 
 from assemblylearn.demos.record import subject_number
-from assemblylearn.evaluation.execute import execute_skill, render_repetition
+from assemblylearn.evaluation.execute import execute_skill, render_repetition, search_config
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.skill.nominal import load_nominal_skill
@@ -45,7 +45,7 @@ def worst_subject_videos(rd: RunDir, scenario: Scenario, *, seed: int, subject: 
     """Render into ``rd.report()`` one repetition per method of ``subject``: its first
     failure in the campaign's execution (else repetition 0)."""
     nominal = load_nominal_skill(rd.skill(subject))
-    search = scenario.search if searched else None
+    search = search_config(scenario) if searched else None
     skills = {"HMM": Skill(nominal=nominal)}
     if searched:
         skills["HMM+search"] = Skill(nominal=nominal, search=search)

@@ -161,7 +161,12 @@ class StoreHeader:
         if self.space.to_json() != other.space.to_json():
             out.append(f"search space {self.space.to_json()} ≠ {other.space.to_json()}")
         if self.config_hash != other.config_hash:
-            out.append(f"config hash {self.config_hash[:12]}… ≠ {other.config_hash[:12]}…")
+            why = ""
+            if self.nominal_trial != other.nominal_trial:  # the hash covers the first points
+                had = "ran a prior's point first" if self.nominal_trial else "ran no prior's point"
+                now = "has one" if other.nominal_trial else "has none"
+                why = f" (the store {had} and this run {now}: resume with the same prior)"
+            out.append(f"config hash {self.config_hash[:12]}… ≠ {other.config_hash[:12]}…{why}")
         return out
 
 

@@ -86,6 +86,7 @@ class Simulator:
             self.model.nq - N_JOINTS, SCENE_SPEED_LIMIT_RAD_S)]) * self.dt_s
         # the compiled loop (MuJoCo's C API from Numba) or the same loop on the bindings
         self.compiled_loop = True
+        self.steps_applied = 0  # physics steps the last run_subtask took (≤ its samples)
         self._check_reach()
         self.reset()
         self._compile()
@@ -339,6 +340,8 @@ class Simulator:
             k_end = min(n, k + check)
             code, at, joint = steps(k, k_end, *handles, site, body, shaped, *views, *reflex_args,
                                     stop)
+            # a stop or a reflex at step i logs its torque but never applies it
+            self.steps_applied = at if code != fastloop.OK else k_end
             if code == fastloop.STOP:
                 stopped, k_end = at, at + 1
                 failure = self._warnings_since(warn0, at)

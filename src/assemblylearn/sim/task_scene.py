@@ -11,6 +11,7 @@ fall radius where the gearbox states its chamfers and its gear's reach.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -25,6 +26,7 @@ from assemblylearn.robot.panda import (
     panda_mjcf_body,
 )
 from assemblylearn.scenario.layout import Layout
+from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.scenario.sim import SimConfig
 from assemblylearn.scenario.task import TaskConfig
 from assemblylearn.seam import rotations
@@ -146,6 +148,25 @@ def task_monitor_geometry(cell: TaskCell, layout: Layout) -> GearboxGeometry:
         shaft_half_diag_m=0.0, gear_tip_radius_m=chk.fall_radius_mm / 1000,
         pitch_rad=2 * math.pi, line_of_centres_rad=0.0, installed_offset_rad=0.0,
         held_name="part", fixed_name="fixed part")
+
+
+def task_search(search: SearchConfig, cell: TaskCell) -> SearchConfig:
+    """The search by touch for the task's parts, from ``task check``'s measurements where
+    the gearbox's settings state its parts' own: the capture radius; the fall radius, which
+    is also where the spiral gives up (no stop on the fixed part's top lies further off its
+    axis); the spiral's pitch and path speed shrunk in proportion to the capture radius
+    (at the gearbox's 3.3 mm: 4 mm and 40 mm/s, so the turns stay as close and the capture
+    disc is crossed in as long); no ψ sweep for a round part, whose turn changes nothing.
+    Everything else, and a scenario's ``[search]`` choices, as declared."""
+    capture = cell.check.capture_radius_mm / 1000
+    fall = cell.check.fall_radius_mm / 1000
+    shrink = min(1.0, capture / SearchConfig().capture_radius_m)
+    d = search.defaults
+    defaults = dataclasses.replace(
+        d, pitch_m=d.pitch_m * shrink, speed_m_s=d.speed_m_s * shrink, radius_m=fall,
+        psi_sweep_rad=0.0 if cell.task.insertion.symmetry == "round" else d.psi_sweep_rad)
+    return dataclasses.replace(search, capture_radius_m=capture, fall_radius_m=fall,
+                               defaults=defaults)
 
 
 def task_support_labels(m: mujoco.MjModel, top_z_m: float
