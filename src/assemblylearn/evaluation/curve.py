@@ -29,6 +29,7 @@ from assemblylearn.evaluation.optimize_skill import (
     SubjectOptimization,
     push_candidates,
     push_reference,
+    returned_push,
     search_values,
 )
 from assemblylearn.evaluation.results import SuccessCurve
@@ -75,7 +76,8 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
         return {}
     rankings = rankings if rankings is not None else Rankings()
     spent = 0
-    picked: dict[str, dict[str, float]] = {}
+    picked: dict[str, TrialEntry] = {}
+    pick: TrialEntry | None = None  # the confirmation's, once it has run
     for stage in (*STAGES, CONFIRM):
         snap = stores.get(stage)
         if snap is None:
@@ -87,32 +89,30 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
             reference = push_reference(opt, stores["push"].header.space)
             if rankings.candidates is None:
                 rankings.candidates = _candidates(opt, stores["push"], snap, rule, reference)
-            entry = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT,
-                              reference=reference)
-        elif (stage, n) in rankings.picks:
-            entry = rankings.picks[stage, n]
+            pick = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT,
+                             reference=reference)
         else:
-            entry = recommend(snap.trials[:n], snap.header.space, rule, seed=snap.header.seed,
-                              nominal=snap.header.nominal_trial)
-            rankings.picks[stage, n] = entry
-        if entry is None:  # pragma: no cover - n >= 1 finished trials
-            raise OptimizationError(f"{snap.directory}: no finished trial")
-        picked["push" if stage == CONFIRM else stage] = dict(entry.params)
-        if stage == "push" and entry.penalized:
-            # no push succeeded yet: the robot keeps the push it had (optimize_subject)
-            reference = push_reference(opt, snap.header.space)
-            if reference is not None:
-                picked["push"] = dict(reference)
+            if (stage, n) not in rankings.picks:
+                rankings.picks[stage, n] = recommend(
+                    snap.trials[:n], snap.header.space, rule, seed=snap.header.seed,
+                    nominal=snap.header.nominal_trial)
+            entry = rankings.picks[stage, n]
+            if entry is None:  # pragma: no cover - n >= 1 finished trials
+                raise OptimizationError(f"{snap.directory}: no finished trial")
+            picked[stage] = entry
         spent += len(snap.trials)
         if n < len(snap.trials):
             break
-    insert = picked.get("stage2", picked.get("stage1"))
-    if insert is None:
+    insert_entry = picked.get("stage2", picked.get("stage1"))
+    if insert_entry is None:
         return {}
-    insert = {**search_values(picked["stage1"]), **insert}
+    insert = {**search_values(dict(picked["stage1"].params)), **insert_entry.params}
     params = {"insert": opt.insert_parameters(insert)}
     if "push" in picked:
-        params["push"] = opt.push_parameters(picked["push"], insert)
+        # the rule optimize_subject returns its push by, on the trials so far
+        push, _ = returned_push(picked["push"], pick,
+                                push_reference(opt, stores["push"].header.space))
+        params["push"] = opt.push_parameters(push, insert)
     return params
 
 

@@ -330,6 +330,21 @@ def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, flo
     return nominal if nominal_point(push, nominal)[1] else None
 
 
+def returned_push(best: TrialEntry, pick: TrialEntry | None, reference: dict[str, float] | None
+                  ) -> tuple[dict[str, float], str]:
+    """The push the optimization returns, and why it kept the nominal one ("" if it did not):
+    the confirmation's ``pick`` where one ran and chose; else the push search's ``best``,
+    unless no pushing trial succeeded and the robot's own push (``reference``) lay outside
+    the ranges, so that ``best`` is trial 0 brought into them: then the nominal push. The
+    one rule for ``optimize_subject`` and the curves' anytime skill."""
+    if pick is not None:
+        kept = "" if pick.params != reference else "the nominal push succeeded in a larger share"
+        return dict(pick.params), kept
+    if best.penalized and reference is not None:
+        return dict(reference), "no pushing trial succeeded"
+    return dict(best.params), ""
+
+
 def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int,
                     n: int) -> list[TrialEntry]:
     """The push's best ``n`` trials the robot saw succeed, ranked by ``rule``."""
@@ -426,6 +441,10 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                  n=n_cand)
     pushed = any(not t.penalized for t in results["push"].trials)  # a push succeeded
     kept: dict[str, str] = {}
+    push_best = results["push"].best
+    if push_best is None:
+        raise OptimizationError("push: no finished trial")
+    pick = None
     if candidates and n_runs:
         points = confirmation_points(candidates, n_runs, reference)
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs, reference), objective3, cfg,
@@ -433,27 +452,19 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                           progress=progress, initial=points, superseded=superseded,
                           start=best2, made_by=made_by, redraw=opt.redraw)
         pick = confirmed(candidates, conf.trials, label=REPEAT, reference=reference)
-        if pick is not None and pick.params == reference:
-            # the nominal push succeeded more often than every candidate: the confirmation
-            # returns it (one of its runs), the push's search none
-            kept["push"] = (f"the nominal push succeeded in a larger share of its "
-                            f"{n_runs} runs than the best candidate of its {1 + n_runs}")
-            results[CONFIRM] = dataclasses.replace(conf, best=pick)
-            results["push"] = dataclasses.replace(results["push"], best=None)
-        else:
-            results[CONFIRM] = dataclasses.replace(conf, best=None)
-            results["push"] = dataclasses.replace(results["push"], best=pick)
-        best3 = dict(pick.params) if pick is not None else _best(results["push"], "push")
+        results[CONFIRM] = dataclasses.replace(conf, best=pick if pick is not None
+                                               and pick.params == reference else None)
     else:
         _set_aside(directory / CONFIRM, superseded)
-        if reference is not None and not pushed:
-            # no push succeeded: the robot keeps the push it had, not the failed trial 0
-            # (the nominal brought into the ranges)
-            kept["push"] = "no pushing trial succeeded"
-            results["push"] = dataclasses.replace(results["push"], best=None)
-            best3 = dict(reference)
-        else:
-            best3 = _best(results["push"], "push")
+    best3, why = returned_push(push_best, pick, reference)
+    if why:
+        # the nominal push: the confirmation returns it (one of its runs) or, where no push
+        # succeeded, nothing does; the push's search returns none
+        kept["push"] = why if pick is None else (
+            f"{why} of its {n_runs} runs than the best candidate of its {1 + n_runs}")
+        results["push"] = dataclasses.replace(results["push"], best=None)
+    elif pick is not None:
+        results["push"] = dataclasses.replace(results["push"], best=pick)
     # what transfers, only from returned trials the robot saw succeed
     lends = transferable(best2 if r2.best is not None and not r2.best.penalized else {},
                          None if "push" in kept or not pushed else best3,
