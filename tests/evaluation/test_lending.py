@@ -119,6 +119,26 @@ def test_a_lending_campaign_gives_the_same_result_with_one_and_two_workers(tmp_p
                                "step_wall_s": subjects[j]["step_wall_s"]}
 
 
+@pytest.mark.slow
+def test_a_baseline_optimizer_starts_from_the_prior_its_subject_got(tmp_path: Path) -> None:
+    """The curves compare the optimizers from one start: a baseline's optimization of a
+    subject runs the same lent point as the campaign's optimizer did, right after the
+    nominal one."""
+    cfg = CampaignConfig.quick(subjects=2, reps=1, budgets=(4, 4, 4), lend_wave=1,
+                               optimizers=("bo", "random"))
+    run_campaign(cfg, tmp_path / "run", workers=1)
+    second = json.loads((tmp_path / "run" / "subjects" / "01.json").read_text())
+    assert "stage2" in second["prior"], second["prior"]
+    bo = TrialStore.load(tmp_path / "run" / "optimization" / "01" / "stage2").trials
+    random = TrialStore.load(tmp_path / "run" / "optimization-random" / "01" / "stage2").trials
+    lent = second["prior"]["stage2"]  # the stiffness; x, y, psi are each stage 1's own
+    for trials in (bo, random):
+        assert {k: trials[1].params[k] for k in lent} == pytest.approx(lent)
+        assert {k: trials[0].params[k] for k in lent} != pytest.approx(lent)  # the nominal
+    first = TrialStore.load(tmp_path / "run" / "optimization-random" / "00" / "stage2").trials
+    assert {k: first[1].params[k] for k in lent} != pytest.approx(lent)  # borrowed nothing
+
+
 def test_the_twins_point_carries_the_search_it_tuned() -> None:
     """With a search by touch, stage 1's point from the twin is the twin's offsets and the
     search parameters it tuned, under stage 1's names."""

@@ -299,8 +299,11 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
         known[results.trials] = results.hmm_bo_successes
     else:
         directory = rd.root / f"optimization-{optimizer}" / sid
+        # from the prior the subject's own optimization got (what earlier subjects lent):
+        # the optimizers compared from the same start
         optimize_subject(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
-                         directory=directory, resume=True, cell=sim_trial_cell(sc, cfg.seed, index))
+                         directory=directory, resume=True, cell=sim_trial_cell(sc, cfg.seed, index),
+                         prior=results.prior)
     curve = success_curve(sc, nominal, seed=cfg.seed, subject=index, cfg=ocfg,
                           directory=directory, reps=cfg.reps, points=points, known=known,
                           cell=SimCell(sc, seed=cfg.seed, subject=index),
