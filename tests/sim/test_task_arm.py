@@ -102,6 +102,25 @@ def test_the_search_finds_a_peg_hole_the_robot_was_not_told_of(
     assert info["contact"] == "shaft top" and info["engaged"] and info["falls"] == falls
 
 
+def test_a_round_peg_is_optimized_without_turning_it(tmp_path: Path,
+                                                     peg_nominal: NominalSkill) -> None:
+    """A round part's turn changes nothing: the insertion's stages tune x, y (and z, K),
+    never ψ, and the returned insertion keeps the learned ψ."""
+    from assemblylearn.evaluation.optimize_skill import optimize_subject
+    from assemblylearn.optimization.store import TrialStore
+
+    sc = load_scenario("round-peg")
+    cfg = from_mapping(OptimizationConfig, {**sc.optimization, "optimizer": "random"},
+                       source="round-peg").with_budgets(2, 2, 2)
+    opt = optimize_subject(sc, peg_nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path)
+    for stage in ("stage1", "stage2"):
+        names = [p.name for p in TrialStore.load(tmp_path / stage).header.space.parameters]
+        assert "psi_rad" not in names and {"x_m", "y_m"} <= set(names), names
+    assert opt.parameters["insert"].dpsi_rad == 0.0
+    keyed = load_scenario("keyed-peg")
+    assert keyed.insertion is not None and "psi" in keyed.insertion.tuned
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_quick_reproduction_on_the_round_peg_reports_both_methods(tmp_path: Path,
                                                                     seed: int) -> None:

@@ -138,7 +138,7 @@ class SubjectOptimization:
             search = SearchParameters.from_dict({**base, **given})
         return SubtaskParameters(
             dx_m=params["x_m"] - xf[0], dy_m=params["y_m"] - xf[1],
-            dpsi_rad=params["psi_rad"] - xf[5],
+            dpsi_rad=params.get("psi_rad", xf[5]) - xf[5],
             dz_final_m=params.get("z_m", xf[2]) - xf[2],
             stiffness=_six(stiffness_from_params(params, self.k_default)), search=search)
 
@@ -157,7 +157,9 @@ class SubjectOptimization:
         k[2] = params["k_z_n_per_m"]
         return SubtaskParameters(
             dx_m=insert_best["x_m"] - pf[0], dy_m=insert_best["y_m"] - pf[1],
-            dpsi_rad=insert_best["psi_rad"] - pf[5], dz_final_m=params["z_m"] - pf[2],
+            # turned to the insertion's ψ (its learned one where ψ is not tuned)
+            dpsi_rad=insert_best.get("psi_rad", self.insert_final[5]) - pf[5],
+            dz_final_m=params["z_m"] - pf[2],
             stiffness=_six(k),
             wiggle_amplitude_rad=params["alpha_rad"],
             wiggle_omega_rad_s=self.cfg.push.omega_rad_per_s)
@@ -377,8 +379,10 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     results: dict[str, OptimizationResult] = {}
     moved: dict[str, list[str]] = {}
     superseded: dict[str, str] = {}
-    s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5], cfg=cfg.stage1,
-                                search=opt.skill.searches)
+    # a round part's turn changes nothing: no ψ in the insertion's spaces
+    turns = scenario.insertion is None or "psi" in scenario.insertion.tuned
+    s1 = insertion_stage1_space(x_m=xf[0], y_m=xf[1], psi_rad=xf[5] if turns else None,
+                                cfg=cfg.stage1, search=opt.skill.searches)
     first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5],
                                                  **opt.search_nominal()})
     twin1 = twin_first(s1, first1, opt.twin_point(twin, "stage1"))
@@ -388,7 +392,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    superseded=superseded, made_by=made_by, redraw=opt.redraw,
                                    nominal_index=len(twin1))
     best1 = _best(results["stage1"], "stage1")
-    s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1["psi_rad"],
+    s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1.get("psi_rad"),
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})

@@ -153,11 +153,11 @@ def search_parameter_name(config_name: str) -> str:
                             else config_name)
 
 
-def insertion_stage1_space(*, x_m: float, y_m: float, psi_rad: float,
+def insertion_stage1_space(*, x_m: float, y_m: float, psi_rad: float | None,
                            cfg: Stage1Config | None = None, search: bool = False) -> SearchSpace:
-    """Insertion stage 1: setpoint x, y [m] and ψ [rad] around the learned final pose x_f;
-    with ``search``, the search's parameters that ``cfg`` gives ranges for (absolute; ψ
-    sweep in rad)."""
+    """Insertion stage 1: setpoint x, y [m] and ψ [rad] around the learned final pose x_f
+    (``psi_rad`` None: no ψ, for a round part whose turn changes nothing); with ``search``,
+    the search's parameters that ``cfg`` gives ranges for (absolute; ψ sweep in rad)."""
     cfg = cfg or Stage1Config()
     deg = math.pi / 180.0
     extra = []
@@ -169,27 +169,32 @@ def insertion_stage1_space(*, x_m: float, y_m: float, psi_rad: float,
     return SearchSpace((
         _around("x_m", x_m, cfg.x_offset_m, "m"),
         _around("y_m", y_m, cfg.y_offset_m, "m"),
-        _around("psi_rad", psi_rad, cfg.psi_offset_deg, "rad", deg),
+        *_psi(psi_rad, cfg.psi_offset_deg),
         *extra,
     ))
 
 
-def insertion_stage2_space(*, x_m: float, y_m: float, psi_rad: float, z_f_m: float,
+def _psi(psi_rad: float | None, offset_deg: tuple[float, float]) -> tuple[Parameter, ...]:
+    return () if psi_rad is None else (
+        _around("psi_rad", psi_rad, offset_deg, "rad", math.pi / 180.0),)
+
+
+def insertion_stage2_space(*, x_m: float, y_m: float, psi_rad: float | None, z_f_m: float,
                            cfg: Stage2Config | None = None) -> SearchSpace:
     """Insertion stage 2: x, y, ψ around stage 1's best, z below the learned z_f, and K.
 
-    x_m, y_m, psi_rad: stage 1's best setpoint [m, m, rad]; z_f_m: the learned final
-    height [m]. With ``cfg.stiffness == "per_axis"`` (default) the space has 10 variables
-    (x, y, z, ψ, K_x, K_y, K_z, K_φ, K_θ, K_ψ), with ``shared`` 6 (one translational and
-    one rotational K). D follows from K by the damping rule and is not searched.
+    x_m, y_m, psi_rad: stage 1's best setpoint [m, m, rad] (``psi_rad`` None: no ψ, as in
+    stage 1); z_f_m: the learned final height [m]. With ``cfg.stiffness == "per_axis"``
+    (default) the space has 10 variables (x, y, z, ψ, K_x, K_y, K_z, K_φ, K_θ, K_ψ), with
+    ``shared`` 6 (one translational and one rotational K), one fewer without ψ. D follows
+    from K by the damping rule and is not searched.
     """
     cfg = cfg or Stage2Config()
-    deg = math.pi / 180.0
     pose = (
         _around("x_m", x_m, cfg.x_offset_m, "m"),
         _around("y_m", y_m, cfg.y_offset_m, "m"),
         _around("z_m", z_f_m, cfg.z_offset_m, "m"),
-        _around("psi_rad", psi_rad, cfg.psi_offset_deg, "rad", deg),
+        *_psi(psi_rad, cfg.psi_offset_deg),
     )
     kt, kr = cfg.k_translational_n_per_m, cfg.k_rotational_nm_per_rad
     if cfg.stiffness == "per_axis":
