@@ -100,6 +100,47 @@ def test_a_subject_takes_only_what_transfers_from_a_prior(paper, tmp_path: Path)
         k for v in TRANSFERABLE.values() for k in v}
 
 
+@pytest.mark.parametrize("finish", ["first", "last", "shuffled"])
+def test_a_wave_runs_after_the_waves_it_borrows_from_and_the_next_one_prepares_meanwhile(
+        finish: str) -> None:
+    """The executors' schedule, whatever order the tasks finish in: a subject runs only
+    once every subject of the waves before it has finished running and its own
+    preparation (if any) has finished; the next wave prepares while a wave runs; every
+    subject runs once and prepares at most once."""
+    import random
+
+    from assemblylearn.evaluation.executors import PREPARE, RUN, drive
+
+    cfg = CampaignConfig(subjects=7, lend_wave=3)
+    events: list[tuple[str, str, int]] = []
+    rng = random.Random(3)
+
+    def submit(kind: str, i: int) -> tuple[str, int]:
+        events.append(("start", kind, i))
+        return kind, i
+
+    def first_done(pending: set[tuple[str, int]]) -> tuple[tuple[str, int], object]:
+        order = sorted(pending, key=lambda h: [e[1:] for e in events].index(h))
+        handle = {"first": order[0], "last": order[-1],
+                  "shuffled": rng.choice(order)}[finish]
+        events.append(("end", *handle))
+        return handle, handle[1] if handle[0] == RUN else None
+
+    results: list[object] = []
+    drive(cfg, submit, first_done, results, None)  # type: ignore[arg-type]
+    assert sorted(results) == list(range(7))
+    starts = [(k, i) for e, k, i in events if e == "start"]
+    assert sorted(i for k, i in starts if k == RUN) == list(range(7))
+    assert sorted(i for k, i in starts if k == PREPARE) == list(range(3, 7))
+    for j in range(3, 7):
+        at = events.index(("start", RUN, j))
+        ended = {(k, i) for e, k, i in events[:at] if e == "end"}
+        assert {(RUN, i) for i in lenders(j, 3)} <= ended and (PREPARE, j) in ended
+        # it prepared while the wave before it ran
+        assert events.index(("start", PREPARE, j)) < max(
+            events.index(("end", RUN, i)) for i in lenders(j, 3))
+
+
 @pytest.mark.slow
 def test_a_lending_campaign_gives_the_same_result_with_one_and_two_workers(tmp_path: Path) -> None:
     cfg = CampaignConfig.quick(subjects=3, reps=2, budgets=(6, 4, 6), lend_wave=2)

@@ -13,10 +13,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import signal
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,8 +24,9 @@ from assemblylearn.demos.storage import read_demonstrations, write_demonstration
 from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.curve import checkpoints, success_curve
 from assemblylearn.evaluation.execute import execute_skill, search_config
+from assemblylearn.evaluation.executors import PREPARE, RUN, run_on_pool, run_on_ray
 from assemblylearn.evaluation.optimize_skill import optimize_subject, sim_trial_cell
-from assemblylearn.evaluation.priors import lenders, lending, waves
+from assemblylearn.evaluation.priors import lenders, lending
 from assemblylearn.evaluation.report import write_report
 from assemblylearn.evaluation.results import (
     CampaignSummary,
@@ -43,10 +42,9 @@ from assemblylearn.optimization.config import OPTIMIZERS, OptimizationConfig
 from assemblylearn.scenario.loader import Scenario, load_scenario
 from assemblylearn.sim.cells import SimCell
 from assemblylearn.sim.teacher import TeacherConfig
-from assemblylearn.skill.nominal import load_nominal_skill, save_nominal_skill
+from assemblylearn.skill.nominal import NominalSkill, load_nominal_skill, save_nominal_skill
 from assemblylearn.skill.optimized import save_optimized_parameters
 from assemblylearn.skill.skill import Skill
-from assemblylearn.workers import die_with_parent
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -172,13 +170,36 @@ def _optimization_config(sc: Scenario, cfg: CampaignConfig, optimizer: str) -> A
     return base.with_budgets(*cfg.stage_budgets)
 
 
-def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
+def prepare_subject(root: str, cfg: CampaignConfig, index: int) -> None:
+    """What subject ``index`` needs before it optimizes, which borrows nothing: its
+    demonstrations, nominal skill and the nominal skill's executions, each kept where
+    ``run_subject`` reuses it (and the steps' times in ``execution/ID/prepared.json``).
+    A campaign that lends runs these while the wave before the subject's finishes."""
+    _pin_threads()
+    rd = RunDir(Path(root))
+    cfg = cfg.resolved(load_scenario(cfg.scenario))
+    sid = subject_id(index)
+    done = _json_load(rd.root / "subjects" / f"{sid}.json")
+    if done is not None and done.get("reps") == cfg.reps:
+        return
+    sc = load_scenario(cfg.scenario)
+    *_, steps = _prepare(rd, cfg, index, sc, SimCell(sc, seed=cfg.seed, subject=index))
+    _json_dump(rd.execution(sid) / PREPARED, {"step_wall_s": steps})
+
+
+PREPARED = "prepared.json"
+
+
+def _prepare(rd: RunDir, cfg: CampaignConfig, index: int, sc: Scenario, cell: SimCell
+             ) -> tuple[NominalSkill, ExecutionResult, ExecutionResult | None, dict[str, float]]:
+    """Subject ``index``'s demonstrations, nominal skill and its executions (HMM, and
+    HMM+search with a search), each reused where it was made before; and each step's
+    wall time [s] (a reused step: its time when it was made, where that was kept)."""
     from assemblylearn.learning.learner import learn_skill
     from assemblylearn.learning.plot import plot_learning
 
-    wall0 = time.perf_counter()
     steps: dict[str, float] = {}
-    clock = [wall0]
+    clock = [time.perf_counter()]
 
     def lap(step: str) -> None:
         now = time.perf_counter()
@@ -186,8 +207,6 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         clock[0] = now
 
     sid = subject_id(index)
-    sc = load_scenario(cfg.scenario)
-    cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
     demos_path = rd.demos(sid)
     # what is there is used, whoever made it (the simulated teacher, an import, a recording):
     # a file that does not read is the user's to look at, never silently made anew
@@ -222,6 +241,26 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
             lambda: execute_skill(sc, Skill(nominal=nominal, search=search), seed=cfg.seed,
                                   subject=index, reps=cfg.reps, cell=cell))
         lap("hmm_search_execution")
+    made = _json_load(rd.execution(sid) / PREPARED)
+    if made is not None:  # made ahead (prepare_subject): those steps' times are its own
+        steps.update({k: float(v) for k, v in made.get("step_wall_s", {}).items()})
+    return nominal, hmm, hmm_search, steps
+
+
+def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> SubjectResult:
+    wall0 = time.perf_counter()
+    sid = subject_id(index)
+    sc = load_scenario(cfg.scenario)
+    cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
+    nominal, hmm, hmm_search, steps = _prepare(rd, cfg, index, sc, cell)
+    clock = [time.perf_counter()]
+
+    def lap(step: str) -> None:
+        now = time.perf_counter()
+        steps[step] = now - clock[0]
+        clock[0] = now
+
+    search = search_config(sc) if sc.search.enabled else None
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     prior = lending([rd.root / "subjects" / f"{subject_id(j)}.json"
                      for j in lenders(index, cfg.lend_wave)], sid)
@@ -313,35 +352,8 @@ def _curve(rd: RunDir, cfg: CampaignConfig, index: int, optimizer: str,
     return curve
 
 
-def _run_on_ray(root: str, cfg: CampaignConfig, workers: int, address: str | None,
-                progress: Callable[[SubjectResult], None] | None) -> list[SubjectResult]:
-    """The same subject tasks as Ray remote functions (on a cluster at ``address``, or on a
-    local Ray; an already initialised Ray is used as it is). Every worker must be able to
-    import this package and reach the run directory (a shared file system on a cluster)."""
-    import ray
-
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
-        started = True
-    try:
-        task = ray.remote(num_cpus=1)(run_subject)
-        results = []
-        for wave in waves(cfg.subjects, cfg.lend_wave):
-            pending = [task.remote(root, cfg, i) for i in wave]
-            while pending:
-                ready, pending = ray.wait(pending, num_returns=1)
-                r = ray.get(ready[0])
-                results.append(r)
-                if progress:
-                    progress(r)
-        return results
-    finally:
-        if started:
-            ray.shutdown()
+# the tasks the executors run (module-level functions, which a process pool can pickle)
+TASKS = {RUN: run_subject, PREPARE: prepare_subject}
 
 
 def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
@@ -380,7 +392,7 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
     try:
         if executor == "ray":
             _pin_threads()
-            results = _run_on_ray(str(rd.root), cfg, workers, ray_address, progress)
+            results = run_on_ray(TASKS, str(rd.root), cfg, workers, ray_address, progress)
         elif workers <= 1:
             for i in range(cfg.subjects):
                 r = run_subject(str(rd.root), cfg, i)
@@ -389,7 +401,8 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                     progress(r)
         else:
             _pin_threads()
-            _run_on_pool(str(rd.root), cfg, min(workers, cfg.subjects), results, progress)
+            run_on_pool(TASKS, str(rd.root), cfg, min(workers, cfg.subjects), results,
+                        progress)
     except KeyboardInterrupt:
         # what finished is kept (every step writes its results as it goes); the report
         # covers it, and the same command goes on from there
@@ -450,37 +463,3 @@ class CampaignInterrupted(Exception):
     def __init__(self, *, finished: int, subjects: int, report: Path | None) -> None:
         super().__init__(f"interrupted after {finished} of {subjects} subjects")
         self.finished, self.subjects, self.report = finished, subjects, report
-
-
-def _pool_worker(parent: int) -> None:
-    """A campaign worker: it ends with its parent, and a terminal's Ctrl-C (sent to the
-    whole process group) is the parent's to handle, not a traceback in every worker."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    die_with_parent(parent)
-
-
-def _run_on_pool(root: str, cfg: CampaignConfig, workers: int, results: list[SubjectResult],
-                 progress: Callable[[SubjectResult], None] | None) -> None:
-    """The subjects on a process pool, appending to ``results`` as they finish. On SIGINT
-    the queued subjects are not started and the running ones are stopped at once: their
-    trial stores are written before and after every trial, so a stopped trial is run again
-    on resume and nothing is half-written."""
-    pool = ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker,
-                               initargs=(os.getpid(),))
-    try:
-        for wave in waves(cfg.subjects, cfg.lend_wave):
-            futs = [pool.submit(run_subject, root, cfg, i) for i in wave]
-            for fut in as_completed(futs):
-                r = fut.result()
-                results.append(r)
-                if progress:
-                    progress(r)
-    except KeyboardInterrupt:
-        procs = list(getattr(pool, "_processes", {}).values())
-        for proc in procs:
-            proc.terminate()
-        for proc in procs:  # gone before the caller looks at what finished
-            proc.join(timeout=2.0)
-        pool.shutdown(wait=False, cancel_futures=True)
-        raise
-    pool.shutdown(wait=True)
