@@ -241,9 +241,6 @@ def _prepare(rd: RunDir, cfg: CampaignConfig, index: int, sc: Scenario, cell: Si
             lambda: execute_skill(sc, Skill(nominal=nominal, search=search), seed=cfg.seed,
                                   subject=index, reps=cfg.reps, cell=cell))
         lap("hmm_search_execution")
-    made = _json_load(rd.execution(sid) / PREPARED)
-    if made is not None:  # made ahead (prepare_subject): those steps' times are its own
-        steps.update({k: float(v) for k, v in made.get("step_wall_s", {}).items()})
     return nominal, hmm, hmm_search, steps
 
 
@@ -253,6 +250,11 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     sc = load_scenario(cfg.scenario)
     cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
     nominal, hmm, hmm_search, steps = _prepare(rd, cfg, index, sc, cell)
+    # steps made ahead (prepare_subject) count with the time they took then
+    made = _json_load(rd.execution(sid) / PREPARED)
+    ahead = {k: float(v) for k, v in (made or {}).get("step_wall_s", {}).items()}
+    wall0 += sum(steps.get(k, 0.0) for k in ahead) - sum(ahead.values())
+    steps.update(ahead)
     clock = [time.perf_counter()]
 
     def lap(step: str) -> None:
