@@ -12,6 +12,7 @@ from assemblylearn.errors import RecordError
 from assemblylearn.evaluation.rundir import RunDir, run_scenario
 from assemblylearn.provenance import (
     PACKAGES,
+    SIMD_FLAGS,
     describe,
     digest,
     provenance,
@@ -46,6 +47,27 @@ def test_provenance_names_the_commit_the_versions_and_the_command() -> None:
     line = describe(prov)
     assert "mujoco 4." in line and "scenario sha256:" in line
     assert describe(None) == "provenance not recorded"
+    # the machine: the physics' rounding, and so single trials, differ between CPUs
+    mach = prov["machine"]
+    assert set(mach) == {"system", "cpu", "simd"} and mach["cpu"]
+    assert set(mach["simd"]) <= set(SIMD_FLAGS)
+    assert line.endswith(f"on {mach['cpu']}")
+
+
+def test_a_report_names_every_machine_that_made_part_of_its_run(tmp_path: Path) -> None:
+    from assemblylearn.evaluation.report import run_provenance
+
+    rd = RunDir(tmp_path / "run")
+    rd.write_info({"scenario": "paper", "seed": 0}, scenario=load_scenario("paper"))
+    assert "mixed" not in run_provenance(rd, "paper")
+    info = json.loads(rd.info_path.read_text())
+    elsewhere = {**info["made_by"][0], "machine": {"system": "Linux x86_64",
+                                                   "cpu": "another CPU", "simd": []}}
+    info["made_by"].append(elsewhere)
+    rd.info_path.write_text(json.dumps(info))
+    mixed = run_provenance(rd, "paper")["mixed"]
+    assert [m["machine"]["cpu"] for m in mixed] == ["another CPU"]
+    assert describe(mixed[0]).endswith("on another CPU")
 
 
 def test_a_run_made_under_other_scenario_values_is_refused_by_field(tmp_path: Path) -> None:

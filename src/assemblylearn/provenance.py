@@ -1,5 +1,6 @@
-"""What made an artefact: the code's commit, the packages' versions, the scenario and the
-command, recorded in run.json, every trial store's header, every summary and report.
+"""What made an artefact: the code's commit, the packages' versions, the scenario, the
+command and the machine, recorded in run.json, every trial store's header, every summary
+and report.
 
 The scenario enters as it was resolved (its ``base`` chain merged, every default filled
 in) and as a digest of that resolved form, so two runs compare by what they ran, not by
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import platform
 import subprocess
 import sys
 from collections.abc import Mapping, Sequence
@@ -38,6 +40,30 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "absent"
     return out
+
+
+# the CPU's vector extensions that change how floating point is computed (fused
+# multiply-add, vector widths): contact-rich rollouts diverge between CPUs that differ here
+SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f")
+
+
+def machine() -> dict[str, Any]:
+    """The machine an artefact was made on: OS and architecture, the CPU's model and its
+    ``SIMD_FLAGS``. The same commit and versions give bit-identical records on one machine;
+    on another CPU the physics' rounding differs and single trials may end otherwise (the
+    rates agree within their intervals), so a result names its machine."""
+    cpu, flags = platform.processor() or "unknown", set[str]()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, _, value = line.partition(":")
+            if key.strip() == "model name" and cpu in ("unknown", platform.machine()):
+                cpu = value.strip()
+            elif key.strip() == "flags" and not flags:
+                flags = set(value.split())
+    except OSError:  # not Linux: the processor string alone
+        pass
+    return {"system": f"{platform.system()} {platform.machine()}", "cpu": cpu,
+            "simd": [f for f in SIMD_FLAGS if f in flags]}
 
 
 def source_commit(source: Path = _SOURCE) -> tuple[str | None, bool]:
@@ -102,6 +128,7 @@ def provenance(scenario: Any = None, argv: Sequence[str] | None = None) -> dict[
         command[0] = Path(command[0]).name
     out: dict[str, Any] = {
         "commit": commit, "dirty": dirty, "versions": versions(), "command": command,
+        "machine": machine(),
     }
     if scenario is not None:
         out["scenario"] = resolved_scenario(scenario)
@@ -120,6 +147,8 @@ def describe(prov: Mapping[str, Any] | None) -> str:
     parts += [f"{k} {vers[k]}" for k in PACKAGES if k in vers]
     if prov.get("scenario_digest"):
         parts.append(f"scenario {str(prov['scenario_digest'])[:19]}")
+    if isinstance(prov.get("machine"), Mapping):
+        parts.append(f"on {prov['machine'].get('cpu', 'unknown')}")
     return ", ".join(parts)
 
 

@@ -25,7 +25,7 @@ from assemblylearn.evaluation.results import (
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.evaluation.videos import worst_subject_videos
 from assemblylearn.figures import pyplot, save_figure
-from assemblylearn.provenance import describe, provenance
+from assemblylearn.provenance import canonical_json, describe, provenance
 from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.scenario.scene import GearboxConfig
 
@@ -327,16 +327,17 @@ def search_paths_figure(rd: RunDir, results: list[SubjectResult], path: Any, *,
 
 def run_provenance(rd: RunDir, scenario_ref: str) -> dict[str, Any]:
     """What makes the report now (the scenario as resolved now: ``run_campaign`` has held
-    it to the run's digest), and under ``mixed`` every other commit or set of versions that
-    run.json says made part of the run (a resumed run)."""
+    it to the run's digest), and under ``mixed`` every other commit, set of versions or
+    machine that run.json says made part of the run (a resumed run)."""
     now = provenance(load_scenario(scenario_ref))
-    key = (now["commit"], now["dirty"], now["versions"])
-    seen, mixed = {repr(key)}, []
+    fields = ("commit", "dirty", "versions", "machine")
+    # compared as canonical JSON: run.json stores its tables with sorted keys
+    seen, mixed = {canonical_json([now.get(f) for f in fields])}, []
     for made in rd.read_info().get("made_by", []):
-        k = repr((made.get("commit"), made.get("dirty"), made.get("versions")))
+        k = canonical_json([made.get(f) for f in fields])
         if k not in seen:
             seen.add(k)
-            mixed.append({f: made.get(f) for f in ("commit", "dirty", "versions", "command")})
+            mixed.append({f: made.get(f) for f in (*fields, "command")})
     if mixed:
         now["mixed"] = mixed
     return now
