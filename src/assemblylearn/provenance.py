@@ -50,8 +50,8 @@ SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f")
 def machine() -> dict[str, Any]:
     """The machine an artefact was made on: OS and architecture, the CPU's model and its
     ``SIMD_FLAGS``. The same commit and versions give bit-identical records on one machine;
-    on another CPU the physics' rounding differs and single trials may end otherwise (the
-    rates agree within their intervals), so a result names its machine."""
+    where the rounding of the physics or the compiled loop differs (another CPU), single
+    trials of a contact-rich rollout may end otherwise, so a result names its machine."""
     cpu, flags = platform.processor() or "unknown", set[str]()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
