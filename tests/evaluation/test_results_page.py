@@ -213,3 +213,14 @@ def test_a_campaign_whose_subjects_lent_says_so_in_its_budgets() -> None:
     older = CampaignSummary.from_json({**base, "provenance": {
         **PROVENANCE, "command": ["campaign.py", "--lend-wave", "2", "--seeds", "8"]}})
     assert _budgets(older) == "4+3+3 (10), lent in waves of 2"
+
+
+def test_the_provenance_cell_names_the_machine_where_it_was_recorded() -> None:
+    from assemblylearn.evaluation.results_page import provenance_cell
+
+    prov = {"commit": "0123456789abcdef", "dirty": False, "versions": {"mujoco": "4.0.1"},
+            "scenario_digest": "sha256:" + "ab" * 32}
+    assert provenance_cell(prov) == "`0123456`, mujoco 4.0.1, scenario `abababababab`"
+    made_here = {**prov, "machine": {"system": "Linux x86_64", "cpu": "Some CPU", "simd": []}}
+    assert provenance_cell(made_here).endswith(", on Some CPU")
+    assert provenance_cell(None) == "not recorded"

@@ -128,7 +128,8 @@ def _wall(seconds: float) -> str:
 
 def provenance_cell(prov: Mapping[str, Any] | None) -> str:
     """Short commit (``+dirty`` if the tree differed from it), the versions that move a
-    figure and the scenario digest's first 12 hex digits; "not recorded" without one."""
+    figure, the scenario digest's first 12 hex digits and the machine's CPU where it was
+    recorded; "not recorded" without one."""
     if not prov:
         return "not recorded"
     commit = prov.get("commit")
@@ -140,6 +141,9 @@ def provenance_cell(prov: Mapping[str, Any] | None) -> str:
     dig = prov.get("scenario_digest")
     if isinstance(dig, str) and dig:
         parts.append(f"scenario `{dig.removeprefix('sha256:')[:12]}`")
+    machine = prov.get("machine")
+    if isinstance(machine, Mapping) and machine.get("cpu"):
+        parts.append(f"on {machine['cpu']}")
     return ", ".join(parts)
 
 
@@ -222,8 +226,10 @@ def render(folder: Path) -> str:
         "(HMM, or with a search the better of HMM and HMM+search), which the method must "
         "never produce. Search time after BO: per execution of the optimized skill, median "
         "and 90th percentile. Provenance: the commit the campaign ran (`+dirty`: with "
-        "uncommitted changes), the versions of MuJoCo, NumPy, PyTorch and BoTorch, and the "
-        "first 12 hex digits of the resolved scenario's SHA-256.", "",
+        "uncommitted changes), the versions of MuJoCo, NumPy, PyTorch and BoTorch, the "
+        "first 12 hex digits of the resolved scenario's SHA-256 and, where recorded, the "
+        "machine's CPU: one commit under one lock regenerates a summary exactly on one "
+        "machine, and another CPU may end single trials otherwise.", "",
     ]
     if not entries:
         return "\n".join([*lines, "No summaries.", ""])
