@@ -126,7 +126,7 @@ def test_a_quick_reproduction_on_the_round_peg_reports_both_methods(tmp_path: Pa
                                                                     seed: int) -> None:
     """``reproduce --quick --scenario round-peg``: the teacher, learning, optimization and
     execution on a task of meshes, HMM and HMM+BO reported, the optimization no worse than
-    the learned skill (on seeds 0 and 1: HMM 0/9 and 0/9, HMM+BO 0/9 and 6/9; the peg's
+    the learned skill (on seeds 0 and 1: HMM 0/9 and 0/9, HMM+BO 3/9 and 9/9; the peg's
     1.17 mm capture against the ±3 mm the parts are re-placed by)."""
     cfg = CampaignConfig.quick(scenario="round-peg", seed=seed)
     res = run_campaign(cfg, tmp_path / "run", workers=2).to_json()
