@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 TRIAL_KEYS = {"status", "reason", "seated", "meshed", "engagement_m", "axis_error_m",
@@ -63,6 +64,21 @@ def test_video_is_rendered_offscreen(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     out = json.loads(res.stdout)
     assert out["video_frames"] >= 4 * 15 and video.stat().st_size > 10_000
+
+
+def test_a_long_replay_plays_faster_so_that_its_video_stays_short() -> None:
+    """A 150 s search by touch would be 4500 frames at 30 fps (over ten minutes to render
+    under OSMesa): it plays 5× faster, into a 30 s video; a short trial plays at real time."""
+    from types import SimpleNamespace
+
+    from assemblylearn.sim.video import MAX_VIDEO_S, playback_speed
+
+    def rec(seconds: float) -> SimpleNamespace:
+        return SimpleNamespace(t=np.arange(0.0, seconds, 0.001))
+
+    assert MAX_VIDEO_S == 30.0
+    assert playback_speed([rec(20.0), rec(130.0)]) == pytest.approx(5.0, rel=1e-3)
+    assert playback_speed([rec(3.0), rec(12.0)]) == 1.0
 
 
 @pytest.mark.slow

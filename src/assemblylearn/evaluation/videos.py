@@ -21,6 +21,7 @@ from assemblylearn.skill.nominal import load_nominal_skill
 from assemblylearn.skill.optimized import load_optimized_parameters
 from assemblylearn.skill.skill import Skill
 
+FPS = 30  # render_repetition's frame rate
 # method → the campaign's execution summary of it (RUN/execution/ID/NAME.json)
 EXECUTIONS = {"HMM": "nominal.json", "HMM+search": "nominal-search.json", "HMM+BO": "optimized.json"}
 
@@ -33,11 +34,14 @@ class Video:
     rep: int
     success: bool
     same_as_campaign: bool
+    speed: float = 1.0  # times real time (a long search plays faster: sim.video.MAX_VIDEO_S)
 
     def caption(self) -> str:
         what = "succeeded" if self.success else "failed"
         check = "" if self.same_as_campaign else " (the re-run differs from the campaign's execution)"
-        return f"{self.method}, subject {self.subject}, repetition {self.rep}: {what}{check}"
+        fast = f", played {self.speed:.0f}× faster" if self.speed > 1.05 else ""
+        return (f"{self.method}, subject {self.subject}, repetition {self.rep}: "
+                f"{what}{check}{fast}")
 
 
 def worst_subject_videos(rd: RunDir, scenario: Scenario, *, seed: int, subject: str,
@@ -63,9 +67,10 @@ def worst_subject_videos(rd: RunDir, scenario: Scenario, *, seed: int, subject: 
         with tempfile.TemporaryDirectory(dir=rd.report()) as tmp:
             again = execute_skill(scenario, skill, seed=seed, subject=number, reps=1,
                                   first_rep=rep, out_dir=tmp)
-            render_repetition(scenario, tmp, seed=seed, subject=number, rep=rep,
-                              path=rd.report() / name)
+            frames = render_repetition(scenario, tmp, seed=seed, subject=number, rep=rep,
+                                       path=rd.report() / name, fps=FPS)
         ok = again.successes == 1
         videos.append(Video(method=method, file=name, subject=subject, rep=rep, success=ok,
-                            same_as_campaign=ok == bool(shown["success"])))
+                            same_as_campaign=ok == bool(shown["success"]),
+                            speed=round(max(1.0, again.sim_time_s * FPS / max(frames, 1)), 1)))
     return videos

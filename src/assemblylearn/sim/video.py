@@ -20,6 +20,17 @@ from assemblylearn.seam.record import TrialRecord
 from assemblylearn.sim.simulator import Simulator
 
 COLLISION_GROUP = 3  # the scene's collision geoms (shaft, hole, teeth) are in group 3
+# a replay longer than this plays faster, so that a video takes minutes at most to make: a
+# frame takes about 0.15 s under OSMesa, and a 150 s search by touch at real time (4500
+# frames) took over ten minutes
+MAX_VIDEO_S = 30.0
+
+
+def playback_speed(records: Sequence[TrialRecord], max_s: float = MAX_VIDEO_S) -> float:
+    """How many times faster than real time ``records`` play: 1, or as much as keeps the
+    video within ``max_s`` seconds."""
+    total = sum(float(r.t[-1] - r.t[0]) for r in records if r.t.size > 1)
+    return max(1.0, total / max_s)
 
 
 def _renderer(model: mujoco.MjModel, height: int, width: int) -> mujoco.Renderer:
@@ -89,8 +100,10 @@ def render_frame(sim: Simulator, record: TrialRecord, path: str | Path, *, index
 
 
 def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | Path, *,
-                   fps: int = 30, width: int = 640, height: int = 480) -> int:
-    """Write an MP4 (or GIF, by suffix) of ``records`` replayed in ``sim``; returns frames."""
+                   fps: int = 30, width: int = 640, height: int = 480,
+                   max_s: float = MAX_VIDEO_S) -> int:
+    """Write an MP4 (or GIF, by suffix) of ``records`` replayed in ``sim``, at real time or,
+    for a replay longer than ``max_s``, at ``playback_speed``; returns frames."""
     import imageio.v2 as imageio
 
     path = Path(path)
@@ -100,11 +113,12 @@ def render_records(sim: Simulator, records: Sequence[TrialRecord], path: str | P
     opt = _collision_view()
     cam = _camera(sim)
     frames = 0
+    speed = playback_speed(records, max_s)
     try:
         with imageio.get_writer(path, fps=fps, macro_block_size=1) as writer:
             for rec in records:
                 dt = float(rec.t[1] - rec.t[0]) if rec.t.size > 1 else 1e-3
-                stride = max(1, round(1.0 / (fps * dt)))
+                stride = max(1, round(speed / (fps * dt)))
                 for i in range(0, rec.t.size, stride):
                     writer.append_data(_render_sample(renderer, d, rec, i, cam, opt))  # type: ignore[attr-defined]
                     frames += 1
