@@ -80,6 +80,9 @@ def test_the_search_reads_the_parts_measurements_not_the_gears() -> None:
 
 @pytest.fixture(scope="module")
 def peg_nominal(peg_sim: Simulator) -> NominalSkill:
+    """The scripted skill taught from the arm's ready pose (the plans start where the arm
+    is: the module's cell may have been left anywhere by the tests before)."""
+    peg_sim.reset()
     return nominal_from_plans(scripted_plans(peg_sim, load_scenario("round-peg").trial))
 
 
