@@ -11,6 +11,8 @@ a scenario's name: editing ``paper.toml`` changes the digest of every run made f
 
 from __future__ import annotations
 
+import copy
+import functools
 import hashlib
 import json
 import platform
@@ -48,6 +50,12 @@ SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f")
 
 
 def machine() -> dict[str, Any]:
+    """See ``_machine``; read once per process."""
+    return copy.deepcopy(_machine())
+
+
+@functools.lru_cache(maxsize=1)
+def _machine() -> dict[str, Any]:
     """The machine an artefact was made on: OS and architecture, the CPU's model and its
     ``SIMD_FLAGS``. The same commit and versions give bit-identical records on one machine;
     where the rounding of the physics or the compiled loop differs (another CPU), single

@@ -40,6 +40,7 @@ from assemblylearn.evaluation.stage_figure import stage_figure
 from assemblylearn.evaluation.synth import subject_id, synthesize_subject
 from assemblylearn.optimization.config import OPTIMIZERS, OptimizationConfig
 from assemblylearn.scenario.loader import Scenario, load_scenario
+from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.sim.cells import SimCell
 from assemblylearn.sim.teacher import TeacherConfig
 from assemblylearn.skill.nominal import NominalSkill, load_nominal_skill, save_nominal_skill
@@ -183,14 +184,21 @@ def prepare_subject(root: str, cfg: CampaignConfig, index: int) -> None:
     if done is not None and done.get("reps") == cfg.reps:
         return
     sc = load_scenario(cfg.scenario)
-    *_, steps = _prepare(rd, cfg, index, sc, SimCell(sc, seed=cfg.seed, subject=index))
+    *_, steps = _prepare(rd, cfg, index, sc, SimCell(sc, seed=cfg.seed, subject=index),
+                         _search(sc))
     _json_dump(rd.execution(sid) / PREPARED, {"step_wall_s": steps})
 
 
 PREPARED = "prepared.json"
 
 
-def _prepare(rd: RunDir, cfg: CampaignConfig, index: int, sc: Scenario, cell: SimCell
+def _search(sc: Scenario) -> SearchConfig | None:
+    """The subject's search by touch (the task's own numbers), or None without one."""
+    return search_config(sc) if sc.search.enabled else None
+
+
+def _prepare(rd: RunDir, cfg: CampaignConfig, index: int, sc: Scenario, cell: SimCell,
+             search: SearchConfig | None
              ) -> tuple[NominalSkill, ExecutionResult, ExecutionResult | None, dict[str, float]]:
     """Subject ``index``'s demonstrations, nominal skill and its executions (HMM, and
     HMM+search with a search), each reused where it was made before; and each step's
@@ -233,7 +241,6 @@ def _prepare(rd: RunDir, cfg: CampaignConfig, index: int, sc: Scenario, cell: Si
                      lambda: execute_skill(sc, Skill(nominal=nominal), seed=cfg.seed,
                                            subject=index, reps=cfg.reps, cell=cell))
     lap("hmm_execution")
-    search = search_config(sc) if sc.search.enabled else None
     hmm_search = None
     if search is not None:  # the nominal skill with the search by touch: HMM+search
         hmm_search = _execution(
@@ -249,7 +256,8 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
     sid = subject_id(index)
     sc = load_scenario(cfg.scenario)
     cell = SimCell(sc, seed=cfg.seed, subject=index)  # the subject's executions
-    nominal, hmm, hmm_search, steps = _prepare(rd, cfg, index, sc, cell)
+    search = _search(sc)
+    nominal, hmm, hmm_search, steps = _prepare(rd, cfg, index, sc, cell, search)
     # steps made ahead (prepare_subject) count with the time they took then
     made = _json_load(rd.execution(sid) / PREPARED)
     ahead = {k: float(v) for k, v in (made or {}).get("step_wall_s", {}).items()}
@@ -262,7 +270,6 @@ def _teach_learn_optimize(rd: RunDir, cfg: CampaignConfig, index: int) -> Subjec
         steps[step] = now - clock[0]
         clock[0] = now
 
-    search = search_config(sc) if sc.search.enabled else None
     ocfg = _optimization_config(sc, cfg, cfg.optimizer)
     prior = lending([rd.root / "subjects" / f"{subject_id(j)}.json"
                      for j in lenders(index, cfg.lend_wave)], sid)

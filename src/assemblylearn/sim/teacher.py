@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from assemblylearn.config import require
 from assemblylearn.demos.record import SUBTASKS, Demonstration
+from assemblylearn.scenario.scene import GearboxConfig
 from assemblylearn.seam import rotations
 from assemblylearn.seam.record import TrialRecord
 from assemblylearn.seam.trajectory import SetpointTrajectory, min_jerk_profile, slerp
@@ -244,7 +245,7 @@ def _hand_plan(sim: Simulator, subtask: str, style: SubjectStyle, intent: Setpoi
 # the circling search's radial speed at the gearbox, whose hole captures 3.3 mm: 1.7 mm per
 # turn at 1.2 Hz, half the capture radius
 SEARCH_RATE_M_S = 0.002
-GEARBOX_CAPTURE_M = 0.0033
+GEARBOX_CAPTURE_M = GearboxConfig().capture_radius_m  # the scene's one definition
 
 
 def _search_rate(sim: Simulator) -> float:
