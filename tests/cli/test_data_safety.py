@@ -119,16 +119,16 @@ def test_a_smaller_budget_returns_what_that_budget_would_have_run(tmp_path: Path
 
 
 def test_a_stage_whose_start_changed_starts_again_and_keeps_its_old_trials(tmp_path: Path) -> None:
-    from assemblylearn.evaluation.optimize_skill import _supersede
+    from assemblylearn.optimization.store import supersede
 
     old = StoreHeader(optimizer="random", seed=1, space=SPACE, config_hash="centre A")
     with TrialStore.open(tmp_path / "stage2", old) as store:
         run_optimization(SPACE, _outcome, make_engine("random", SPACE, seed=1), store, 3)
     kept: dict[str, str] = {}
-    _supersede(tmp_path / "stage2", old, kept)  # the same run: left alone
+    supersede(tmp_path / "stage2", old, kept)  # the same run: left alone
     assert kept == {} and (tmp_path / "stage2").exists()
     new = StoreHeader(optimizer="random", seed=1, space=SPACE, config_hash="centre B")
-    _supersede(tmp_path / "stage2", new, kept)
+    supersede(tmp_path / "stage2", new, kept)
     assert kept == {"stage2": str(tmp_path / "stage2.superseded-1")}
     assert len(TrialStore.load(tmp_path / "stage2.superseded-1").trials) == 3
     assert not (tmp_path / "stage2").exists()

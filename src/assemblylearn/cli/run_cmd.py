@@ -169,12 +169,11 @@ def optimize(
                   TextColumn("{task.completed}/{task.total}  best J {task.fields[best]}"),
                   console=err_console, transient=as_json) as bar:
         task = bar.add_task(f"subject {subject}", total=total, best="–")
-        offsets = {"stage1": 0, "stage2": b1, "push": b1 + b2, "confirm": b1 + b2}
+        done: dict[str, int] = {}  # trials per store so far (a confirmation follows its stage)
 
         def progress(stage: str, p: Any) -> None:
-            if stage == "push":  # the confirmation follows the push's last trial
-                offsets["confirm"] = b1 + b2 + p.n_done
-            bar.update(task, completed=offsets[stage] + p.n_done,
+            done[stage] = p.n_done
+            bar.update(task, completed=sum(done.values()),
                        description=f"subject {subject} {stage}", best=f"{p.best.value:.3f}")
 
         res = optimize_subject(sc, nominal, seed=int(info["seed"]), subject=subject_number(subject),

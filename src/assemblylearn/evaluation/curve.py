@@ -5,9 +5,9 @@ The three optimizations run one after the other (stage 1, stage 2, pushing), so 
 "after k trials" is the one the robot holds at that point of the chain: within stage 1 the
 insertion at the trial stage 1 would return from its first k trials (nominal push); within
 stage 2, stage 1's result refined by stage 2's first trials; within the push, the whole
-insertion and the push from its first trials; within the push's confirmation, the
-candidate that succeeded most often over the re-runs so far (or the nominal push, where it ran
-there and did better). Each point re-uses the trials already run
+insertion and the push from its first trials; within a confirmation (an insertion stage's
+or the push's), the candidate that succeeded most often over the re-runs so far (or the
+nominal push, where it ran there and did better). Each point re-uses the trials already run
 (the stores of the optimization) and executes that skill for the campaign's repetitions at
 the same execution layouts as the HMM and HMM+BO columns, so k = 0 is the nominal skill
 and the last point the optimized one.
@@ -21,15 +21,20 @@ from pathlib import Path
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.confirmation import (
+    CHAIN,
+    CONFIRM,
+    INSERT_STAGES,
+    REPEAT,
+    confirm_store,
+    insertion_candidates,
+    push_candidates,
+    returned_push,
+)
 from assemblylearn.evaluation.execute import execute_skill, search_config
 from assemblylearn.evaluation.optimize_skill import (
-    CONFIRM,
-    REPEAT,
-    STAGES,
     SubjectOptimization,
-    push_candidates,
     push_reference,
-    returned_push,
     search_values,
 )
 from assemblylearn.evaluation.results import SuccessCurve
@@ -63,6 +68,8 @@ class Rankings:
 
     picks: dict[tuple[str, int], TrialEntry | None] = field(default_factory=dict)
     candidates: list[TrialEntry] | None = None
+    # an insertion stage's confirmed points, by stage
+    insert_candidates: dict[str, list[TrialEntry]] = field(default_factory=dict)
 
 
 def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot], k: int,
@@ -78,14 +85,25 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     spent = 0
     picked: dict[str, TrialEntry] = {}
     pick: TrialEntry | None = None  # the confirmation's, once it has run
-    for stage in (*STAGES, CONFIRM):
+    confirms = {confirm_store(s): s for s in INSERT_STAGES}
+    for stage in CHAIN:
         snap = stores.get(stage)
         if snap is None:
+            if stage in confirms:  # the stage confirmed nothing
+                continue
             break
         n = min(len(snap.trials), k - spent)
         if n <= 0:
             break
-        if stage == CONFIRM:
+        if stage in confirms:
+            base = confirms[stage]
+            if base not in rankings.insert_candidates:
+                rankings.insert_candidates[base] = _insert_candidates(opt, stores[base], snap,
+                                                                      rule)
+            entry = confirmed(rankings.insert_candidates[base], snap.trials[:n], label=REPEAT)
+            if entry is not None:
+                picked[base] = entry
+        elif stage == CONFIRM:
             reference = push_reference(opt, stores["push"].header.space)
             if rankings.candidates is None:
                 rankings.candidates = _candidates(opt, stores["push"], snap, rule, reference)
@@ -133,10 +151,29 @@ def _candidates(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSna
     return candidates
 
 
+def _insert_candidates(opt: SubjectOptimization, stage: StoreSnapshot, confirm: StoreSnapshot,
+                       rule: str) -> list[TrialEntry]:
+    """The insertion points the optimization chose to re-run (``insertion_candidates``, the
+    same ranking); OptimizationError if the confirmation store re-ran others."""
+    name = stage.directory.name
+    section = opt.cfg.stage1 if name == "stage1" else opt.cfg.stage2
+    _, n_cand, _ = section.confirm_plan(section.budget)
+    candidates = insertion_candidates(stage.trials, stage.header.space, rule,
+                                      seed=stage.header.seed, n=n_cand,
+                                      nominal=stage.header.nominal_trial)
+    chosen = [c.params for c in candidates]
+    for t in confirm.trials:
+        if {k: v for k, v in t.params.items() if k != REPEAT} not in chosen:
+            raise OptimizationError(f"{confirm.directory}: a re-run of an insertion that is not "
+                                    f"one of the {name} store's points to confirm: the two "
+                                    "stores are not of one optimization")
+    return candidates
+
+
 def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:
     """The stage stores of one subject's optimization that exist."""
     out = {}
-    for stage in (*STAGES, CONFIRM):
+    for stage in CHAIN:
         d = Path(directory) / stage
         if (d / HEADER_FILE).exists():
             out[stage] = TrialStore.load(d)
@@ -191,7 +228,7 @@ def robot_minutes(stores: dict[str, StoreSnapshot], points: list[int], return_s:
     """Per point k, the robot time of the chain's first k trials (stage 1, stage 2, push,
     confirmation), each with an arm's return ``return_s`` [min]; [] if any trial's
     duration is not known (journaled before durations were kept)."""
-    chain = [t for stage in (*STAGES, CONFIRM) if stage in stores for t in stores[stage].trials]
+    chain = [t for stage in CHAIN if stage in stores for t in stores[stage].trials]
     if any(t.robot_time_s <= 0 for t in chain):
         return []
     spent = np.cumsum([0.0] + [t.robot_time_s + return_s for t in chain])

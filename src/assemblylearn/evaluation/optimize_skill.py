@@ -29,21 +29,38 @@ trial 0 runs it brought into them), the confirmation runs the nominal push itsel
 and the push keeps it if it succeeded in a larger share of its runs than the best
 candidate; if no pushing trial succeeded, the push keeps the nominal one, not trial 0.
 
-Each stage has its own trial store (``optimization/ID/stage1``, ``stage2``, ``push``,
-``confirm``), so a killed optimization resumes in the stage it was in, and finished stages
-are not run again.
+An insertion stage may confirm too (``InsertionConfirmConfig``; off unless the scenario
+asks): its best successes and its nominal point run again with the setpoint moved a
+placement error's length in a few directions, and the stage returns the point that
+succeeded most often, so that a success seen at one placement only does not displace the
+robot's own insertion.
+
+Each stage has its own trial store (``optimization/ID/stage1``, ``stage1-confirm``,
+``stage2``, ``stage2-confirm``, ``push``, ``confirm``: ``CHAIN``), so a killed optimization
+resumes in the stage it was in, and finished stages are not run again.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
+from assemblylearn.evaluation.confirmation import (
+    CONFIRM,
+    REPEAT,
+    confirm_shifts,
+    confirm_store,
+    confirmation_points,
+    confirmation_space,
+    insertion_candidates,
+    push_candidates,
+    returned_push,
+    shifted_objective,
+)
 from assemblylearn.evaluation.execute import search_config
 from assemblylearn.evaluation.optimization_summary import OptimizationSummary, summarize
 from assemblylearn.evaluation.priors import (
@@ -59,13 +76,12 @@ from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing
 from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed
 from assemblylearn.optimization.engines import make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
-from assemblylearn.optimization.recommend import confirmed, rank, recommend
+from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.space import (
     ROTATIONAL_STIFFNESS,
     SEARCH_PREFIX,
     SHARED_STIFFNESS,
     TRANSLATIONAL_STIFFNESS,
-    Parameter,
     SearchSpace,
     insertion_stage1_space,
     insertion_stage2_space,
@@ -73,8 +89,8 @@ from assemblylearn.optimization.space import (
     stiffness_from_params,
 )
 from assemblylearn.optimization.stopping import stop_check
-from assemblylearn.optimization.store import HEADER_FILE, StoreHeader, TrialStore
-from assemblylearn.optimization.trial import TrialEntry, TrialOutcome, outcome_from_record
+from assemblylearn.optimization.store import StoreHeader, TrialStore, set_aside, supersede
+from assemblylearn.optimization.trial import TrialOutcome, outcome_from_record
 from assemblylearn.provenance import provenance
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
@@ -83,8 +99,6 @@ from assemblylearn.seam.cell import TrialCell
 from assemblylearn.skill.nominal import NominalSkill
 from assemblylearn.skill.skill import Skill, SubtaskParameters, run_skill
 
-CONFIRM = "confirm"  # the push's re-runs of its best candidates
-REPEAT = "repeat"  # the confirmation's extra parameter: the re-run's number
 # the repetition index of the layout the optimization runs at: the parts as placed for
 # autonomous work, with one draw of the per-repetition jitter
 OPTIMIZATION_REPETITION = 1_000_000
@@ -246,7 +260,8 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                start: Mapping[str, object] | None = None,
                made_by: dict[str, object] | None = None,
                redraw: Callable[[int], None] | None = None,
-               nominal_index: int = 0) -> OptimizationResult:
+               nominal_index: int = 0, confirms: str | None = None,
+               identity: Mapping[str, object] | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
@@ -254,11 +269,14 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         starts from and takes x, y, ψ and stiffness from); part of the store's identity.
     made_by: the provenance a new store's header records (not part of its identity).
     redraw: the cell's new draw for a trial run again (``run_optimization``).
-    nominal_index: which of ``initial`` is the nominal point (a twin's point may run first)."""
-    if stage == CONFIRM:
-        seed = derived_seed(cfg.seed, subject, len(STAGES))
-        digest = config_digest({"push": cfg.stage_digest("push"), "points": initial,
-                                "start": start})
+    nominal_index: which of ``initial`` is the nominal point (a twin's point may run first).
+    confirms: the stage whose candidates this store re-runs (``initial`` alone, no search);
+        identity: what else its trials depend on (an insertion's shifts)."""
+    if confirms is not None:
+        offset = 0 if confirms == "push" else 1 + STAGES.index(confirms)
+        seed = derived_seed(cfg.seed, subject, len(STAGES) + offset)
+        digest = config_digest({confirms: cfg.stage_digest(confirms), "points": initial,
+                                "start": start} | dict(identity or {}))
         engine: Engine = FixedEngine(space, seed=seed, initial=initial)
     else:
         seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
@@ -270,10 +288,10 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                          label=f"subject {subject}, {stage}, {cfg.optimizer} with seed {cfg.seed}",
                          provenance=made_by, nominal_trial=nominal_index)
     if resume and stage != "stage1":
-        _supersede(directory / stage, header, superseded)
+        supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume,
                          keep_records=cfg.keep_records) as store:
-        stop = None if stage == CONFIRM else stop_check(cfg.stop, space, cfg.recommend,
+        stop = None if confirms is not None else stop_check(cfg.stop, space, cfg.recommend,
                                                         seed=seed, n_design=engine.n_design)
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
@@ -283,48 +301,6 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
     return dataclasses.replace(result, best=picked)
 
 
-def _supersede(store_dir: Path, header: StoreHeader, superseded: dict[str, str]) -> None:
-    """A resumed stage whose store was made for another starting point (the stage before
-    it returned another trial, after its budget was raised) starts again; the old store is
-    kept beside it as ``STAGE.superseded-N``, never deleted."""
-    if not (store_dir / HEADER_FILE).exists():
-        return
-    if not TrialStore.load(store_dir).header.differences(header):
-        return
-    _set_aside(store_dir, superseded)
-
-
-def _set_aside(store_dir: Path, superseded: dict[str, str]) -> None:
-    """Keep a store this run does not use beside its place as ``STAGE.superseded-N``."""
-    if not store_dir.exists():
-        return
-    k = 1
-    while store_dir.with_name(f"{store_dir.name}.superseded-{k}").exists():
-        k += 1
-    target = store_dir.with_name(f"{store_dir.name}.superseded-{k}")
-    os.replace(store_dir, target)
-    superseded[store_dir.name] = str(target)
-
-
-def confirmation_space(push: SearchSpace, runs: int,
-                       reference: dict[str, float] | None = None) -> SearchSpace:
-    """The push's space, widened to hold ``reference`` (the nominal push, where it lies
-    outside the ranges), and the re-run's number (which only draws the tooth phase)."""
-    params = tuple(p if reference is None else
-                   dataclasses.replace(p, low=min(p.low, reference[p.name]),
-                                       high=max(p.high, reference[p.name]))
-                   for p in push.parameters)
-    return SearchSpace(params + (Parameter(name=REPEAT, low=0.0, high=float(max(runs, 1)),
-                                           unit="-"),))
-
-
-def confirmation_points(candidates: list[TrialEntry], runs: int,
-                        reference: dict[str, float] | None = None) -> list[dict[str, float]]:
-    """Each candidate's re-runs, then the nominal push's (``reference``; none if None)."""
-    points = [c.params for c in candidates] + ([] if reference is None else [reference])
-    return [{**p, REPEAT: float(j)} for p in points for j in range(1, runs + 1)]
-
-
 def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
     """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
     ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
@@ -332,25 +308,35 @@ def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, flo
     return nominal if nominal_point(push, nominal)[1] else None
 
 
-def returned_push(best: TrialEntry, pick: TrialEntry | None, reference: dict[str, float] | None
-                  ) -> tuple[dict[str, float], str]:
-    """The push the optimization returns, and why it kept the nominal one ("" if it did not):
-    the confirmation's ``pick`` where one ran and chose; else the push search's ``best``,
-    unless no pushing trial succeeded and the robot's own push (``reference``) lay outside
-    the ranges, so that ``best`` is trial 0 brought into them: then the nominal push. The
-    one rule for ``optimize_subject`` and the curves' anytime skill."""
-    if pick is not None:
-        kept = "" if pick.params != reference else "the nominal push succeeded in a larger share"
-        return dict(pick.params), kept
-    if best.penalized and reference is not None:
-        return dict(reference), "no pushing trial succeeded"
-    return dict(best.params), ""
-
-
-def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int,
-                    n: int) -> list[TrialEntry]:
-    """The push's best ``n`` trials the robot saw succeed, ranked by ``rule``."""
-    return [e for e in rank(trials, space, rule, seed=seed) if not e.penalized][:n]
+def _confirm_insertion(stage: str, space: SearchSpace, result: OptimizationResult,
+                       objective: Callable[[dict[str, float]], TrialOutcome],
+                       cfg: OptimizationConfig, directory: Path, *, nominal_index: int,
+                       subject: int, resume: bool,
+                       progress: Callable[[str, LoopProgress], None] | None,
+                       superseded: dict[str, str], made_by: dict[str, object],
+                       redraw: Callable[[int], None], start: Mapping[str, object] | None
+                       ) -> tuple[OptimizationResult, OptimizationResult | None]:
+    """An insertion stage's confirmation (``InsertionConfirmConfig``): its result with the
+    point that succeeded most often returned, and the re-runs' result (None where nothing
+    was confirmed; a store left from an earlier run is set aside)."""
+    section = cfg.stage1 if stage == "stage1" else cfg.stage2
+    _, n_cand, n_runs = section.confirm_plan(section.budget)
+    store = confirm_store(stage)
+    seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
+    candidates = insertion_candidates(result.trials, space, cfg.recommend, seed=seed,
+                                      n=n_cand, nominal=nominal_index) if n_cand else []
+    if not candidates or not n_runs:
+        set_aside(directory / store, superseded)
+        return result, None
+    shifts = confirm_shifts(n_runs, section.confirm_shift_m, seed)
+    points = confirmation_points(candidates, n_runs)
+    conf = _run_stage(store, confirmation_space(space, n_runs), shifted_objective(objective, shifts),
+                      cfg, directory, len(points), resume=resume, subject=subject,
+                      progress=progress, initial=points, superseded=superseded, start=start,
+                      made_by=made_by, redraw=redraw, confirms=stage,
+                      identity={"shifts_m": shifts})
+    pick = confirmed(candidates, conf.trials, label=REPEAT)
+    return dataclasses.replace(result, best=pick), dataclasses.replace(conf, best=None)
 
 
 def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, subject: int,
@@ -387,10 +373,17 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                                  **opt.search_nominal()})
     twin1 = twin_first(s1, first1, opt.twin_point(twin, "stage1"))
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
-                                   cfg.stage1.budget, resume=resume, subject=subject,
+                                   cfg.stage1.confirm_plan(cfg.stage1.budget)[0],
+                                   resume=resume, subject=subject,
                                    progress=progress, initial=twin1 + [first1],
                                    superseded=superseded, made_by=made_by, redraw=opt.redraw,
                                    nominal_index=len(twin1))
+    results["stage1"], conf1 = _confirm_insertion(
+        "stage1", s1, results["stage1"], opt.insert_objective, cfg, directory,
+        nominal_index=len(twin1), subject=subject, resume=resume, progress=progress,
+        superseded=superseded, made_by=made_by, redraw=opt.redraw, start=None)
+    if conf1 is not None:
+        results[confirm_store("stage1")] = conf1
     best1 = _best(results["stage1"], "stage1")
     s2 = insertion_stage2_space(x_m=best1["x_m"], y_m=best1["y_m"], psi_rad=best1.get("psi_rad"),
                                 z_f_m=xf[2], cfg=cfg.stage2)
@@ -400,13 +393,19 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     initial2 = twin2 + [first2] + lent_point(s2, first2, lent(prior, "stage2"))
     # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
     searched = search_values(best1)
-    results["stage2"] = _run_stage("stage2", s2, lambda p: opt.insert_objective({**searched, **p}),
-                                   cfg, directory, cfg.stage2.budget, resume=resume,
-                                   subject=subject, progress=progress, initial=initial2,
-                                   superseded=superseded,
-                                   made_by=made_by,
-                                   start={"search": searched} if searched else None,
-                                   redraw=opt.redraw, nominal_index=len(twin2))
+    objective2 = lambda p: opt.insert_objective({**searched, **p})  # noqa: E731
+    start2 = {"search": searched} if searched else None
+    results["stage2"] = _run_stage("stage2", s2, objective2, cfg, directory,
+                                   cfg.stage2.confirm_plan(cfg.stage2.budget)[0],
+                                   resume=resume, subject=subject, progress=progress,
+                                   initial=initial2, superseded=superseded, made_by=made_by,
+                                   start=start2, redraw=opt.redraw, nominal_index=len(twin2))
+    results["stage2"], conf2 = _confirm_insertion(
+        "stage2", s2, results["stage2"], objective2, cfg, directory,
+        nominal_index=len(twin2), subject=subject, resume=resume, progress=progress,
+        superseded=superseded, made_by=made_by, redraw=opt.redraw, start=start2)
+    if conf2 is not None:
+        results[confirm_store("stage2")] = conf2
     best2 = {**searched, **_best(results["stage2"], "stage2")}
     r2 = results["stage2"]
     draw2 = 0 if r2.best is None else len(r2.abandoned.get(r2.best.index, []))
@@ -415,7 +414,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         # the robot saw its best insertion fail: it would not go on to push (stores of an
         # earlier run's push are set aside, so that nothing reads them as this run's)
         for stage in ("push", CONFIRM):
-            _set_aside(directory / stage, superseded)
+            set_aside(directory / stage, superseded)
         return summarize(results, {"insert": opt.insert_parameters(best2)},
                          skipped={"push": f"the best insertion failed: {insert_failure}"},
                          moved=moved, superseded=superseded, directory=directory,
@@ -454,12 +453,12 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
         conf = _run_stage(CONFIRM, confirmation_space(s3, n_runs, reference), objective3, cfg,
                           directory, len(points), resume=resume, subject=subject,
                           progress=progress, initial=points, superseded=superseded,
-                          start=best2, made_by=made_by, redraw=opt.redraw)
+                          start=best2, made_by=made_by, redraw=opt.redraw, confirms="push")
         pick = confirmed(candidates, conf.trials, label=REPEAT, reference=reference)
         results[CONFIRM] = dataclasses.replace(conf, best=pick if pick is not None
                                                and pick.params == reference else None)
     else:
-        _set_aside(directory / CONFIRM, superseded)
+        set_aside(directory / CONFIRM, superseded)
     best3, why = returned_push(push_best, pick, reference)
     if why:
         # the nominal push: the confirmation returns it (one of its runs) or, where no push

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from assemblylearn.evaluation.confirmation import CONFIRM, confirm_store
 from assemblylearn.evaluation.optimization_summary import OptimizationSummary
-from assemblylearn.evaluation.optimize_skill import CONFIRM
 from assemblylearn.figures import pyplot, save_figure
 
 
@@ -38,7 +38,10 @@ def stage_figure(summary: OptimizationSummary, path: str | Path, *, title: str =
             ax.plot(k[b], v[b], "o", ms=11, mfc="none", mec="red", mew=1.8, label="returned")
         ax.set_title({"stage1": "insertion, sub-optimization 1", "stage2":
                       "insertion, sub-optimization 2", "push": "pushing",
-                      CONFIRM: "pushing, best candidates re-run"}.get(name, name)
+                      CONFIRM: "pushing, best candidates re-run",
+                      confirm_store("stage1"): "sub-optimization 1, best points re-run",
+                      confirm_store("stage2"): "sub-optimization 2, best points re-run",
+                      }.get(name, name)
                      + (f"\nstopped after {v.size} trials: settled" if st.stopped else ""),
                      fontsize=9 if st.stopped else None)
         ax.set_xlabel("trial")

@@ -52,8 +52,72 @@ def _check_budget(budget: int) -> None:
     require(budget > 0, f"budget: must be a positive number of trials, got {budget!r}")
 
 
+def confirm_plan(budget: int, candidates: int, runs: int, reference: bool = False
+                 ) -> tuple[int, int, int]:
+    """(search trials, candidates, runs per candidate) of a stage's ``budget`` whose last
+    trials re-run its best ``candidates`` ``runs`` times each: at most a third of the budget
+    goes to them; with less budget, fewer runs, then fewer candidates.
+
+    reference: the re-runs also run the robot's own point ``runs`` times; its runs and the
+    candidates' fit in a third of the budget rounded up (a cap of 4 still confirms one
+    candidate against it), and the search gets the rest."""
+    c, r = candidates, runs
+    if reference:
+        limit = -(-budget // 3)
+        while c and (c + 1) * r > limit:
+            if r > 1:
+                r -= 1
+            else:
+                c -= 1
+        return budget - (c + 1) * r if c else budget, c, r
+    while c * r > budget // 3:
+        if r > 1:
+            r -= 1
+        else:
+            c -= 1
+    return budget - c * r, c, r
+
+
+def _check_confirm(section: object) -> None:
+    for name in ("confirm_candidates", "confirm_runs"):
+        value = getattr(section, name)
+        require(isinstance(value, int) and not isinstance(value, bool) and value >= 0,
+                f"{name}: must be a whole number >= 0, got {value!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
-class Stage1Config:
+class InsertionConfirmConfig:
+    """An insertion stage's confirmation (0 candidates: none, the default).
+
+    The insertion's trials restart from one saved state and are deterministic, so a
+    success seen once may hold only at that one placement of the parts: a search by touch
+    whose spiral passes the hole just within its capture, a setpoint on the edge of the
+    chamfer's reach. With ``confirm_candidates`` > 0, the stage's last trials run its best
+    ``confirm_candidates`` successes and the nominal point (where it succeeded) again,
+    ``confirm_runs`` times each, with the setpoint's x, y moved ``confirm_shift_m`` in
+    directions spread evenly around the circle (the same for every candidate): to the
+    robot, a part placed that far off. The stage returns the point that succeeded most
+    often over its own trial and its re-runs (ties: the higher mean J), so a fragile
+    success does not displace the robot's own skill. The plan (``confirm_plan`` with the
+    nominal point) takes at most a third of the budget rounded up.
+
+    confirm_shift_m: 0.4 mm, twice the per-repetition placement jitter the simulated
+    protocol draws (σ = 0.2 mm per axis): a point that holds there holds for most of the
+    placements the execution will meet.
+    """
+
+    confirm_candidates: int = 0
+    confirm_runs: int = 2
+    confirm_shift_m: float = 0.0004
+
+    def confirm_plan(self, budget: int) -> tuple[int, int, int]:
+        """(search trials, candidates, runs per candidate) of ``budget``."""
+        return confirm_plan(budget, self.confirm_candidates, self.confirm_runs,
+                            reference=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Stage1Config(InsertionConfirmConfig):
     """Insertion, stage 1: where to insert (paper §V-D: x, y ± 7.5 mm, ψ ± 5°).
 
     x_offset_m, y_offset_m: setpoint offsets from the learned final pose [m].
@@ -87,6 +151,8 @@ class Stage1Config:
             else:  # an optimizer's point may lie on a bound
                 require(rng[0] > 0, f"search_{name}: must be positive, got {list(rng)}")
         _check_budget(self.budget)
+        _check_confirm(self)
+        require_positive("confirm_shift_m", self.confirm_shift_m)
 
     def search_ranges(self) -> dict[str, tuple[float, float]]:
         """The searched parameters of the search by touch, by their config names (without
@@ -96,7 +162,7 @@ class Stage1Config:
 
 
 @dataclass(frozen=True, kw_only=True)
-class Stage2Config:
+class Stage2Config(InsertionConfirmConfig):
     """Insertion, stage 2: refine the pose and choose the stiffness (paper §V-D).
 
     x_offset_m, y_offset_m, psi_offset_deg: around stage 1's best (± 1 mm, ± 1°).
@@ -130,6 +196,8 @@ class Stage2Config:
         require(self.k_translational_n_per_m[0] > 0 and self.k_rotational_nm_per_rad[0] > 0,
                 "stiffness ranges must be positive")
         _check_budget(self.budget)
+        _check_confirm(self)
+        require_positive("confirm_shift_m", self.confirm_shift_m)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,32 +235,13 @@ class PushConfig:
         require(self.alpha_deg[0] >= 0, "alpha_deg: the wiggle amplitude cannot be negative")
         require_positive("omega_rad_per_s", self.omega_rad_per_s)
         _check_budget(self.budget)
-        for name in ("confirm_candidates", "confirm_runs"):
-            value = getattr(self, name)
-            require(isinstance(value, int) and not isinstance(value, bool) and value >= 0,
-                    f"{name}: must be a whole number >= 0, got {value!r}")
+        _check_confirm(self)
 
     def confirm_plan(self, reference: bool = False) -> tuple[int, int, int]:
-        """(search trials, candidates, runs per candidate) of the budget; see the class.
-
-        reference: the confirmation also runs the nominal push ``runs`` times; its runs and
-        the candidates' fit in a third of the budget rounded up (a cap of 4 still confirms
-        one candidate against the nominal push), and the search gets the rest."""
-        c, r = self.confirm_candidates, self.confirm_runs
-        if reference:
-            limit = -(-self.budget // 3)
-            while c and (c + 1) * r > limit:
-                if r > 1:
-                    r -= 1
-                else:
-                    c -= 1
-            return self.budget - (c + 1) * r if c else self.budget, c, r
-        while c * r > self.budget // 3:
-            if r > 1:
-                r -= 1
-            else:
-                c -= 1
-        return self.budget - c * r, c, r
+        """(search trials, candidates, runs per candidate) of the budget (``confirm_plan``);
+        reference: the confirmation also runs the nominal push."""
+        return confirm_plan(self.budget, self.confirm_candidates, self.confirm_runs,
+                            reference=reference)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -389,10 +438,10 @@ class OptimizationConfig:
         if cost_map.get("variant") == "paper":
             for key in _VERIFIED_ONLY:
                 cost_map.pop(key, None)
-        # how many of the push's candidates are confirmed changes the confirmation's
-        # store (its points), not the search's
-        section.pop("confirm_candidates", None)
-        section.pop("confirm_runs", None)
+        # how a stage's candidates are confirmed changes the confirmation's store (its
+        # points), not the search's
+        for key in ("confirm_candidates", "confirm_runs", "confirm_shift_m"):
+            section.pop(key, None)
         options = self.engine_options(stage=stage)
         payload = {"optimizer": self.optimizer, "stage": stage, "ranges": section,
                    "cost": cost_map,

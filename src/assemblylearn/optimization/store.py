@@ -455,3 +455,26 @@ class TrialStore:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def supersede(store_dir: Path, header: StoreHeader, superseded: dict[str, str]) -> None:
+    """A resumed stage whose store was made for another starting point (the stage before
+    it returned another trial, after its budget was raised) starts again; the old store is
+    kept beside it as ``STAGE.superseded-N``, never deleted."""
+    if not (store_dir / HEADER_FILE).exists():
+        return
+    if not TrialStore.load(store_dir).header.differences(header):
+        return
+    set_aside(store_dir, superseded)
+
+
+def set_aside(store_dir: Path, superseded: dict[str, str]) -> None:
+    """Keep a store this run does not use beside its place as ``STAGE.superseded-N``."""
+    if not store_dir.exists():
+        return
+    k = 1
+    while store_dir.with_name(f"{store_dir.name}.superseded-{k}").exists():
+        k += 1
+    target = store_dir.with_name(f"{store_dir.name}.superseded-{k}")
+    os.replace(store_dir, target)
+    superseded[store_dir.name] = str(target)
