@@ -4,7 +4,9 @@
 
 Runs the scripted assembly (approach, insertion, push; the ``shaped`` law at 1 kHz) of the
 gearbox from its primitives (``paper``), of the same gearbox exported as meshes (its gear a
-disc with the square hole, its shaft; ``partgen.write_gearbox_task``), and of the packaged
+disc with the square hole, its shaft; ``partgen.write_gearbox_task``), of it exported with
+its pin teeth, the shaft on its bearing and the installed gear as the partner on its hinge
+(``teeth=True``), and of the packaged
 peg tasks, interleaved run by run, and prints each one's real-time factor in contact, its
 physics floor and its contact real-time factor over the primitives' (medians over the
 repeats; the ratios are paired run by run).
@@ -35,6 +37,8 @@ def main() -> None:
         cases = {"paper (primitives)": paper,
                  "gearbox as meshes": load_scenario(
                      partgen.write_gearbox_task(paper.scene, Path(tmp))),
+                 "gearbox, teeth, partner": load_scenario(
+                     partgen.write_gearbox_task(paper.scene, Path(tmp), teeth=True)),
                  "round-peg": load_scenario("round-peg"),
                  "keyed-peg": load_scenario("keyed-peg")}
         for sc in cases.values():  # decompositions, measurements and the loop's compile
@@ -57,10 +61,10 @@ def main() -> None:
     if args.json:
         print(json.dumps(out, indent=1))
         return
-    print(f"{'cell':<22} {'RTF contact':>12} {'floor':>8} {'physics µs':>11} {'÷ primitives':>13}")
+    print(f"{'cell':<24} {'RTF contact':>12} {'floor':>8} {'physics µs':>11} {'÷ primitives':>13}")
     for name, r in out.items():
         flag = "  (a subtask failed)" if r["failed"] else ""
-        print(f"{name:<22} {r['rtf_contact']:>11.1f}× {r['rtf_floor_contact']:>7.1f}× "
+        print(f"{name:<24} {r['rtf_contact']:>11.1f}× {r['rtf_floor_contact']:>7.1f}× "
               f"{r['physics_us_contact']:>11.1f} {r['over_primitives']:>13.2f}{flag}")
 
 

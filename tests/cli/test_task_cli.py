@@ -100,11 +100,11 @@ def test_a_task_without_an_insertion_or_with_one_pointing_up_is_refused(tmp_path
     refused(tmp_path / "b" / "round-peg.toml", "[parts] and [insertion]")
 
 
-def test_a_partner_part_is_refused_until_a_cell_builds_one(tmp_path: Path) -> None:
-    task = _task(tmp_path)
+def test_a_partner_inside_the_fixed_part_is_refused_in_one_line(tmp_path: Path) -> None:
+    task = _task(tmp_path)  # the peg as a partner at the layout's origin: in the block
     task.write_text(task.read_text() + '\n[parts.partner]\nmesh = "meshes/round-peg-held.obj"\n'
                     'scale = 0.001\njoint = "hinge"\n')
-    refused(task, "parts.partner", "round-peg-held.obj", "not built into the cells")
+    refused(task, "parts.partner", "round-peg-held.obj", "overlaps parts.fixed")
 
 
 @pytest.mark.slow

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from assemblylearn.errors import ConfigError
+from assemblylearn.errors import ConfigError, OptimizationError
 from assemblylearn.evaluation.confirmation import (
     REPEAT,
     confirm_shifts,
@@ -142,3 +142,8 @@ def test_the_paper_cell_confirms_its_insertion_and_the_curve_reads_it(paper, tmp
         assert abs(a[2] - b[2]) < 1e-9
     opt = SubjectOptimization(paper, nominal, seed=1, subject=0, cfg=cfg)
     assert anytime_parameters(opt, stores, 10_000, cfg.recommend) == res.parameters
+    # read under a plan that would have re-run other points, the stores are refused by name
+    other = dataclasses.replace(cfg, stage1=dataclasses.replace(cfg.stage1, confirm_candidates=1))
+    with pytest.raises(OptimizationError, match="stage1-confirm: a re-run of an insertion"):
+        anytime_parameters(SubjectOptimization(paper, nominal, seed=1, subject=0, cfg=other),
+                           stores, 10_000, cfg.recommend)

@@ -85,22 +85,34 @@ def _ours(path: Path) -> bool:
 @task_app.command("make")
 @guarded
 def task_make(
-    name: Annotated[str, typer.Argument(help="A packaged peg task: round-peg or keyed-peg.")],
+    name: Annotated[str, typer.Argument(
+        help="A packaged peg task (round-peg, keyed-peg), or the gearbox exported from its "
+             "primitives: gearbox-meshes (the gear's teeth a solid ring, no partner) or "
+             "gearbox-meshes-teeth (pin teeth, the shaft on its bearing, the installed gear "
+             "as the partner on its hinge).")],
     out: Annotated[Path, typer.Option(help="Folder to write NAME.toml and meshes/ into.")],
     as_json: JsonOpt = False,
 ) -> None:
-    """Write a packaged peg task as files (its task file and its meshes, in millimetres,
-    as CAD exports them): a start for a task of your own parts."""
+    """Write a packaged task as files (its task file and its meshes, in millimetres, as CAD
+    exports them): a start for a task of your own parts."""
+    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim import partgen
 
-    names = [t.name for t in partgen.PEG_TASKS]
+    gearboxes = {"gearbox-meshes": False, "gearbox-meshes-teeth": True}
+    names = [t.name for t in partgen.PEG_TASKS] + list(gearboxes)
     if name not in names:
-        raise AssemblyLearnError(f"unknown peg task {name!r}; expected one of {names}")
+        raise AssemblyLearnError(f"unknown task {name!r}; expected one of {names}")
     check_out_dir(out, "--out")
-    for f in (out / f"{name}.toml", out / "meshes" / f"{name}-held.obj",
-              out / "meshes" / f"{name}-fixed.obj"):
+    files = ([f"{name}.toml"] + [f"meshes/gearbox-{p}.obj" for p in ("held", "fixed", "partner")]
+             if name in gearboxes else
+             [f"{name}.toml", f"meshes/{name}-held.obj", f"meshes/{name}-fixed.obj"])
+    for f in (out / rel for rel in files):
         if f.exists():
             raise AssemblyLearnError(f"--out {out}: {f} exists; this command never writes "
                                      f"over a file: choose another folder")
-    path = partgen.write_task(partgen.peg_task(name), out)
+    if name in gearboxes:
+        path = partgen.write_gearbox_task(load_scenario("paper").scene, out,
+                                          teeth=gearboxes[name])
+    else:
+        path = partgen.write_task(partgen.peg_task(name), out)
     emit({"task": str(path), "meshes": str(out / "meshes")}, as_json, "task make")

@@ -142,12 +142,9 @@ def _candidates(opt: SubjectOptimization, push: StoreSnapshot, confirm: StoreSna
     _, n_cand, _ = opt.cfg.push.confirm_plan(reference=reference is not None)
     candidates = push_candidates(push.trials, push.header.space, rule, seed=push.header.seed,
                                  n=n_cand)
-    chosen = [c.params for c in candidates] + ([] if reference is None else [reference])
-    for t in confirm.trials:
-        if {k: v for k, v in t.params.items() if k != REPEAT} not in chosen:
-            raise OptimizationError(f"{confirm.directory}: a re-run of a push that is not one "
-                                    f"of the push store's {n_cand} best successes: the two "
-                                    "stores are not of one optimization")
+    _check_reruns(confirm, [c.params for c in candidates] + ([] if reference is None
+                                                            else [reference]),
+                  f"a push that is not one of the push store's {n_cand} best successes")
     return candidates
 
 
@@ -161,13 +158,17 @@ def _insert_candidates(opt: SubjectOptimization, stage: StoreSnapshot, confirm: 
     candidates = insertion_candidates(stage.trials, stage.header.space, rule,
                                       seed=stage.header.seed, n=n_cand,
                                       nominal=stage.header.nominal_trial)
-    chosen = [c.params for c in candidates]
+    _check_reruns(confirm, [c.params for c in candidates],
+                  f"an insertion that is not one of the {name} store's points to confirm")
+    return candidates
+
+
+def _check_reruns(confirm: StoreSnapshot, chosen: list[dict[str, float]], what: str) -> None:
+    """OptimizationError unless every re-run in ``confirm`` is one of ``chosen``'s."""
     for t in confirm.trials:
         if {k: v for k, v in t.params.items() if k != REPEAT} not in chosen:
-            raise OptimizationError(f"{confirm.directory}: a re-run of an insertion that is not "
-                                    f"one of the {name} store's points to confirm: the two "
+            raise OptimizationError(f"{confirm.directory}: a re-run of {what}: the two "
                                     "stores are not of one optimization")
-    return candidates
 
 
 def load_stores(directory: str | Path) -> dict[str, StoreSnapshot]:

@@ -103,6 +103,15 @@ class Scenario:
             return None
         return TaskConfig(name=self.name, parts=self.parts, insertion=self.insertion)
 
+    @property
+    def tooth_pitch_rad(self) -> float:
+        """The period the tooth phases are drawn in: a task partner's, or the gears'
+        (a task without a toothed partner draws them as the gearbox does; nothing turns)."""
+        partner = None if self.parts is None else self.parts.partner
+        if partner is not None and partner.period_deg > 0:
+            return partner.period_rad
+        return self.scene.gear.pitch_angle_rad
+
     def sim_config(self) -> SimConfig:
         return SimConfig(task=self.task_config(), scene=self.scene, mismatch=self.mismatch,
                          control=self.control,
@@ -127,7 +136,7 @@ class Scenario:
                 f"±{pr.placement_error_psi_deg:g}° after teaching; {jitter}")
 
     def sample_layout(self, seed: int) -> Layout:
-        return self.layout.sample(seed, pitch_rad=self.scene.gear.pitch_angle_rad)
+        return self.layout.sample(seed, pitch_rad=self.tooth_pitch_rad)
 
     def teaching_layout(self, seed: int, subject: int) -> Layout:
         """Where subject number ``subject`` of a run seeded ``seed`` teaches."""
@@ -157,7 +166,7 @@ class Scenario:
         rng = np.random.default_rng(np.random.SeedSequence([seed, subject, repetition, 0x3177]))
         jx, jy = rng.normal(0, pr.jitter_xy_m, size=2)
         jpsi = math.radians(rng.normal(0, pr.jitter_psi_deg))
-        pitch = self.scene.gear.pitch_angle_rad
+        pitch = self.tooth_pitch_rad
         return Layout(x_m=base.x_m + float(jx), y_m=base.y_m + float(jy),
                       psi_rad=base.psi_rad + jpsi,
                       tooth_phase_rad=float(rng.uniform(-pitch / 2, pitch / 2)))

@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from assemblylearn.config import DERIVED, require
+from assemblylearn.config import DERIVED, OMIT_IF_NONE, require
 
 MESH_SUFFIXES = (".obj", ".stl")
 # how a part's collision geometry is made (sim.parts): "auto" picks a MuJoCo primitive
@@ -81,14 +81,44 @@ class PartConfig:
 
 
 @dataclass(frozen=True, kw_only=True)
+class BearingConfig:
+    """The fixed part on a bearing about the insertion axis (the gearbox's shaft turns on
+    one, so that the push's wiggle turns the gear on it into mesh)."""
+
+    frictionloss_nm: float = 0.02
+    damping_nms: float = 0.005
+    armature_kg_m2: float = 0.002
+
+    def __post_init__(self) -> None:
+        require(min(self.frictionloss_nm, self.damping_nms, self.armature_kg_m2) >= 0,
+                "bearing: frictionloss_nm, damping_nms and armature_kg_m2 must be >= 0")
+
+
+@dataclass(frozen=True, kw_only=True)
+class FixedPartConfig(PartConfig):
+    """The part the held one goes into or onto; ``[parts.fixed.bearing]``: it turns about
+    the insertion axis (its mass from ``mass_kg`` or the density)."""
+
+    bearing: BearingConfig | None = field(default=None, metadata={OMIT_IF_NONE: True})
+
+
+@dataclass(frozen=True, kw_only=True)
 class PartnerConfig(PartConfig):
     """A part the held one must mesh with or rest against (the gearbox's installed gear),
-    on a joint of its own: ``fixed``, or a ``hinge`` about its mesh frame's z axis."""
+    on a joint of its own: ``fixed``, or a ``hinge`` about its mesh frame's z axis.
+
+    Its mesh is posed (``pos_m``/``rpy_deg``, in the layout frame) in mesh with the held
+    part when that is in at ψ = 0. ``period_deg``: the turn about its z axis that maps it
+    onto itself (360 / its number of teeth); each repetition and pushing trial turns it by
+    a tooth phase drawn within ± half of it, as a real cell leaves it wherever the last
+    push turned it. 0: no teeth (a part the held one rests against), never turned.
+    """
 
     joint: str = "fixed"
     frictionloss_nm: float = 1.0
     damping_nms: float = 0.05
     armature_kg_m2: float = 0.02
+    period_deg: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -96,12 +126,19 @@ class PartnerConfig(PartConfig):
                 f"joint must be one of {', '.join(PARTNER_JOINTS)}, got {self.joint!r}")
         require(min(self.frictionloss_nm, self.damping_nms, self.armature_kg_m2) >= 0,
                 "frictionloss_nm, damping_nms and armature_kg_m2 must be >= 0")
+        require(0 <= self.period_deg <= 180,
+                f"period_deg must be in [0, 180] (360 / the number of teeth; 0: none), "
+                f"got {self.period_deg}")
+
+    @property
+    def period_rad(self) -> float:
+        return math.radians(self.period_deg)
 
 
 @dataclass(frozen=True, kw_only=True)
 class PartsConfig:
     held: PartConfig
-    fixed: PartConfig
+    fixed: FixedPartConfig
     partner: PartnerConfig | None = None
 
 

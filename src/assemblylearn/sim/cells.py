@@ -26,7 +26,7 @@ class SimTrialCell:
     def __init__(self, scenario: Scenario, layout: Layout) -> None:
         self.sim = Simulator(scenario.sim_config(), layout)
         self.backend: Backend = self.sim
-        self.pitch_rad = scenario.scene.gear.pitch_angle_rad
+        self.pitch_rad = scenario.tooth_pitch_rad
         self.layout = dataclasses.asdict(layout)
         self.return_time_s = return_time_s()  # what an arm's return would take
 

@@ -38,6 +38,10 @@ class GearboxGeometry:
     # what the reasons call the parts (a task of meshes: "part", "fixed part")
     held_name: str = "gear"
     fixed_name: str = "shaft"
+    partner_name: str = "installed gear"
+    # False: the phase between the parts is not modelled (a task's partner): meshed is
+    # seated, as the partner's teeth let the held part down only in mesh
+    phase_from_teeth: bool = True
 
 
 def wrap(angle: FloatArray | float, period: float) -> FloatArray:
@@ -129,8 +133,9 @@ def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> s
     if ax_mm / 1000 <= geo.capture_radius_m and eng_mm / 1000 > ENGAGED_M:
         teeth_mm = 1000 * (geo.teeth_top_z_m - geo.seat_z_m)
         if abs(height_mm - teeth_mm) <= 2.0:
-            return (f"blocked by the installed gear's teeth: {height_mm:.1f} mm above the seat, "
-                    f"tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°")
+            phase = (f", tooth phase error {math.degrees(float(state['phase_error_rad'])):.1f}°"
+                     if geo.phase_from_teeth else "")
+            return f"blocked by the {geo.partner_name}'s teeth: {height_mm:.1f} mm above the seat{phase}"
         return (f"stuck on the {f}: {height_mm:.1f} mm above the {shoulder}, "
                 f"{ax_mm:.2f} mm off the axis (engagement {eng_mm:.1f} mm)")
     known = "touches_shaft_top" in state
@@ -143,7 +148,7 @@ def why_not_assembled(geo: GearboxGeometry, state: dict[str, float | bool]) -> s
         return (f"blocked: {g} rests on the {f} top, {ax_mm:.1f} mm off its axis "
                 f"(engagement {eng_mm:.1f} mm)")
     if touches("installed_gear"):
-        return f"blocked: {g} rests on the installed gear, {where}"
+        return f"blocked: {g} rests on the {geo.partner_name}, {where}"
     if touches("housing"):
         return f"blocked: {g} rests on the housing, {where}"
     if touches("shoulder"):

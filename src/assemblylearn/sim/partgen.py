@@ -163,23 +163,66 @@ def peg_task(name: str) -> PegTask:
     raise KeyError(name)
 
 
-def gearbox_meshes(scene: GearboxConfig) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
-    """The gearbox's gear and shaft as meshes in millimetres, from its primitives' sizes.
+PIN_SEGMENTS = 16  # facets round a pin tooth (2.7 mm across: 0.03 mm inside the circle)
+CAPSULE_RINGS = 4  # latitudes on each of an installed pin's round ends
 
-    Held: the gear as a solid disc out to its tip circle (its teeth a full ring: no tooth
-    phase, no partner), the square hole with its entry chamfer; origin at its bottom face's
-    centre, z up the gear. Fixed: the shaft's body, its chamfered tip (the frustum of
-    ``sim.scene``) and the shoulder, standing on the housing's top; origin on the shaft's
-    axis at the housing's top (the gearbox frame G), z up.
+
+def _pin(radius: float, height: float, x: float, y: float, *, round_ends: bool
+         ) -> manifold3d.Manifold:
+    """A pin tooth standing from z = 0 to ``height`` at (x, y): a cylinder, or (the
+    installed gear's) a capsule, whose round ends lead a pin into the gap."""
+    pts: list[list[float]] = []
+    if not round_ends:
+        for z in (0.0, height):
+            pts += [[x + px, y + py, z] for px, py, _ in _ring(radius, 0.0, PIN_SEGMENTS)]
+    else:
+        for k in range(CAPSULE_RINGS + 1):
+            a = math.pi / 2 * k / CAPSULE_RINGS
+            r, dz = radius * math.cos(a), radius * math.sin(a)
+            for z in (radius - dz, height - radius + dz):
+                ring = _ring(max(r, 1e-6), 0.0, PIN_SEGMENTS) if k < CAPSULE_RINGS else [[0, 0, 0]]
+                pts += [[x + px, y + py, z] for px, py, _ in ring]
+    return _hull(pts)
+
+
+def _pins(scene: GearboxConfig, *, round_ends: bool) -> manifold3d.Manifold:
+    g = scene.gear
+    mm = 1000.0
+    rho, rc, t = g.pin_radius_m * mm, g.pin_centre_radius_m * mm, g.thickness_m * mm
+    out = manifold3d.Manifold()
+    for k in range(g.n_teeth):
+        a = k * g.pitch_angle_rad
+        out += _pin(rho, t, rc * math.cos(a), rc * math.sin(a), round_ends=round_ends)
+    return out
+
+
+def gearbox_meshes(scene: GearboxConfig, *, teeth: bool = False
+                   ) -> tuple[trimesh.Trimesh, trimesh.Trimesh, trimesh.Trimesh | None]:
+    """The gearbox's gear, shaft and (with ``teeth``) installed gear as meshes in
+    millimetres, from its primitives' sizes.
+
+    Held: without ``teeth`` the gear as a solid disc out to its tip circle (a full ring:
+    no tooth phase, no partner); with them its round web out to the root circle and its
+    pin teeth (cylinders, each a shell of its own: a 1.8 mm gap lies between the web and
+    the pins, as in ``sim.scene``). Both with the square hole and its entry chamfer;
+    origin at the bottom face's centre, z up the gear. Fixed: the shaft's body, its
+    chamfered tip (the frustum of ``sim.scene``) and the shoulder, standing on the
+    housing's top; origin on the shaft's axis at the housing's top (the gearbox frame G),
+    z up (with ``teeth``: no housing, as the shaft turns on its bearing and the housing would
+    turn with it). Partner (with ``teeth``): the installed gear's web and pins (capsules), origin at
+    its axis on its bottom face, its pin 0 along its x axis; ``write_gearbox_task`` poses
+    it in mesh.
     """
     s, g, h = scene.shaft, scene.gear, scene.housing
     mm = 1000.0
     r, t = g.tip_radius_m * mm, g.thickness_m * mm
     half, c = scene.hole_half_m * mm, g.hole_chamfer_m * mm
-    disc = _hull(_ring(r, 0.0, 128) + _ring(r, t, 128))
+    web = g.web_radius_m * mm if teeth else r
+    disc = _hull(_ring(web, 0.0, 128) + _ring(web, t, 128))
     hole = _hull(_rect(half, half, -1.0) + _rect(half, half, t + 1.0))
     entry = _hull(_rect(half + c + 1.0, half + c + 1.0, -1.0) + _rect(half, half, c))
-    held = _mesh(disc - hole - entry)
+    gear = disc - hole - entry
+    held = _mesh(gear + _pins(scene, round_ends=False) if teeth else gear)
     side, tip = s.side_m / 2 * mm, s.tip_chamfer_m * mm
     seat, top = scene.seat_z_m * mm, scene.shaft_top_z_m * mm
     sh, hs = s.shoulder_half_width_m * mm, h.half_size_m * mm
@@ -189,21 +232,60 @@ def gearbox_meshes(scene: GearboxConfig) -> tuple[trimesh.Trimesh, trimesh.Trime
     shoulder = _hull(_rect(sh, sh, -0.5) + _rect(sh, sh, seat))
     body = _hull(_rect(side, side, seat - 0.5) + _rect(side, side, top - tip)
                  + _rect(side - tip, side - tip, top))
-    return held, _mesh(housing + shoulder + body)
+    partner = None
+    if teeth:
+        partner = _mesh(_hull(_ring(web, 0.0, 128) + _ring(web, t, 128))
+                        + _pins(scene, round_ends=True))
+    # with teeth the shaft turns on its bearing as in sim.scene, and the housing, which
+    # would turn with it, is left out
+    return held, _mesh(shoulder + body if teeth else housing + shoulder + body), partner
 
 
-def write_gearbox_task(scene: GearboxConfig, folder: Path, *, base: str = "paper") -> Path:
-    """The gearbox exported as a task of meshes (``gearbox_meshes``) into ``folder``."""
+def write_gearbox_task(scene: GearboxConfig, folder: Path, *, base: str = "paper",
+                       teeth: bool = False) -> Path:
+    """The gearbox exported as a task of meshes (``gearbox_meshes``) into ``folder``; with
+    ``teeth``, its gears' pin teeth and the installed gear as the partner, on a hinge with
+    the installed gear's friction, posed in mesh with the new gear at ψ = 0 (its turn
+    ``installed_gear_phase_offset_rad`` at zero phase error)."""
+    from assemblylearn.sim.scene import installed_gear_phase_offset_rad
+
     meshes = folder / "meshes"
     meshes.mkdir(parents=True, exist_ok=True)
-    held, fixed = gearbox_meshes(scene)
-    for part, mesh in (("held", held), ("fixed", fixed)):
-        (meshes / f"gearbox-{part}.obj").write_text(
-            trimesh.exchange.obj.export_obj(mesh, include_normals=False, digits=6, header=None))
-    path = folder / "gearbox-meshes.toml"
+    held, fixed, partner = gearbox_meshes(scene, teeth=teeth)
+    for part, mesh in (("held", held), ("fixed", fixed), ("partner", partner)):
+        if mesh is not None:
+            (meshes / f"gearbox-{part}.obj").write_text(trimesh.exchange.obj.export_obj(
+                mesh, include_normals=False, digits=6, header=None))
+    name = "gearbox-meshes" + ("-teeth" if teeth else "")
+    ig = scene.installed_gear
+    turn = math.degrees(installed_gear_phase_offset_rad(scene, 0.0))
+    partner_toml = "" if not teeth else f'''
+[parts.partner]
+mesh = "meshes/gearbox-partner.obj"
+scale = 0.001
+pos_m = [0.0, {scene.centre_distance_m}, {scene.housing.height_m + scene.seat_z_m}]
+rpy_deg = [0.0, 0.0, {turn}]
+mass_kg = {scene.gear.mass_kg}
+joint = "hinge"
+frictionloss_nm = {ig.frictionloss_nm}
+damping_nms = {ig.damping_nms}
+armature_kg_m2 = {ig.armature_kg_m2}
+period_deg = {360.0 / scene.gear.n_teeth}
+'''
+    sh = scene.shaft
+    bearing_toml = "" if not teeth else f'''mass_kg = 0.2
+
+[parts.fixed.bearing]
+frictionloss_nm = {sh.bearing_frictionloss_nm}
+damping_nms = {sh.bearing_damping_nms}
+armature_kg_m2 = {sh.bearing_armature_kg_m2}
+'''
+    # without teeth nothing needs turning into phase: the push's wiggle stays small
+    push_toml = "" if teeth else "\n[optimization.push]\nalpha_deg = [0.0, 0.5]\n"
+    path = folder / f"{name}.toml"
     path.write_text(f'''# The gearbox's gear and shaft exported as meshes (assemblylearn.sim.partgen).
 base = "{base}"
-name = "gearbox-meshes"
+name = "{name}"
 
 [parts.held]
 mesh = "meshes/gearbox-held.obj"
@@ -215,10 +297,7 @@ mass_kg = {scene.gear.mass_kg}
 mesh = "meshes/gearbox-fixed.obj"
 scale = 0.001
 pos_m = [0.0, 0.0, {scene.housing.height_m}]
-
-[optimization.push]
-alpha_deg = [0.0, 0.5]
-
+{bearing_toml}{partner_toml}{push_toml}
 [insertion]
 mouth_m = [0.0, 0.0, {scene.shaft_top_z_m}]
 axis = [0.0, 0.0, -1.0]

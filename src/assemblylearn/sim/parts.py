@@ -49,7 +49,10 @@ SURFACE_SAMPLES = 4000  # per part, for the errors
 PIECE_SAMPLES = 300  # per piece, at least
 MAX_PIECE_SAMPLES = 20000
 SAMPLE_SPACING_M = 3e-4
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: a part of several solids is decomposed solid by solid
+# a solid whose hull exceeds its volume by no more than this fraction is convex (its
+# facets' rounding; a concave one differs by far more)
+CONVEX_VOLUME_FRACTION = 1e-6
 
 
 @dataclass(frozen=True)
@@ -212,12 +215,37 @@ def _make(part: PartConfig, where: str, mesh: trimesh.Trimesh, axis_point: Float
         out, uncovered = errors.of_meshes(hulls)
         return _pieces(f"coacd (threshold {part.coacd_threshold:g})", hulls, mesh, out,
                        uncovered)
-    hulls, approximate, n_coacd = decompose.sectors(mesh, axis_point, axis_dir, near_m, part)
+    hulls, approximate, n_coacd, solids = _by_solids(part, mesh, axis_point, axis_dir, near_m)
     # the exact cuts' hulls are the cuts (within CONVEX_DENT_M); only CoACD's are measured
     out, _ = errors.of_meshes(approximate) if approximate else ((0.0, 0.0), 0.0)
     uncovered = errors.uncovered(hulls)
-    method = f"sectors ({len(hulls)})" + (f", CoACD on {n_coacd}" if n_coacd else "")
+    method = solids + f"sectors ({len(hulls)})" + (f", CoACD on {n_coacd}" if n_coacd else "")
     return _pieces(method, hulls, mesh, out, uncovered)
+
+
+def _by_solids(part: PartConfig, mesh: trimesh.Trimesh, axis_point: FloatArray,
+               axis_dir: FloatArray, near_m: float
+               ) -> tuple[list[trimesh.Trimesh], list[trimesh.Trimesh], int, str]:
+    """The sectors' pieces (``decompose.sectors``): for a part of several solids (a gear's
+    pin teeth apart from its web) each convex solid is its own hull, exactly, and only the
+    others are cut. Also what the method's name says of the solids ("" for one)."""
+    hulls: list[trimesh.Trimesh] = []
+    approximate: list[trimesh.Trimesh] = []
+    rest: list[trimesh.Trimesh] = []
+    n_coacd = 0
+    bodies = mesh.split(only_watertight=False)
+    for body in bodies if len(bodies) > 1 else [mesh]:
+        body_hull = body.convex_hull
+        if len(bodies) > 1 and (body_hull.volume - body.volume
+                                <= CONVEX_VOLUME_FRACTION * body.volume):
+            hulls.append(body_hull)
+        else:
+            rest.append(body)
+    for body in rest:
+        made, approx, n = decompose.sectors(body, axis_point, axis_dir, near_m, part)
+        hulls, approximate, n_coacd = hulls + made, approximate + approx, n_coacd + n
+    solids = f"{len(bodies)} solids, {len(bodies) - len(rest)} convex; " if len(bodies) > 1 else ""
+    return hulls, approximate, n_coacd, solids
 
 
 def _pieces(method: str, hulls: list[trimesh.Trimesh], mesh: trimesh.Trimesh,

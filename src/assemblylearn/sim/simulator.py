@@ -243,7 +243,7 @@ class Simulator:
     def has_partner(self) -> bool:
         """Whether the held part meshes with another (the installed gear), which the push's
         turn brings about; without one a turn only twists the part in its hole."""
-        return self._installed_qadr is not None
+        return math.isfinite(self.geometry.teeth_top_z_m)
 
     @property
     def seat_below_top_m(self) -> float:
@@ -450,8 +450,8 @@ class Simulator:
         geo, mon = self.geometry, self.cfg.monitors
         sl = slice(0, n_done)
         xpos, xquat = log_xpos[sl], log_xquat[sl]
-        if self._installed_qadr is None:  # nothing to mesh with: in phase
-            phase = np.zeros(n_done)
+        if self._installed_qadr is None or not geo.phase_from_teeth:  # in phase (see
+            phase = np.zeros(n_done)  # GearboxGeometry.phase_from_teeth)
         else:
             installed = log_qpos[sl, self._installed_qadr]
             phase = monitors.phase_error(geo, xquat, installed)

@@ -12,6 +12,7 @@ gearbox's tool-down orientation for a vertical axis).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -26,7 +27,7 @@ from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.scenario.scene import PhysicsConfig
-from assemblylearn.scenario.task import PartConfig, TaskConfig
+from assemblylearn.scenario.task import PartConfig, PartnerConfig, TaskConfig
 from assemblylearn.seam import rotations
 from assemblylearn.sim import parts as partlib
 from assemblylearn.sim.parts import PartGeometry
@@ -88,6 +89,8 @@ class TaskGeometry:
     held_length_m: float  # along its axis, from the TCP
     held_geometry: PartGeometry
     fixed_geometry: PartGeometry
+    partner: Placed | None = None  # in the layout frame, in mesh with the held part at ψ = 0
+    partner_geometry: PartGeometry | None = None
 
     def mouth_in_layout(self) -> tuple[FloatArray, FloatArray]:
         return self.fixed.rot @ self.mouth_f + self.fixed.pos, self.fixed.rot @ self.axis_f
@@ -114,9 +117,6 @@ def task_geometry(task: TaskConfig) -> TaskGeometry:
     wider than the hole, collision geometry that would close it)."""
     ins = task.insertion
     held_cfg, fixed_cfg = task.parts.held, task.parts.fixed
-    if task.parts.partner is not None:
-        raise ConfigError(f"parts.partner ({task.parts.partner.path}): a partner part is read "
-                          f"but not built into the cells yet; leave it out")
     held = Placed("parts.held", held_cfg, partlib.load_mesh(held_cfg, "parts.held"),
                   *partlib.part_pose(held_cfg))
     fixed = Placed("parts.fixed", fixed_cfg, partlib.load_mesh(fixed_cfg, "parts.fixed"),
@@ -193,10 +193,49 @@ def task_geometry(task: TaskConfig) -> TaskGeometry:
                 f"{CLEARANCE_FRACTION:g} of the {clearance * 1e3:.3f} mm clearance: it would "
                 f"close the hole; use decomposition = 'auto' or 'sectors', or a lower "
                 f"coacd_threshold")
-    return TaskGeometry(held=held, fixed=fixed, mouth_f=mouth, axis_f=axis,
-                        depth_m=ins.depth_m, clearance_m=clearance, held_radius_m=held_radius,
-                        held_length_m=held_length, held_geometry=held_geo,
-                        fixed_geometry=fixed_geo)
+    out = TaskGeometry(held=held, fixed=fixed, mouth_f=mouth, axis_f=axis,
+                       depth_m=ins.depth_m, clearance_m=clearance, held_radius_m=held_radius,
+                       held_length_m=held_length, held_geometry=held_geo,
+                       fixed_geometry=fixed_geo)
+    if task.parts.partner is None:
+        return out
+    return _with_partner(out, task, held_tcp, tcp_rot, fixed_m)
+
+
+def _with_partner(geo: TaskGeometry, task: TaskConfig, held_tcp: trimesh.Trimesh,
+                  tcp_rot: FloatArray, fixed_m: manifold3d.Manifold) -> TaskGeometry:
+    """``geo`` with the task's partner, checked: it does not overlap the fixed part, and
+    as posed it is in mesh with the held part all along the way in at ψ = 0 (else the
+    task could never be done); its collision geometry keeps its gaps open."""
+    cfg = task.parts.partner
+    assert cfg is not None
+    name = "parts.partner"
+    partner = Placed(name, cfg, partlib.load_mesh(cfg, name), *partlib.part_pose(cfg))
+    in_layout = _manifold(partner.in_parent())
+    fixed_l = fixed_m.transform(_tf(geo.fixed.rot, geo.fixed.pos)[:3, :])
+    overlap = (in_layout ^ fixed_l).volume()
+    if overlap > 1e-12:
+        raise ConfigError(f"{name} ({cfg.path}): overlaps parts.fixed ({geo.fixed.config.path}) "
+                          f"by {overlap * 1e9:.3g} mm³ as posed; check its pos_m and rpy_deg")
+    to_layout = _tf(geo.fixed.rot, geo.fixed.pos)
+    for t in np.linspace(0.0, geo.depth_m, 9):
+        at_t = held_tcp.copy().apply_transform(_tf(tcp_rot, geo.mouth_f + t * geo.axis_f))
+        overlap = (_manifold(at_t.apply_transform(to_layout)) ^ in_layout).volume()
+        if overlap > 1e-12:
+            raise ConfigError(
+                f"{name} ({cfg.path}): parts.held, {t * 1e3:.3g} mm past the mouth at ψ = 0, "
+                f"overlaps it by {overlap * 1e9:.3g} mm³: as posed it is not in mesh with the "
+                f"held part (turn it by rpy_deg, or move it by pos_m)")
+    reach = float(np.max(np.linalg.norm(np.asarray(partner.mesh.vertices)[:, :2], axis=1)))
+    pg = partlib.collision_geometry(cfg, name, partner.mesh, axis_point=np.zeros(3),
+                                    axis_dir=np.array([0.0, 0.0, 1.0]), near_m=reach)
+    if pg.out_near_m > CLEARANCE_FRACTION * geo.clearance_m:
+        raise ConfigError(
+            f"{name} ({cfg.path}): its collision geometry ({pg.method}, {pg.n_pieces} pieces) "
+            f"stands up to {pg.out_near_m * 1e3:.3f} mm out of the mesh, more than "
+            f"{CLEARANCE_FRACTION:g} of the {geo.clearance_m * 1e3:.3f} mm clearance: it "
+            f"would close the gaps the held part meshes into; use decomposition = 'sectors'")
+    return dataclasses.replace(geo, partner=partner, partner_geometry=pg)
 
 
 def _tf(rot: FloatArray, pos: FloatArray) -> FloatArray:
@@ -245,28 +284,74 @@ def part_classes_and_assets(geo: TaskGeometry, phys: PhysicsConfig, *, bit: int,
     collision ``bit``) and the ``<asset>`` of their pieces and the floor's texture."""
     contact = f'solref="{phys.contact_solref_s} 1"'
     grp = "" if group is None else f' group="{group}"'
+    parts = [("held", geo.held, bit, 0, "0.8 0.6 0.2 1"),
+             ("fixed", geo.fixed, 0, bit, "0.45 0.5 0.6 1")]
+    if geo.partner is not None:
+        parts.append(("partner", geo.partner, 0, bit, "0.55 0.6 0.68 1"))
     classes = "".join(
         f'<default class="{name}"><geom contype="{ct}" conaffinity="{ca}" {contact} '
         f'friction="{placed.config.friction} 0.005 0.0001"{grp} density="0" rgba="{rgba}"/>'
         "</default>\n"
-        for name, placed, ct, ca, rgba in (("held", geo.held, bit, 0, "0.8 0.6 0.2 1"),
-                                           ("fixed", geo.fixed, 0, bit, "0.45 0.5 0.6 1")))
-    held_assets = part_geoms("held", geo.held_geometry, "held")[0]
-    fixed_assets = part_geoms("fixed", geo.fixed_geometry, "fixed")[0]
+        for name, placed, ct, ca, rgba in parts)
+    pieces = "".join(part_geoms(name, g, name)[0] for name, g in _geometries(geo))
     assets = ('<asset>\n<texture name="grid" type="2d" builtin="checker" rgb1="0.82 0.82 0.8" '
               'rgb2="0.72 0.72 0.7" width="256" height="256"/>\n'
               '<material name="grid" texture="grid" texrepeat="8 8"/>\n'
-              f"{held_assets}{fixed_assets}\n</asset>")
+              f"{pieces}\n</asset>")
     return classes, assets
+
+
+def _geometries(geo: TaskGeometry) -> list[tuple[str, PartGeometry]]:
+    out = [("held", geo.held_geometry), ("fixed", geo.fixed_geometry)]
+    return out + ([("partner", geo.partner_geometry)] if geo.partner_geometry is not None else [])
+
+
+# the names the simulator looks for (``sim.models``): the gearbox's installed gear and
+# its shaft's bearing
+PARTNER_BODY, PARTNER_JOINT, BEARING_JOINT = "installed_gear", "installed_hinge", "bearing"
+
+
+def fixed_body_xml(geo: TaskGeometry) -> str:
+    """The fixed part at its pose in the layout frame; on a bearing about the insertion
+    axis where ``[parts.fixed.bearing]`` says so."""
+    cfg = geo.fixed.config
+    geoms = part_geoms("fixed", geo.fixed_geometry, "fixed")[1]
+    bearing = getattr(cfg, "bearing", None)
+    joint = "" if bearing is None else (
+        f'<joint name="{BEARING_JOINT}" type="hinge" pos="{numbers(geo.mouth_f)}" '
+        f'axis="{numbers(geo.axis_f)}" frictionloss="{bearing.frictionloss_nm:.9g}" '
+        f'damping="{bearing.damping_nms:.9g}" armature="{bearing.armature_kg_m2:.9g}"/>'
+        f"{inertial_xml(geo.fixed)}")
+    return (f'<body name="fixed" pos="{numbers(geo.fixed.pos)}" quat="{_quat(geo.fixed.rot)}">'
+            f"{joint}{geoms}</body>")
+
+
+def partner_body_xml(geo: TaskGeometry, tooth_phase_rad: float) -> str:
+    """The partner at its pose in the layout frame, on its joint (a hinge about its z
+    axis, or none), turned by ``tooth_phase_rad`` about it: the hinge's zero is the
+    layout's phase. "" without a partner."""
+    if geo.partner is None or geo.partner_geometry is None:
+        return ""
+    p, cfg = geo.partner, geo.partner.config
+    assert isinstance(cfg, PartnerConfig)
+    joint = "" if cfg.joint != "hinge" else (
+        f'<joint name="{PARTNER_JOINT}" type="hinge" axis="0 0 1" '
+        f'frictionloss="{cfg.frictionloss_nm:.9g}" damping="{cfg.damping_nms:.9g}" '
+        f'armature="{cfg.armature_kg_m2:.9g}"/>')
+    turn = (math.cos(tooth_phase_rad / 2), 0.0, 0.0, math.sin(tooth_phase_rad / 2))
+    inertial = inertial_xml(p) if cfg.joint == "hinge" else ""
+    return (f'<body name="{PARTNER_BODY}" pos="{numbers(p.pos)}" quat="{_quat(p.rot)}">{joint}'
+            f'<body name="partner" quat="{numbers(turn)}">{inertial}'
+            f'{part_geoms("partner", geo.partner_geometry, "partner")[1]}</body></body>')
 
 
 def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry,
                    layout: Layout) -> str:
-    """The cell of ``task check``: the fixed part at ``layout``, the held part on a hand
-    of six joints (x, y, z, then turns about x, y, z at the TCP) held by position servos
-    whose gains are the controller's default impedance and the arm's apparent inertia."""
+    """The cell of ``task check``: the fixed part (and a partner) at ``layout``, the held
+    part on a hand of six joints (x, y, z, then turns about x, y, z at the TCP; the
+    model's first six) held by position servos whose gains are the controller's default
+    impedance and the arm's apparent inertia."""
     held_geoms = part_geoms("held", geo.held_geometry, "held")[1]
-    fixed_geoms = part_geoms("fixed", geo.fixed_geometry, "fixed")[1]
     classes, assets = part_classes_and_assets(geo, phys, bit=HELD_BIT)
     k_t, k_r = ctrl.stiffness_translational_n_per_m, ctrl.stiffness_rotational_nm_per_rad
     m_t, m_r = ctrl.mass_translational_kg, ctrl.mass_rotational_kg_m2
@@ -294,9 +379,6 @@ def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry
 <worldbody>
 <light pos="0.5 -0.5 1.5" dir="0 0.3 -1" directional="true"/>
 <geom name="table" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="{HELD_BIT}"/>
-<body name="layout" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{numbers(lq)}">
-<body name="fixed" pos="{numbers(geo.fixed.pos)}" quat="{_quat(geo.fixed.rot)}">{fixed_geoms}</body>
-</body>
 <body name="hand" gravcomp="1">
 {"".join(joints)}
 <inertial pos="0 0 0" mass="0.001" diaginertia="1e-7 1e-7 1e-7"/>
@@ -306,6 +388,10 @@ def check_cell_xml(ctrl: ImpedanceConfig, phys: PhysicsConfig, geo: TaskGeometry
 {inertial_xml(geo.held)}{held_geoms}
 </body>
 </body>
+</body>
+<body name="layout" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{numbers(lq)}">
+{fixed_body_xml(geo)}
+{partner_body_xml(geo, layout.tooth_phase_rad)}
 </body>
 </worldbody>
 <actuator>{"".join(actuators)}</actuator>

@@ -255,6 +255,9 @@ def check_parts(task: TaskConfig, ctrl: ImpedanceConfig, phys: PhysicsConfig, la
         problems.append(f"MuJoCo warned {warnings} times over the descents")
     parts = [_part_report("parts.held", str(geo.held.config.path), geo.held_geometry),
              _part_report("parts.fixed", str(geo.fixed.config.path), geo.fixed_geometry)]
+    if geo.partner is not None and geo.partner_geometry is not None:
+        parts.append(_part_report("parts.partner", str(geo.partner.config.path),
+                                  geo.partner_geometry))
     result = TaskCheck(
         task=task.name, clearance_mm=geo.clearance_m * 1e3, depth_mm=geo.depth_m * 1e3,
         depth_reached_mm=zero.depth_m * 1e3,

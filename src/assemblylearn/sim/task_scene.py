@@ -3,7 +3,8 @@ fixed part at the layout, and what the monitors need to know of them.
 
 The bodies keep the gearbox's names where the simulator and the teacher look for them:
 the held part is the body ``gear`` (the hand's tool), the fixed part hangs under the body
-``gearbox`` at the layout. A task has no scene joints (no bearing, no installed gear).
+``gearbox`` at the layout, and a partner (``[parts.partner]``) is the body
+``installed_gear``, on the hinge ``installed_hinge`` where it turns. A task has no bearing.
 The monitors' facts come from the parts and from ``task_check.measured``: the mouth is
 the "shaft top", the insertion depth below it the "seat", the measured capture radius and
 fall radius where the gearbox states its chamfers and its gear's reach.
@@ -33,11 +34,15 @@ from assemblylearn.seam import rotations
 from assemblylearn.sim.models import CellModels
 from assemblylearn.sim.monitors import GearboxGeometry
 from assemblylearn.sim.task_cell import (
+    BEARING_JOINT,
+    PARTNER_JOINT,
     TaskGeometry,
+    fixed_body_xml,
     inertial_xml,
     numbers,
     part_classes_and_assets,
     part_geoms,
+    partner_body_xml,
     task_geometry,
 )
 from assemblylearn.sim.task_check import TaskCheck, measured
@@ -64,7 +69,7 @@ def task_cell(cfg: SimConfig) -> TaskCell:
     cell cannot take it yet."""
     task = cfg.task
     assert task is not None
-    geo = task_geometry(task)  # refuses a partner, which no cell builds yet
+    geo = task_geometry(task)
     axis = geo.fixed.rot @ geo.axis_f
     tilt = math.degrees(math.acos(min(1.0, -float(axis[2]))))
     if tilt > VERTICAL_TOLERANCE_DEG:
@@ -88,9 +93,7 @@ def _held_body(cell: TaskCell, tcp_offset_m: float, *, collide: bool,
 def task_scene_xml(cfg: SimConfig, cell: TaskCell, layout: Layout, panda: PandaConfig) -> str:
     """The arm holding the task's part, the fixed part at ``layout``, as one MJCF document."""
     p = cfg.scene.physics
-    fixed_geoms = part_geoms("fixed", cell.geometry.fixed_geometry, "fixed")[1]
     classes, assets = part_classes_and_assets(cell.geometry, p, bit=GEAR_BIT, group=3)
-    fixed = cell.geometry.fixed
     lq = (math.cos(layout.psi_rad / 2), 0.0, 0.0, math.sin(layout.psi_rad / 2))
     arm = panda_mjcf_body(panda, tool_xml=_held_body(cell, panda.tcp_offset_m, collide=True))
     return f"""<mujoco model="task-{cell.task.name}">
@@ -108,8 +111,8 @@ def task_scene_xml(cfg: SimConfig, cell: TaskCell, layout: Layout, panda: PandaC
 <geom name="table" class="visual" type="plane" size="1.5 1.5 0.01" material="grid"/>
 {arm}
 <body name="gearbox" pos="{layout.x_m:.9g} {layout.y_m:.9g} 0" quat="{numbers(lq)}">
-<body name="fixed" pos="{numbers(fixed.pos)}" quat="{numbers(rotations.matrix_to_quat_wxyz(fixed.rot))}">
-{fixed_geoms}</body>
+{fixed_body_xml(cell.geometry)}
+{partner_body_xml(cell.geometry, layout.tooth_phase_rad)}
 </body>
 </worldbody>
 {panda_actuators_xml()}
@@ -139,15 +142,21 @@ def task_monitor_geometry(cell: TaskCell, layout: Layout) -> GearboxGeometry:
     mouth, _ = cell.geometry.mouth_in_world(layout)
     x, y, top = (float(v) for v in mouth)
     chk = cell.check
+    partner = cell.geometry.partner
+    # where the held part meets a partner's teeth: the partner's top (nan: no partner)
+    teeth_top = math.nan if partner is None else float(
+        np.max(partner.in_parent().vertices[:, 2]))
+    period = cell.task.parts.partner.period_rad if cell.task.parts.partner else 0.0
     return GearboxGeometry(
         shaft_xy_m=(float(x), float(y)), shaft_top_z_m=top,
         seat_z_m=top - cell.geometry.depth_m,
-        teeth_top_z_m=math.nan,  # no partner's teeth to be blocked by
+        teeth_top_z_m=teeth_top,
         hole_half_m=cell.geometry.clearance_m + cell.geometry.held_radius_m,
         capture_radius_m=chk.capture_radius_mm / 1000,
         shaft_half_diag_m=0.0, gear_tip_radius_m=chk.fall_radius_mm / 1000,
-        pitch_rad=2 * math.pi, line_of_centres_rad=0.0, installed_offset_rad=0.0,
-        held_name="part", fixed_name="fixed part")
+        pitch_rad=period or 2 * math.pi, line_of_centres_rad=0.0, installed_offset_rad=0.0,
+        held_name="part", fixed_name="fixed part", partner_name="partner part",
+        phase_from_teeth=False)
 
 
 def task_search(search: SearchConfig, cell: TaskCell) -> SearchConfig:
@@ -176,10 +185,15 @@ def task_support_labels(m: mujoco.MjModel, top_z_m: float
     sides."""
     gear = m.body("gear").id
     fixed = m.body("fixed").id
+    partner = m.body("partner").id if mujoco.mj_name2id(
+        m, mujoco.mjtObj.mjOBJ_BODY, "partner") >= 0 else -1
     labels: list[str | None] = []
     data = mujoco.MjData(m)
     mujoco.mj_forward(m, data)
     for i in range(m.ngeom):
+        if int(m.geom_bodyid[i]) == partner:
+            labels.append("installed_gear")
+            continue
         if int(m.geom_bodyid[i]) != fixed:
             labels.append(None)
             continue
@@ -199,5 +213,10 @@ def task_models(cfg: SimConfig, layout: Layout, arm_truth: PandaConfig) -> CellM
         task_controller_xml(cfg, cell, arm_truth, mass_factor=factor))
     geometry = task_monitor_geometry(cell, layout)
     bodies, labels = task_support_labels(model, geometry.shaft_top_z_m)
+    def qadr(name: str) -> int | None:
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        return None if j < 0 else int(model.jnt_qposadr[j])
+
     return CellModels(model=model, ctrl_model=ctrl, geometry=geometry, gear_bodies=bodies,
-                      support_of_geom=labels, installed_qadr=None, bearing_qadr=None)
+                      support_of_geom=labels, bearing_qadr=qadr(BEARING_JOINT),
+                      installed_qadr=qadr(PARTNER_JOINT))
