@@ -22,10 +22,14 @@ from assemblylearn.sim.task_check import check_task
 
 
 @pytest.fixture(scope="module")
-def toothed(tmp_path_factory: pytest.TempPathFactory) -> Scenario:
+def toothed_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     folder = tmp_path_factory.mktemp("toothed")
-    return load_scenario(partgen.write_gearbox_task(load_scenario("paper").scene, folder,
-                                                    teeth=True))
+    return partgen.write_gearbox_task(load_scenario("paper").scene, folder, teeth=True)
+
+
+@pytest.fixture(scope="module")
+def toothed(toothed_file: Path) -> Scenario:
+    return load_scenario(toothed_file)
 
 
 def test_the_toothed_gearbox_checks_as_its_primitives(paper: Scenario, toothed: Scenario
@@ -88,3 +92,38 @@ def test_a_partner_out_of_mesh_or_inside_the_fixed_part_is_refused_before_any_si
                                                                           partner=inside)))
     with pytest.raises(ConfigError, match="period_deg must be in"):
         dataclasses.replace(partner, period_deg=200.0)
+
+
+@pytest.mark.slow
+def test_a_quick_reproduction_of_the_toothed_gearbox_gives_the_primitives_rates(
+        toothed_file: Path, tmp_path: Path) -> None:
+    """``reproduce --quick`` on the gearbox of meshes and on its primitives, seed 0.
+
+    The optimized skills succeed as often (each within the other's Wilson interval). The
+    learned skills are taught in each scene and so differ: with three demonstrations per
+    subtask the HMM picks per DoF one of three recordings, and recordings a fraction of a
+    millimetre apart flip its pick (seed 0: HMM 1/9 on the primitives, 6/9 on the meshes).
+    So the cells are compared on the same learned skills: each run's, executed in both
+    scenes at the same layouts, succeeds as often within the Wilson interval (seed 0: the
+    primitives' skills 1/9 and 2/9, the meshes' 5/9 and 6/9)."""
+    from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
+    from assemblylearn.evaluation.execute import execute_skill, search_config
+    from assemblylearn.evaluation.report import wilson_interval
+    from assemblylearn.skill.nominal import load_nominal_skill
+    from assemblylearn.skill.skill import Skill
+
+    runs = {"paper": "paper", "meshes": str(toothed_file)}
+    out = {name: run_campaign(CampaignConfig.quick(scenario=sc, seed=0), tmp_path / name,
+                              workers=2).to_json() for name, sc in runs.items()}
+    lo, hi = out["paper"]["hmm_bo_success_ci"]
+    assert lo <= out["meshes"]["hmm_bo_success_rate"] <= hi, out["meshes"]["hmm_bo_success_rate"]
+    scenarios = {name: load_scenario(sc) for name, sc in runs.items()}
+    for taught in runs:
+        ok = {}
+        for cell, sc in scenarios.items():
+            ok[cell] = sum(execute_skill(
+                sc, Skill(nominal=load_nominal_skill(tmp_path / taught / f"skill-{s:02d}.h5"),
+                          search=search_config(sc)), seed=0, subject=s, reps=3).successes
+                for s in range(3))
+        lo, hi = wilson_interval(ok["paper"], 9)
+        assert lo <= ok["meshes"] / 9 <= hi, (taught, ok)
