@@ -95,7 +95,6 @@ def task_make(
 ) -> None:
     """Write a packaged task as files (its task file and its meshes, in millimetres, as CAD
     exports them): a start for a task of your own parts."""
-    from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.sim import partgen
 
     gearboxes = {"gearbox-meshes": False, "gearbox-meshes-teeth": True}

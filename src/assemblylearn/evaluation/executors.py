@@ -104,6 +104,14 @@ def run_on_pool(tasks: Mapping[str, Task], root: str, cfg: CampaignConfig, worke
             proc.terminate()
         for proc in procs:  # gone before the caller looks at what finished
             proc.join(timeout=2.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=2.0)
+        # the calls still queued for the workers are dropped, not flushed at exit: with its
+        # readers gone the queue's feeder thread could block the interpreter's exit
+        queue = getattr(pool, "_call_queue", None)
+        if queue is not None:
+            queue.cancel_join_thread()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)
