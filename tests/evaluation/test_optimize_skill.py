@@ -117,3 +117,35 @@ def test_relocated_optimization_tunes_the_search_and_keeps_it(tmp_path: Path) ->
     assert not any(n.startswith("search_") for n in s2.header.space.names)
     lay = optimization_layout(sc, 0, 2)
     assert abs(lay.x_m - sc.layout.nominal_x_m) + abs(lay.y_m) > 0.002  # really relocated
+
+
+@pytest.mark.slow
+def test_relocated_fast_aims_the_trial_after_a_found_hole_at_it(tmp_path: Path) -> None:
+    """`relocated-fast`'s stage 1 re-centres: the nominal insertion's search finds the
+    gearbox ~26 mm from where it was taught, the next trial aims there, goes straight in
+    (no search on the top, found within the capture radius), and is what stage 1 returns."""
+    import math
+
+    from assemblylearn.config import from_mapping
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
+
+    sc = load_scenario("relocated-fast")
+    assert sc.search is not None
+    nominal = nominal_from_plans(scripted_plans(Simulator(sc.sim_config(), sc.layout.nominal()), sc.trial))
+    cfg = from_mapping(OptimizationConfig, sc.optimization).with_budgets(6, 1, 3)
+    res = optimize_subject(sc, nominal, seed=0, subject=2, cfg=cfg, directory=tmp_path / "o")
+    trials = TrialStore.load(tmp_path / "o" / "stage1").trials
+    first, after = trials[0], trials[1]
+
+    def shift(t):
+        return t.terms["found_dx_m"], t.terms["found_dy_m"]
+
+    assert first.status == "success" and math.hypot(*shift(first)) > 0.01
+    for name, d in zip(("x_m", "y_m"), shift(first), strict=True):
+        assert after.params[name] == pytest.approx(first.params[name] + d, abs=1e-9)
+    assert after.status == "success" and after.terms["t_search_s"] == 0.0
+    assert math.hypot(*shift(after)) < sc.search.capture_radius_m
+    assert res.stages["stage1"].best_params == after.params

@@ -75,7 +75,8 @@ from assemblylearn.optimization.config import STAGES, OptimizationConfig, config
 from assemblylearn.optimization.costs import EZ_FAILURE, insertion_cost, pushing_cost
 from assemblylearn.optimization.engine import Engine, FixedEngine, derived_seed
 from assemblylearn.optimization.engines import make_engine
-from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
+from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, Propose, run_optimization
+from assemblylearn.optimization.recentre import stage1_recentring
 from assemblylearn.optimization.recommend import confirmed, recommend
 from assemblylearn.optimization.space import (
     ROTATIONAL_STIFFNESS,
@@ -261,7 +262,8 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                made_by: dict[str, object] | None = None,
                redraw: Callable[[int], None] | None = None,
                nominal_index: int = 0, confirms: str | None = None,
-               identity: Mapping[str, object] | None = None) -> OptimizationResult:
+               identity: Mapping[str, object] | None = None,
+               propose: Propose | None = None) -> OptimizationResult:
     """One stage: ``initial`` (the nominal point; the confirmation's re-runs) first, then
     the engine's suggestions, up to ``budget``; ``best`` is the trial the stage returns.
 
@@ -271,7 +273,8 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
     redraw: the cell's new draw for a trial run again (``run_optimization``).
     nominal_index: which of ``initial`` is the nominal point (a twin's point may run first).
     confirms: the stage whose candidates this store re-runs (``initial`` alone, no search);
-        identity: what else its trials depend on (an insertion's shifts)."""
+        identity: what else its trials depend on (an insertion's shifts).
+    propose: the next trial from the finished ones, before the engine (re-centring)."""
     if confirms is not None:
         offset = 0 if confirms == "push" else 1 + STAGES.index(confirms)
         seed = derived_seed(cfg.seed, subject, len(STAGES) + offset)
@@ -296,7 +299,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)), redraw=redraw,
-                                  stop=stop)
+                                  stop=stop, propose=propose)
     picked = recommend(result.trials, space, cfg.recommend, seed=seed, nominal=nominal_index)
     return dataclasses.replace(result, best=picked)
 
@@ -377,7 +380,8 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    resume=resume, subject=subject,
                                    progress=progress, initial=twin1 + [first1],
                                    superseded=superseded, made_by=made_by, redraw=opt.redraw,
-                                   nominal_index=len(twin1))
+                                   nominal_index=len(twin1),
+                                   propose=stage1_recentring(s1, cfg.stage1, opt.skill.searches))
     results["stage1"], conf1 = _confirm_insertion(
         "stage1", s1, results["stage1"], opt.insert_objective, cfg, directory,
         nominal_index=len(twin1), subject=subject, resume=resume, progress=progress,

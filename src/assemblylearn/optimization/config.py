@@ -126,6 +126,11 @@ class Stage1Config(InsertionConfirmConfig):
         of each of its tunable parameters (``SearchParameters``: pitch [m], speed [m/s],
         press [N], radius [m], ψ sweep [deg], probe [m]) that stage 1 searches beside x, y,
         ψ; None keeps that parameter at the search's default. Without a search, ignored.
+    recentre: with a search, a trial whose search found the hole more than
+        ``recentre_min_m`` from where it aimed is followed by the same point moved there
+        (``optimization.recentre``); off by default.
+    recentre_min_m: 1 mm, under a third of the gearbox's 3.3 mm capture radius: a trial
+        aimed that close is captured, and moving it is the engine's business.
     budget: trials.
     """
 
@@ -138,6 +143,8 @@ class Stage1Config(InsertionConfirmConfig):
     search_radius_m: tuple[float, float] | None = None
     search_psi_sweep_deg: tuple[float, float] | None = None
     search_probe_m: tuple[float, float] | None = None
+    recentre: bool = False
+    recentre_min_m: float = 0.001
     budget: int = 60
 
     def __post_init__(self) -> None:
@@ -153,6 +160,9 @@ class Stage1Config(InsertionConfirmConfig):
         _check_budget(self.budget)
         _check_confirm(self)
         require_positive("confirm_shift_m", self.confirm_shift_m)
+        require(isinstance(self.recentre, bool), f"recentre: must be true or false, got "
+                                                 f"{self.recentre!r}")
+        require_positive("recentre_min_m", self.recentre_min_m)
 
     def search_ranges(self) -> dict[str, tuple[float, float]]:
         """The searched parameters of the search by touch, by their config names (without
@@ -442,6 +452,9 @@ class OptimizationConfig:
         # points), not the search's
         for key in ("confirm_candidates", "confirm_runs", "confirm_shift_m"):
             section.pop(key, None)
+        if not section.get("recentre", True):  # as every store made before re-centring
+            section.pop("recentre")
+            section.pop("recentre_min_m")
         options = self.engine_options(stage=stage)
         payload = {"optimizer": self.optimizer, "stage": stage, "ranges": section,
                    "cost": cost_map,

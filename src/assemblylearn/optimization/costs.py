@@ -165,6 +165,9 @@ def _max_finite(values: FloatArray) -> float:
 
 
 SEARCH_PRESSING = ("spiral", "sweep")  # the search's phases that press on a surface
+# where the search found the gear on the shaft, from the insertion's final setpoint: terms
+# of J#2's verified variant that J does not read (stage 1's re-centring does)
+FOUND_TERMS = ("found_dx_m", "found_dy_m", "found_dpsi_rad")
 
 
 def search_phases(record: TrialRecord) -> list[dict[str, float | str]]:
@@ -185,15 +188,26 @@ def bounded(x: float) -> float:
     return SEARCH_TERM_BOUND * math.tanh(x / SEARCH_TERM_BOUND)
 
 
-def found_distance_m(record: TrialRecord) -> float:
-    """How far from the insertion's final setpoint the search found the gear on the shaft
-    (``SearchAccount``: ``planned_xy_m``, ``found_xy_m``, both measured or commanded by the
-    robot) [m]; 0 when it did not find it (the failure's penalty speaks then)."""
+def found_shift(record: TrialRecord) -> dict[str, float]:
+    """Where the search found the gear on the shaft relative to the insertion's final
+    setpoint (``SearchAccount``: ``planned_xy_m``, ``found_xy_m``, ``found_dpsi_rad``, all
+    measured or commanded by the robot): ``found_dx_m``, ``found_dy_m`` [m] and, where the
+    account has it, ``found_dpsi_rad``; {} when it did not find it."""
     acct = SearchAccount.of(record)
     if acct is None or acct.found_xy_m is None or acct.planned_xy_m is None:
-        return 0.0
+        return {}
     d = np.subtract(acct.found_xy_m, acct.planned_xy_m, dtype=float)
-    return float(np.hypot(d[0], d[1]))
+    out = {FOUND_TERMS[0]: float(d[0]), FOUND_TERMS[1]: float(d[1])}
+    if acct.found_dpsi_rad is not None:
+        out[FOUND_TERMS[2]] = float(acct.found_dpsi_rad)
+    return out
+
+
+def found_distance_m(record: TrialRecord) -> float:
+    """How far from the insertion's final setpoint the search found the gear on the shaft
+    [m]; 0 when it did not find it (the failure's penalty speaks then)."""
+    d = found_shift(record)
+    return float(np.hypot(d[FOUND_TERMS[0]], d[FOUND_TERMS[1]])) if d else 0.0
 
 
 def _in_phases(t: FloatArray, phases: list[dict[str, float | str]], names: tuple[str, ...]
@@ -291,6 +305,7 @@ def insertion_cost(record: TrialRecord, cfg: InsertionCostConfig | None = None, 
     if verified:
         terms["t_search_s"] = t_search
         terms["d_found_m"] = found_distance_m(record)
+        terms.update(found_shift(record))  # what stage 1 re-centres from (not scored)
     value = -(cfg.gain_xy * terms["e_xy_m"] / cfg.ref_xy_m
               + cfg.gain_z * terms["e_z_m"] / cfg.ref_z_m
               + cfg.gain_psi * terms["e_psi_rad"] / math.radians(cfg.ref_psi_deg)

@@ -28,6 +28,13 @@ optimizer then moves away from parameters that break the simulation every time.
 
 The budget is a cap: ``stop(trials)`` (``optimization.stopping``) may end the optimization
 before it, after any finished trial; the store journals why, and the result says so.
+
+``propose(trials)`` may name the next trial instead of the engine, from what the finished
+trials measured (stage 1's re-centring on where a search found the hole:
+``optimization.recentre``); the engine is then told it as a trial of its own. It reads the
+stored trials only, so a resumed run proposes what the uninterrupted one did. Only an
+engine whose state is its history (``Engine.history_determines_state``) can be told points
+it did not suggest, and the given points run first.
 """
 
 from __future__ import annotations
@@ -46,6 +53,8 @@ from assemblylearn.optimization.trial import ABANDONED, TrialEntry, TrialOutcome
 
 Objective = Callable[[dict[str, float]], TrialOutcome]
 Redraw = Callable[[int], None]
+# the finished trials -> the next trial's parameters, or None (the engine's suggestion)
+Propose = Callable[[list[TrialEntry]], dict[str, float] | None]
 MAX_DRAWS = 3
 
 
@@ -111,8 +120,8 @@ def _check_run(space: SearchSpace, engine: Engine, store: TrialStore, budget: in
 
 def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, store: TrialStore,
                      budget: int, progress: ProgressCallback | None = None,
-                     redraw: Redraw | None = None, stop: StopCheck | None = None
-                     ) -> OptimizationResult:
+                     redraw: Redraw | None = None, stop: StopCheck | None = None,
+                     propose: Propose | None = None) -> OptimizationResult:
     """Run (or resume) an optimization of ``objective`` over ``space`` until ``budget`` trials.
 
     space: the search space; the objective gets absolute values in its units.
@@ -128,8 +137,13 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
         differ in a new attempt).
     stop: asked with the finished trials before each new one; a reason ends the run there
         (journaled once), "" lets it go on to the budget.
+    propose: asked with the finished trials once the engine's given points have run; the
+        parameters it returns are the next trial (the engine's otherwise).
     """
     _check_run(space, engine, store, budget)
+    if propose is not None and not engine.history_determines_state:
+        raise OptimizationError(f"{engine.name}: this engine must be told the suggestions it "
+                                "made, in order, so no trial can be proposed to it")
     finished = store.trials
     n_resumed = len(finished)
     engine.replay([(t.params, t.value) for t in finished])
@@ -142,7 +156,11 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
         if stop is not None and not interrupted and (stopped := stop(store.trials)):
             store.stop(stopped)
             break
-        suggested = engine.ask()
+        proposed = None if propose is None or index < engine.n_given else propose(store.trials)
+        if proposed is not None and not space.contains(proposed):
+            raise OptimizationError(f"trial {index}: the proposed point {proposed} lies outside "
+                                    f"the search space {space.to_json()}")
+        suggested = engine.ask() if proposed is None else dict(proposed)
         params = suggested
         if interrupted:
             assert pending is not None

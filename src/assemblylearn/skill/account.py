@@ -33,6 +33,8 @@ class SearchAccount:
     probe_moved_m, probe_end_s, engaged: the engagement probe: how far each move went [m],
         when it ended [s], and whether every move was blocked.
     found_xy_m: where the gear went onto the shaft (engaged), in x, y [m].
+    found_dpsi_rad: the TCP's rotation about z there, less the insertion's final setpoint's
+        (engaged): on the shaft, the hole's turn within its clearance [rad].
     phases: the plans run, each ``{"phase", "t0_s", "t1_s"}`` on the joined record's time.
     """
 
@@ -49,6 +51,7 @@ class SearchAccount:
     probe_end_s: float | None = None
     engaged: bool | None = None
     found_xy_m: list[float] | None = None
+    found_dpsi_rad: float | None = None
     phases: list[dict[str, Any]] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:

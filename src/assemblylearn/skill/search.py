@@ -44,6 +44,7 @@ from assemblylearn.scenario.search import SearchConfig, SearchParameters
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.plan import StopCondition, SubtaskPlan
 from assemblylearn.seam.record import STOPPED_KEY, FailureKind, SimTruth, TrialRecord
+from assemblylearn.seam.rotations import rotvec_error
 from assemblylearn.seam.trajectory import (
     SetpointTrajectory,
     hold,
@@ -320,7 +321,7 @@ def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, acct: SearchAcco
     k[:2] = cfg.probe_stiffness_n_per_m
     probing = replace(plan, stiffness=k)
     amplitude = max(p.probe_m, 2 * cfg.probe_free_m)  # a tuned probe never shrinks below
-    pos, _ = _pose(backend)
+    pos, quat = _pose(backend)
     centre = np.array([pos[0], pos[1], seg.last.xd_pos[-1, 2]])
     q0 = seg.last.xd_quat[-1]
     moved: list[float] = []
@@ -342,6 +343,7 @@ def _probe(plan: SubtaskPlan, backend: Backend, seg: _Segments, acct: SearchAcco
     acct.engaged = max(moved) <= cfg.probe_free_m
     if acct.engaged:  # on the shaft: its axis is where the gear is, within the clearance
         acct.found_xy_m = [float(centre[0]), float(centre[1])]
+        acct.found_dpsi_rad = float(rotvec_error(quat, plan.setpoint.quat[-1])[2])
     return bool(acct.engaged)
 
 

@@ -1,0 +1,83 @@
+"""Stage 1's re-centring: the next trial where the last one's search found the hole.
+
+A search by touch that went onto the shaft tells the robot where the hole is, in its own
+measurements: the TCP's x, y (and its turn about z) with the gear held on the shaft, less
+the insertion's final setpoint (``costs.found_shift``, journaled as the verified J#2's
+``found_*`` terms). The Bayesian optimization reads only J, in which that distance is one
+bounded term (``d_found_m``) without its direction; so where a success was found more than
+``min_shift_m`` from where it was aimed, the next trial is the same point moved by what the
+search found (clipped into the stage's box): an insertion aimed at the hole, which a
+skilled integrator would program next. A trial aimed within ``min_shift_m`` of where its
+search found the hole proposes nothing, and the engine goes on.
+
+Nothing here reads the simulator: the terms are the robot's measurements, and the
+proposal is a function of the stored trials alone (``loop.run_optimization``'s
+``propose``), so a resumed stage proposes what the uninterrupted one did.
+
+Written here: a re-centring step on a search's own measurement is a few lines that no
+optimization library has.
+"""
+
+from __future__ import annotations
+
+import math
+
+from assemblylearn.errors import OptimizationError
+from assemblylearn.optimization.config import Stage1Config
+from assemblylearn.optimization.costs import FOUND_TERMS
+from assemblylearn.optimization.loop import Propose
+from assemblylearn.optimization.space import SearchSpace
+from assemblylearn.optimization.trial import TrialEntry
+
+# stage 1's parameters the found shift moves: the final setpoint's x, y [m] and ψ [rad]
+MOVED = ("x_m", "y_m", "psi_rad")
+
+
+def recentred(trial: TrialEntry, space: SearchSpace, min_shift_m: float) -> dict[str, float] | None:
+    """``trial``'s parameters moved to where its search found the hole, clipped into
+    ``space``; None unless it succeeded, found the hole more than ``min_shift_m`` off in
+    x, y, and the move changes the point (not all of it clipped away)."""
+    terms = trial.terms
+    if trial.status != "success" or trial.penalized \
+            or not all(k in terms for k in FOUND_TERMS[:2]):
+        return None
+    shift = dict(zip(MOVED, (terms.get(k, 0.0) for k in FOUND_TERMS), strict=True))
+    if math.hypot(shift["x_m"], shift["y_m"]) <= min_shift_m:
+        return None
+    bounds = {p.name: (p.low, p.high) for p in space.parameters}
+    out = dict(trial.params)
+    for name, d in shift.items():
+        if name in out:
+            lo, hi = bounds[name]
+            out[name] = min(hi, max(lo, out[name] + d))
+    moved = math.hypot(out["x_m"] - trial.params["x_m"], out["y_m"] - trial.params["y_m"])
+    return out if moved > min_shift_m / 2 else None
+
+
+def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
+    """The loop's ``propose``: the last trial re-centred (``recentred``), unless a trial
+    already ran at that point (to the 1e-9 of each range the engines call the same)."""
+    def propose(trials: list[TrialEntry]) -> dict[str, float] | None:
+        if not trials:
+            return None
+        point = recentred(trials[-1], space, min_shift_m)
+        if point is None:
+            return None
+        for t in trials:
+            if all(abs(t.params[p.name] - point[p.name]) <= 1e-9 * p.width
+                   for p in space.parameters):
+                return None
+        return point
+
+    return propose
+
+
+def stage1_recentring(space: SearchSpace, cfg: Stage1Config, searches: bool) -> Propose | None:
+    """Stage 1's ``propose`` where ``cfg.recentre`` asks for it (None otherwise); an
+    insertion that does not search (``searches``) has nothing to re-centre from."""
+    if not cfg.recentre:
+        return None
+    if not searches:
+        raise OptimizationError("[optimization.stage1] recentre: re-centres on where a search by "
+                                "touch found the hole, but the scenario's [search] is not enabled")
+    return recentring(space, cfg.recentre_min_m)
