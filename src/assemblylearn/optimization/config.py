@@ -227,6 +227,12 @@ class PushConfig:
         budget rounded up (``confirm_plan(reference=True)``), and the stage keeps it unless
         the best candidate succeeded in at least as large a share of its runs (its own
         trial and its re-runs; a tie keeps the candidate).
+    blocked_force_fraction: where set, a push never commands more than this fraction of
+        the force reflex's threshold (``monitors.safety_force_n``) if the gear is blocked
+        anywhere on its way down (on the partner's teeth): its final setpoint stays at or
+        above the learned push's start less f / K_z (``optimize_skill``). A deeper one
+        meets the reflex at some tooth phases and not at others, so a confirmation of a
+        few trials passes it. None (the default) bounds nothing.
     """
 
     z_offset_m: tuple[float, float] = (-0.020, 0.0)
@@ -236,9 +242,13 @@ class PushConfig:
     budget: int = 30
     confirm_candidates: int = 3
     confirm_runs: int = 2
+    blocked_force_fraction: float | None = None
 
     def __post_init__(self) -> None:
         _check_range("z_offset_m", self.z_offset_m)
+        if self.blocked_force_fraction is not None:
+            require(0 < self.blocked_force_fraction <= 1, "blocked_force_fraction: expected a "
+                    f"fraction in (0, 1], got {self.blocked_force_fraction!r}")
         _check_range("k_z_n_per_m", self.k_z_n_per_m)
         require(self.k_z_n_per_m[0] > 0, "k_z_n_per_m: stiffness must be positive")
         _check_range("alpha_deg", self.alpha_deg)
@@ -452,6 +462,8 @@ class OptimizationConfig:
         # points), not the search's
         for key in ("confirm_candidates", "confirm_runs", "confirm_shift_m"):
             section.pop(key, None)
+        if section.get("blocked_force_fraction", 0) is None:  # as every store made before it
+            section.pop("blocked_force_fraction")
         if not section.get("recentre", True):  # as every store made before re-centring
             section.pop("recentre")
             section.pop("recentre_min_m")

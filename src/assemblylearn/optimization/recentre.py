@@ -7,10 +7,12 @@ the insertion's final setpoint (``costs.found_shift``, journaled as the verified
 bounded term (``d_found_m``) without its direction; so where a success was found more than
 ``min_shift_m`` from where it was aimed, the next trial is the same point moved by what the
 search found (clipped into the stage's box): an insertion aimed at the hole, which a
-skilled integrator would program next. A trial aimed within ``min_shift_m`` of where its
-search found the hole proposes nothing, and the engine goes on.
+skilled integrator would program next. Once a success was aimed within ``min_shift_m`` of
+where its search found the hole, the stage knows where the hole is: nothing more is
+proposed, and the engine goes on (a later success far off would only aim there again).
 
-Nothing here reads the simulator: the terms are the robot's measurements, and the
+Nothing here reads the simulator: the terms and the cost's verdict (``penalized``) are the
+robot's, a trial's status (the simulator's verdict) is never read, and the
 proposal is a function of the stored trials alone (``loop.run_optimization``'s
 ``propose``), so a resumed stage proposes what the uninterrupted one did.
 
@@ -35,11 +37,11 @@ MOVED = ("x_m", "y_m", "psi_rad")
 
 def recentred(trial: TrialEntry, space: SearchSpace, min_shift_m: float) -> dict[str, float] | None:
     """``trial``'s parameters moved to where its search found the hole, clipped into
-    ``space``; None unless it succeeded, found the hole more than ``min_shift_m`` off in
+    ``space``; None unless the cost saw it succeed (not penalised: the robot's view, never
+    the simulator's verdict), its probe found the hole more than ``min_shift_m`` off in
     x, y, and the move changes the point (not all of it clipped away)."""
     terms = trial.terms
-    if trial.status != "success" or trial.penalized \
-            or not all(k in terms for k in FOUND_TERMS[:2]):
+    if trial.penalized or not all(k in terms for k in FOUND_TERMS[:2]):
         return None
     shift = dict(zip(MOVED, (terms.get(k, 0.0) for k in FOUND_TERMS), strict=True))
     if math.hypot(shift["x_m"], shift["y_m"]) <= min_shift_m:
@@ -54,11 +56,20 @@ def recentred(trial: TrialEntry, space: SearchSpace, min_shift_m: float) -> dict
     return out if moved > min_shift_m / 2 else None
 
 
+def went_in(trial: TrialEntry, min_shift_m: float) -> bool:
+    """Whether the cost saw ``trial`` succeed with its search finding the hole within
+    ``min_shift_m`` of where it aimed."""
+    terms = trial.terms
+    return not trial.penalized and all(k in terms for k in FOUND_TERMS[:2]) \
+        and math.hypot(terms[FOUND_TERMS[0]], terms[FOUND_TERMS[1]]) <= min_shift_m
+
+
 def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
-    """The loop's ``propose``: the last trial re-centred (``recentred``), unless a trial
-    already ran at that point (to the 1e-9 of each range the engines call the same)."""
+    """The loop's ``propose``: the last trial re-centred (``recentred``), until a trial went
+    straight in (``went_in``), and never a point a trial already ran at (to the 1e-9 of
+    each range the engines call the same)."""
     def propose(trials: list[TrialEntry]) -> dict[str, float] | None:
-        if not trials:
+        if not trials or any(went_in(t, min_shift_m) for t in trials):
             return None
         point = recentred(trials[-1], space, min_shift_m)
         if point is None:
