@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from assemblylearn.errors import OptimizationError
@@ -149,3 +150,52 @@ def test_relocated_fast_aims_the_trial_after_a_found_hole_at_it(tmp_path: Path) 
     assert after.status == "success" and after.terms["t_search_s"] == 0.0
     assert math.hypot(*shift(after)) < sc.search.capture_radius_m
     assert res.stages["stage1"].best_params == after.params
+
+
+@pytest.mark.slow
+def test_a_push_bounded_where_blocked_never_meets_the_reflex() -> None:
+    """`relocated-fast` bounds the push's force where the gear is blocked (0.8 × the 40 N
+    reflex): a push 18 mm below the taught one at K_z 1460 N/m, which stops on the reflex at
+    some tooth phases, runs without a stop at every phase once bounded; the robot's own push
+    is never bounded."""
+    import math
+
+    from assemblylearn.config import from_mapping
+    from assemblylearn.optimization.costs import FOUND_TERMS
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.seam.record import FailureKind
+    from assemblylearn.skill.skill import run_skill
+
+    sc = load_scenario("relocated-fast")
+    nominal = learn_skill(synthesize_subject(sc, 10, seed=5, per_subtask=5,
+                                             cfg=TeacherConfig())).skill
+    cfg = from_mapping(OptimizationConfig, sc.optimization)
+    assert cfg.push.blocked_force_fraction == 0.8
+    limit = 0.8 * sc.monitors.safety_force_n
+    stops = {}
+    for frac in (None, 0.8):
+        opt = SubjectOptimization(sc, nominal, seed=5, subject=10, cfg=dataclasses.replace(
+            cfg, push=dataclasses.replace(cfg.push, blocked_force_fraction=frac)))
+        xf = opt.insert_final
+        aim = {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5], **opt.search_nominal()}
+        found = opt.insert_objective(aim)  # the search finds the shaft: aim there
+        assert not found.penalized
+        best = {**aim, "x_m": aim["x_m"] + found.terms[FOUND_TERMS[0]],
+                "y_m": aim["y_m"] + found.terms[FOUND_TERMS[1]]}
+        start, why = opt.push_start(best)
+        assert why == ""
+        deep = {"z_m": float(opt.push_final[2]) - 0.018, "k_z_n_per_m": 1460.0,
+                "alpha_rad": math.radians(8.0)}
+        assert (opt.push_parameters(deep, best).max_pressing_force_n is None) == (frac is None)
+        assert opt.push_parameters(opt.push_nominal(), best).max_pressing_force_n is None
+        stops[frac] = []
+        for phase in (-0.1, -0.075, -0.05, 0.0, 0.05, 0.1):
+            opt.cell.restore(start)
+            opt.cell.sim.set_tooth_phase(phase)
+            skill = opt.skill.with_parameters("push", opt.push_parameters(deep, best))
+            rec = run_skill(skill, opt.backend, default_stiffness=opt.k_default,
+                            subtasks=["push"])[-1]
+            stops[frac].append(rec.failure_kind is FailureKind.SAFETY_STOP)
+            if frac is not None:
+                assert float(np.max(np.linalg.norm(rec.f_hat[:, :3], axis=1))) < limit + 4.0
+    assert any(stops[None]) and not any(stops[0.8])

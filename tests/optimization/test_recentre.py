@@ -64,6 +64,21 @@ def test_a_success_found_away_from_its_aim_is_moved_onto_the_hole() -> None:
     # a success without a search's terms (the paper's J#2) proposes nothing
     plain = TrialOutcome(value=-1.0, terms={"L": 0.0})
     assert recentred(_entry(aim, plain), SPACE, MIN_SHIFT_M) is None
+    # the cost's verdict counts, never the simulator's (a trial's status)
+    judged = TrialOutcome(value=ok.value, terms=ok.terms, status="failed", reason="not meshed")
+    assert recentred(_entry(aim, judged), SPACE, MIN_SHIFT_M) == point
+
+
+def test_once_a_trial_went_straight_in_nothing_more_is_proposed() -> None:
+    propose = recentring(SPACE, MIN_SHIFT_M)
+    aim = {"x_m": 0.45, "y_m": -0.02, "psi_rad": 0.1}
+    far = {"x_m": 0.449, "y_m": -0.025, "psi_rad": 0.09}
+    first = _entry(aim, searched(aim))
+    assert propose([first]) is not None
+    straight = _entry(HOLE, searched(HOLE), 1)
+    assert propose([first, straight, _entry(far, searched(far), 2)]) is None
+    # and never a point a trial already ran at
+    assert propose([_entry(HOLE, searched(far), 0), _entry(far, searched(far), 1)]) is None
 
 
 def test_a_hole_beyond_the_box_is_aimed_at_from_its_edge() -> None:

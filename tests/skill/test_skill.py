@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -65,3 +66,34 @@ def test_skill_runs_on_the_simulator_and_offsets_matter(paper) -> None:
     assert [r.subtask for r in recs] == ["approach", "insert", "push"]
     assert recs[1].failure_kind is FailureKind.GOAL and "blocked" in recs[1].reason
     assert not recs[-1].truth.final["seated"]
+
+
+def test_a_pressing_bound_raises_the_setpoint_to_start_less_f_over_k(paper) -> None:
+    """``max_pressing_force_n``: nowhere below the robot's start height less f / K_z, the
+    final depth raised by what it lacks; a bound the setpoint already keeps changes nothing."""
+    nominal = nominal_from_plans(scripted_plans(Simulator(paper.sim_config(), paper.layout.nominal()),
+                                                paper.trial))
+    start = nominal["push"].pos_m[0] + np.array([0.0, 0.0, 0.004])  # the gear 4 mm higher
+    quat = nominal["push"].quat_wxyz[0]
+    k = np.array([2500.0, 2500.0, 1460.0, 500.0, 500.0, 500.0])
+    deep = SubtaskParameters(dz_final_m=-0.018, stiffness=tuple(k),  # type: ignore[arg-type]
+                             wiggle_amplitude_rad=0.14)
+
+    def plan(p: SubtaskParameters):
+        return Skill(nominal=nominal, parameters={"push": p}).plan(
+            "push", start_pos=start, start_quat=quat, default_stiffness=k)
+
+    free = plan(deep).setpoint.pos
+    bounded = plan(dataclasses.replace(deep, max_pressing_force_n=32.0)).setpoint.pos
+    floor = start[2] - 32.0 / 1460.0
+    assert free[:, 2].min() < floor - 0.005  # the deep push would press far harder
+    assert bounded[:, 2].min() == pytest.approx(floor, abs=1e-9)
+    assert np.allclose(bounded[:, :2], free[:, :2], atol=1e-12)  # x, y as they were
+    loose = dataclasses.replace(deep, max_pressing_force_n=200.0)
+    assert np.array_equal(plan(loose).setpoint.pos, free)
+    # it travels with the skill's parameters; a skill saved without it loads without it
+    again = SubtaskParameters.from_dict(loose.to_dict())
+    assert again == loose and "max_pressing_force_n" not in deep.to_dict()
+    assert SubtaskParameters.from_dict(deep.to_dict()).max_pressing_force_n is None
+    with pytest.raises(ValueError, match="max_pressing_force_n"):
+        SubtaskParameters(max_pressing_force_n=0.0)

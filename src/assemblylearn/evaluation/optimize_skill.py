@@ -166,23 +166,23 @@ class SubjectOptimization:
 
     def push_parameters(self, params: dict[str, float], insert_best: dict[str, float]
                         ) -> SubtaskParameters:
-        """The push at stage 2's x, y, ψ and stiffness, with its own depth (bounded where
-        ``PushConfig.blocked_force_fraction`` asks), K_z and α."""
+        """The push at stage 2's x, y, ψ and stiffness, with its own depth, K_z and α; its
+        force where blocked bounded if ``PushConfig.blocked_force_fraction`` asks, except
+        for the nominal push (the robot's own, run as it was taught)."""
         pf = self.push_final
         k = stiffness_from_params(insert_best, self.k_default)
         k[2] = params["k_z_n_per_m"]
-        z = params["z_m"]
-        if (frac := self.cfg.push.blocked_force_fraction) is not None:  # PushConfig
-            z = max(z, float(self.nominal["push"].pos_m[0, 2])
-                    - frac * self.scenario.monitors.safety_force_n / k[2])
+        own = {n: params[n] for n in ("z_m", "k_z_n_per_m", "alpha_rad")} == self.push_nominal()
+        frac = None if own else self.cfg.push.blocked_force_fraction
         return SubtaskParameters(
             dx_m=insert_best["x_m"] - pf[0], dy_m=insert_best["y_m"] - pf[1],
             # turned to the insertion's ψ (its learned one where ψ is not tuned)
             dpsi_rad=insert_best.get("psi_rad", self.insert_final[5]) - pf[5],
-            dz_final_m=z - pf[2],
+            dz_final_m=params["z_m"] - pf[2],
             stiffness=_six(k),
             wiggle_amplitude_rad=params["alpha_rad"],
-            wiggle_omega_rad_s=self.cfg.push.omega_rad_per_s)
+            wiggle_omega_rad_s=self.cfg.push.omega_rad_per_s,
+            max_pressing_force_n=None if frac is None else frac * self.scenario.monitors.safety_force_n)
 
     # --------------------------------------------------------------- objectives
     def redraw(self, draw: int) -> None:

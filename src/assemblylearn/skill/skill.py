@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,9 @@ class SubtaskParameters:
     wiggle_amplitude_rad, wiggle_omega_rad_s: ψ(t) += α sin(ω t) over the subtask.
     search: the search's tuned parameters (insertion with a search only), or None for the
         search's defaults.
+    max_pressing_force_n: where set, the setpoint never lies more than f / K_z below the
+        robot's height where the subtask starts (K_z its stiffness), the final depth raised
+        as needed: blocked anywhere on its way down, the arm presses with at most f [N].
     """
 
     dx_m: float = 0.0
@@ -60,6 +63,7 @@ class SubtaskParameters:
     wiggle_amplitude_rad: float = 0.0
     wiggle_omega_rad_s: float = 1.0
     search: SearchParameters | None = None
+    max_pressing_force_n: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("dx_m", "dy_m", "dpsi_rad", "dz_final_m", "wiggle_amplitude_rad",
@@ -69,6 +73,9 @@ class SubtaskParameters:
             require(len(self.stiffness) == 6 and all(k > 0 for k in self.stiffness),
                     f"stiffness must be 6 positive values, got {self.stiffness}")
         require(self.wiggle_amplitude_rad >= 0, "wiggle_amplitude_rad must be >= 0")
+        f = self.max_pressing_force_n
+        require(f is None or (math.isfinite(f) and f > 0),
+                f"max_pressing_force_n must be positive, got {f!r}")
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -79,6 +86,8 @@ class SubtaskParameters:
             "wiggle_omega_rad_s": self.wiggle_omega_rad_s}
         if self.search is not None:
             out["search"] = self.search.to_dict()
+        if self.max_pressing_force_n is not None:  # left out: skills saved before it
+            out["max_pressing_force_n"] = self.max_pressing_force_n
         return out
 
     @classmethod
@@ -90,7 +99,9 @@ class SubtaskParameters:
                    wiggle_amplitude_rad=float(data["wiggle_amplitude_rad"]),
                    wiggle_omega_rad_s=float(data["wiggle_omega_rad_s"]),
                    search=None if data.get("search") is None
-                   else SearchParameters.from_dict(data["search"]))
+                   else SearchParameters.from_dict(data["search"]),
+                   max_pressing_force_n=None if data.get("max_pressing_force_n") is None
+                   else float(data["max_pressing_force_n"]))
 
 
 def shifted_setpoint(pos: FloatArray, quat: FloatArray, dt_s: float,
@@ -140,13 +151,19 @@ class Skill:
     def plan(self, subtask: str, *, start_pos: FloatArray, start_quat: FloatArray,
              default_stiffness: FloatArray) -> SubtaskPlan:
         """The backend plan of ``subtask`` from the robot's current pose."""
-        traj = self.setpoint(subtask)
+        p = self.params(subtask)
+        k = np.asarray(default_stiffness if p.stiffness is None else p.stiffness, dtype=float)
+        nom = self.nominal[subtask]
+        traj = shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s, p)
+        if p.max_pressing_force_n is not None:
+            floor = float(start_pos[2]) - p.max_pressing_force_n / float(k[2])
+            if (short := floor - float(np.min(traj.pos[:, 2]))) > 0:
+                traj = shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s,
+                                        replace(p, dz_final_m=p.dz_final_m + short))
         if subtask == "push" and self.searches:
             traj = follow_shaft(traj, start_pos, start_quat)
         lead = min_jerk(pos0=start_pos, quat0=start_quat, pos1=traj.pos[0], quat1=traj.quat[0],
                         duration_s=self.transition_s, dt_s=traj.dt_s)
-        p = self.params(subtask)
-        k = np.asarray(default_stiffness if p.stiffness is None else p.stiffness, dtype=float)
         goal, engagement = SUBTASK_GOALS[subtask]
         return SubtaskPlan(subtask=subtask, setpoint=lead.then(traj), stiffness=k, goal=goal,
                            engagement_m=engagement)
