@@ -32,14 +32,11 @@ from assemblylearn.evaluation.confirmation import (
     returned_push,
 )
 from assemblylearn.evaluation.execute import execute_skill, search_config
-from assemblylearn.evaluation.optimize_skill import (
-    SubjectOptimization,
-    push_reference,
-    search_values,
-)
+from assemblylearn.evaluation.optimize_skill import SubjectOptimization, push_reference
 from assemblylearn.evaluation.results import SuccessCurve
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.recommend import confirmed, recommend
+from assemblylearn.optimization.space import search_values
 from assemblylearn.optimization.store import HEADER_FILE, StoreSnapshot, TrialStore
 from assemblylearn.optimization.trial import TrialEntry
 from assemblylearn.scenario.loader import Scenario
@@ -153,7 +150,7 @@ def _insert_candidates(opt: SubjectOptimization, stage: StoreSnapshot, confirm: 
     """The insertion points the optimization chose to re-run (``insertion_candidates``, the
     same ranking); OptimizationError if the confirmation store re-ran others."""
     name = stage.directory.name
-    section = opt.cfg.stage1 if name == "stage1" else opt.cfg.stage2
+    section = opt.cfg.insertion_stage(name)
     _, n_cand, _ = section.confirm_plan(section.budget)
     candidates = insertion_candidates(stage.trials, stage.header.space, rule,
                                       seed=stage.header.seed, n=n_cand,

@@ -3,8 +3,7 @@
 Insertion stage 1 (x, y, ψ of the insertion setpoint) → stage 2 (x, y, ψ around stage 1's
 best, final depth z, stiffness) → pushing (final depth below the learned push's final
 pose, K_z, wiggle α, at stage 2's x, y, ψ) → the optimized skill, saved beside the
-nominal one. The approach is executed,
-not optimized, as in the paper.
+nominal one. The approach is executed, not optimized, as in the paper.
 
 The trials run on a ``TrialCell`` (``seam.cell``; by default the simulated cell at the
 subject's optimization layout) and never name a simulator. Every trial starts where its
@@ -87,6 +86,7 @@ from assemblylearn.optimization.space import (
     insertion_stage1_space,
     insertion_stage2_space,
     pushing_space,
+    search_values,
     stiffness_from_params,
 )
 from assemblylearn.optimization.stopping import stop_check
@@ -254,9 +254,9 @@ class SubjectOptimization:
                 "alpha_rad": 0.0}
 
 
-def search_values(params: dict[str, float]) -> dict[str, float]:
-    """The search's parameters among a stage's parameters (stage 1's ``search_*``)."""
-    return {k: v for k, v in params.items() if k.startswith(SEARCH_PREFIX)}
+def stage_seed(cfg: OptimizationConfig, subject: int, stage: str) -> int:
+    """The seed of ``stage``'s engine and ranking for ``subject`` (its store keeps it)."""
+    return derived_seed(cfg.seed, subject, STAGES.index(stage))
 
 
 def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, float]], TrialOutcome],
@@ -287,7 +287,7 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
                                 "start": start} | dict(identity or {}))
         engine: Engine = FixedEngine(space, seed=seed, initial=initial)
     else:
-        seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
+        seed = stage_seed(cfg, subject, stage)
         digest = config_digest({"stage": cfg.stage_digest(stage), "initial": initial}
                                | ({} if start is None else {"start": start}))
         engine = make_engine(cfg.optimizer, space, seed=seed,
@@ -327,10 +327,10 @@ def _confirm_insertion(stage: str, space: SearchSpace, result: OptimizationResul
     """An insertion stage's confirmation (``InsertionConfirmConfig``): its result with the
     point that succeeded most often returned, and the re-runs' result (None where nothing
     was confirmed; a store left from an earlier run is set aside)."""
-    section = cfg.stage1 if stage == "stage1" else cfg.stage2
+    section = cfg.insertion_stage(stage)
     _, n_cand, n_runs = section.confirm_plan(section.budget)
     store = confirm_store(stage)
-    seed = derived_seed(cfg.seed, subject, STAGES.index(stage))
+    seed = stage_seed(cfg, subject, stage)
     candidates = insertion_candidates(result.trials, space, cfg.recommend, seed=seed,
                                       n=n_cand, nominal=nominal_index) if n_cand else []
     if not candidates or not n_runs:
@@ -448,7 +448,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                  resume=resume, subject=subject, progress=progress,
                                  initial=initial3, superseded=superseded, start=best2,
                                  made_by=made_by, redraw=opt.redraw, nominal_index=len(twin3))
-    push_seed = derived_seed(cfg.seed, subject, STAGES.index("push"))
+    push_seed = stage_seed(cfg, subject, "push")
     candidates = push_candidates(results["push"].trials, s3, cfg.recommend, seed=push_seed,
                                  n=n_cand)
     pushed = any(not t.penalized for t in results["push"].trials)  # a push succeeded

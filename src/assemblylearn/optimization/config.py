@@ -432,6 +432,12 @@ class OptimizationConfig:
             options = dataclasses.replace(options, penalty_level=-cost.gain_penalty * math.exp(-1.0))
         return options
 
+    def insertion_stage(self, stage: str) -> Stage1Config | Stage2Config:
+        """The section of insertion stage ``stage`` (``stage1`` or ``stage2``)."""
+        if stage not in ("stage1", "stage2"):
+            raise ValueError(f"an insertion stage is stage1 or stage2, got {stage!r}")
+        return self.stage1 if stage == "stage1" else self.stage2
+
     def stage_cost(self, stage: str) -> InsertionCostConfig | PushCostConfig:
         """The cost config a stage is scored with."""
         if stage not in STAGES:

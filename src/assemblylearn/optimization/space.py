@@ -146,6 +146,11 @@ def _around(name: str, centre: float, offsets: tuple[float, float], unit: str,
 SEARCH_PREFIX = "search_"  # stage 1's parameters of the search by touch
 
 
+def search_values(params: dict[str, float]) -> dict[str, float]:
+    """The search's parameters among a stage's parameters (stage 1's ``search_*``)."""
+    return {k: v for k, v in params.items() if k.startswith(SEARCH_PREFIX)}
+
+
 
 def search_parameter_name(config_name: str) -> str:
     """The space's name of a search parameter (``psi_sweep_deg`` → ``search_psi_sweep_rad``)."""
