@@ -198,3 +198,20 @@ def test_the_twins_point_carries_the_search_it_tuned() -> None:
         SEARCH_PREFIX + k: pytest.approx(v) for k, v in tuned.to_dict().items()}
     assert twin_points(None, "stage1", insert_final=pose, push_final=pose,
                        k_default=np.full(6, 2500.0)) == {}
+
+
+def test_a_twins_bounded_push_is_refused_where_pushes_are_not_bounded() -> None:
+    """A twin's push whose force where blocked was bounded would press harder on a cell that
+    bounds nothing: refused by name; where this cell bounds its pushes, it is a point."""
+    from assemblylearn.errors import OptimizationError
+    from assemblylearn.evaluation.priors import twin_points
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    pose = np.array([0.5, 0.0, 0.12, np.pi, 0.0, 0.1])
+    push = SubtaskParameters(dz_final_m=-0.01, stiffness=(2500.0, 2500.0, 1200.0, 500.0, 500.0, 500.0),
+                             wiggle_amplitude_rad=0.14, max_pressing_force_n=32.0)
+    kw = {"insert_final": pose, "push_final": pose, "k_default": np.full(6, 2500.0)}
+    with pytest.raises(OptimizationError, match="blocked_force_fraction"):
+        twin_points({"push": push}, "push", **kw)
+    point = twin_points({"push": push}, "push", bounded=True, **kw)
+    assert point == {"z_m": pytest.approx(0.11), "k_z_n_per_m": 1200.0, "alpha_rad": 0.14}

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from assemblylearn.errors import ConfigError, OptimizationError
-from assemblylearn.optimization import TrialOutcome, TrialStore, run_optimization
+from assemblylearn.optimization import TrialOutcome, TrialStore, make_engine, run_optimization
 from assemblylearn.optimization.config import OptimizationConfig, Stage1Config
 from assemblylearn.optimization.costs import FOUND_TERMS
 from assemblylearn.optimization.recentre import recentred, recentring, stage1_recentring
@@ -20,6 +20,10 @@ from tests.optimization.helpers import SPACE, header_for, small_engine
 HOLE = {"x_m": 0.453, "y_m": -0.024, "psi_rad": 0.1 + math.radians(1.2)}
 SEARCH_RADIUS_M = 0.006  # a trial aimed this close finds the hole; farther, it gives up
 MIN_SHIFT_M = 0.001
+# the default config's stage 1 and push digests, as stores made before re-centring and the
+# push's bound recorded them (at 4ad3ca2)
+PAPER_STAGE1_DIGEST = "2c19cec52fa1b1fb3d0d99810cab30f4b0738829222c1680999d9da5be4a9680"
+PAPER_PUSH_DIGEST = "92f460d81496d016570180c279661c1e152566a35191700ebffcfc49e477b287"
 
 
 def searched(params: dict[str, float]) -> TrialOutcome:
@@ -73,10 +77,12 @@ def test_once_a_trial_went_straight_in_nothing_more_is_proposed() -> None:
     propose = recentring(SPACE, MIN_SHIFT_M)
     aim = {"x_m": 0.45, "y_m": -0.02, "psi_rad": 0.1}
     far = {"x_m": 0.449, "y_m": -0.025, "psi_rad": 0.09}
-    first = _entry(aim, searched(aim))
-    assert propose([first]) is not None
-    straight = _entry(HOLE, searched(HOLE), 1)
-    assert propose([first, straight, _entry(far, searched(far), 2)]) is None
+    first, last = _entry(aim, searched(aim)), _entry(far, searched(far), 2)
+    assert propose([first]) is not None and propose([first, last]) is not None
+    # the hole reached at another ψ than the last trial's: only having gone in stops it
+    straight = _entry({**HOLE, "psi_rad": 0.11}, searched({**HOLE, "psi_rad": 0.11}), 1)
+    assert recentred(last, SPACE, MIN_SHIFT_M) != straight.params
+    assert propose([first, straight, last]) is None
     # and never a point a trial already ran at
     assert propose([_entry(HOLE, searched(far), 0), _entry(far, searched(far), 1)]) is None
 
@@ -102,18 +108,52 @@ def test_the_trial_after_a_found_hole_aims_at_it_once(tmp_path: Path, optimizer:
     assert all(after.params[k] == pytest.approx(HOLE[k], abs=1e-9) for k in HOLE)
     assert after.value == pytest.approx(0.0, abs=1e-9)  # straight into the hole
     assert res.best is not None and res.best.index == after.index
-    at_hole = [t for t in trials if all(abs(t.params[k] - HOLE[k]) < 1e-9 for k in HOLE)]
-    assert len(at_hole) == 1  # proposed once; then the engine goes on
-    # without re-centring the engine alone never lands on the hole within this budget
-    plain = _run(tmp_path / "p", optimizer, 9, propose=False)
-    assert plain.best is not None and plain.best.value < -0.5
+    # once in, nothing more is proposed: every later success is the engine's own point
+    for t in trials[after.index + 1:]:
+        if not t.penalized:
+            assert t.params != recentred(trials[t.index - 1], SPACE, MIN_SHIFT_M)
 
 
-def test_a_resumed_stage_proposes_what_the_uninterrupted_one_did(tmp_path: Path) -> None:
-    whole = _run(tmp_path / "a", "bo", 8)
-    _run(tmp_path / "b", "bo", 3)
-    resumed = _run(tmp_path / "b", "bo", 8, resume=True)
-    assert [t.params for t in resumed.trials] == [t.params for t in whole.trials]
+@pytest.mark.parametrize("optimizer", ["random", "bo"])
+def test_a_resumed_stage_proposes_what_the_uninterrupted_one_did(tmp_path: Path,
+                                                                  optimizer: str) -> None:
+    whole = _run(tmp_path / "a", optimizer, 8)
+    cuts = range(1, 8) if optimizer == "random" else (2, 3, 5)
+    for cut in cuts:
+        _run(tmp_path / f"b{cut}", optimizer, cut)
+        resumed = _run(tmp_path / f"b{cut}", optimizer, 8, resume=True)
+        assert [t.params for t in resumed.trials] == [t.params for t in whole.trials], cut
+
+
+def test_a_proposal_waits_for_the_given_points_and_resumes_mid_trial(tmp_path: Path) -> None:
+    """Given points (a twin's, the nominal one) run first, proposal or not; a trial killed
+    while running a proposed point is run again with it."""
+    given = [{"x_m": 0.45, "y_m": -0.02, "psi_rad": 0.1}, {"x_m": 0.449, "y_m": -0.021, "psi_rad": 0.1}]
+
+    def run(directory: Path, budget: int, objective=searched, resume: bool = False):
+        engine = make_engine("random", SPACE, seed=3, initial=given)
+        with TrialStore.open(directory, header_for("random", 3), resume=resume) as store:
+            return run_optimization(SPACE, objective, engine, store, budget,
+                                    propose=recentring(SPACE, MIN_SHIFT_M))
+
+    whole = run(tmp_path / "w", 5).trials
+    assert [t.params for t in whole[:2]] == given  # trial 0 found the hole, trial 1 still given
+    assert all(whole[2].params[k] == pytest.approx(given[1][k] + d, abs=1e-12) for k, d in zip(
+        ("x_m", "y_m"), (whole[1].terms["found_dx_m"], whole[1].terms["found_dy_m"]), strict=True))
+
+    class Killed(Exception):
+        pass
+
+    def dies_in_trial_2(params: dict[str, float]) -> TrialOutcome:
+        if params == whole[2].params:
+            raise Killed
+        return searched(params)
+
+    with pytest.raises(Killed):
+        run(tmp_path / "k", 5, dies_in_trial_2)
+    assert TrialStore.load(tmp_path / "k").pending is not None
+    again = run(tmp_path / "k", 5, resume=True)
+    assert [t.params for t in again.trials] == [t.params for t in whole] and again.n_rerun == 1
 
 
 def test_an_engine_that_must_be_told_its_own_suggestions_refuses_a_proposal(tmp_path: Path) -> None:
@@ -122,13 +162,25 @@ def test_an_engine_that_must_be_told_its_own_suggestions_refuses_a_proposal(tmp_
 
 
 def test_recentring_is_off_by_default_needs_a_search_and_keeps_old_digests() -> None:
-    assert stage1_recentring(SPACE, Stage1Config(), searches=True) is None
+    from assemblylearn.optimization.cost_config import InsertionCostConfig
+
     on = Stage1Config(recentre=True)
-    assert stage1_recentring(SPACE, on, searches=True) is not None
-    with pytest.raises(OptimizationError, match=r"recentre.*\[search\] is not enabled"):
-        stage1_recentring(SPACE, on, searches=False)
+    verified = InsertionCostConfig(variant="verified")
+    assert stage1_recentring(SPACE, OptimizationConfig(insertion_cost=verified), True) is None
+    cfg = OptimizationConfig(stage1=on, insertion_cost=verified)
+    assert stage1_recentring(SPACE, cfg, searches=True) is not None
+    for bad, searches in ((cfg, False), (OptimizationConfig(stage1=on), True)):
+        with pytest.raises(OptimizationError, match=r"recentre.*\[search\] enabled.*verified"):
+            stage1_recentring(SPACE, bad, searches=searches)
     with pytest.raises(ConfigError, match="recentre_min_m"):
         Stage1Config(recentre=True, recentre_min_m=0.0)
+    # an engine that takes only its own suggestions is refused when the config is made
+    for name in ("cma", "tpe"):
+        with pytest.raises(ConfigError, match=f"recentre: the '{name}' engine"):
+            OptimizationConfig(optimizer=name, stage1=on)
     off, moved = OptimizationConfig(), OptimizationConfig(stage1=on)
     assert off.stage_digest("stage1") != moved.stage_digest("stage1")
     assert off.stage_digest("stage2") == moved.stage_digest("stage2")
+    # re-centring off leaves the digest a store made before re-centring existed recorded
+    assert off.stage_digest("stage1") == PAPER_STAGE1_DIGEST
+    assert off.stage_digest("push") == PAPER_PUSH_DIGEST

@@ -71,8 +71,14 @@ def test_skill_runs_on_the_simulator_and_offsets_matter(paper) -> None:
 def test_a_pressing_bound_raises_the_setpoint_to_start_less_f_over_k(paper) -> None:
     """``max_pressing_force_n``: nowhere below the robot's start height less f / K_z, the
     final depth raised by what it lacks; a bound the setpoint already keeps changes nothing."""
-    nominal = nominal_from_plans(scripted_plans(Simulator(paper.sim_config(), paper.layout.nominal()),
-                                                paper.trial))
+    scripted = nominal_from_plans(scripted_plans(Simulator(paper.sim_config(), paper.layout.nominal()),
+                                                 paper.trial))
+    # a learned push's lowest sample need not be its last: a 2 mm dip at 90 % of its path
+    push = scripted["push"]
+    u = np.linspace(0.0, 1.0, len(push.pos_m))
+    dipped = push.pos_m - np.outer(0.002 * np.exp(-((u - 0.9) / 0.03) ** 2), [0.0, 0.0, 1.0])
+    nominal = NominalSkill(subject="dipped", subtasks={
+        **scripted.subtasks, "push": dataclasses.replace(push, pos_m=dipped)})
     start = nominal["push"].pos_m[0] + np.array([0.0, 0.0, 0.004])  # the gear 4 mm higher
     quat = nominal["push"].quat_wxyz[0]
     k = np.array([2500.0, 2500.0, 1460.0, 500.0, 500.0, 500.0])
@@ -87,7 +93,8 @@ def test_a_pressing_bound_raises_the_setpoint_to_start_less_f_over_k(paper) -> N
     bounded = plan(dataclasses.replace(deep, max_pressing_force_n=32.0)).setpoint.pos
     floor = start[2] - 32.0 / 1460.0
     assert free[:, 2].min() < floor - 0.005  # the deep push would press far harder
-    assert bounded[:, 2].min() == pytest.approx(floor, abs=1e-9)
+    assert int(np.argmin(free[:, 2])) < len(free) - 100  # at the dip, not at the end
+    assert bounded[:, 2].min() == pytest.approx(floor, abs=1e-9)  # lifted to it, not past
     assert np.allclose(bounded[:, :2], free[:, :2], atol=1e-12)  # x, y as they were
     loose = dataclasses.replace(deep, max_pressing_force_n=200.0)
     assert np.array_equal(plan(loose).setpoint.pos, free)

@@ -387,6 +387,8 @@ def run_campaign(cfg: CampaignConfig, out: str | Path, *, workers: int = 1,
                 raise
             rd.set_aside()
     recommend = _optimization_config(sc, cfg, cfg.optimizer).recommend
+    for name in cfg.optimizers:  # a baseline the scenario cannot take fails now, not at its turn
+        _optimization_config(sc, cfg, name)
     rd.write_info({"scenario": cfg.scenario, "seed": cfg.seed, "subjects": cfg.subjects,
                    "per_subtask": cfg.per_subtask, "reps": cfg.reps,
                    "budgets": list(cfg.stage_budgets), "optimizer": cfg.optimizer,

@@ -236,8 +236,8 @@ class SubjectOptimization:
                    insert_best: Mapping[str, float] | None = None) -> dict[str, float]:
         """The twin's optimized skill as a point of ``stage`` (``priors.twin_points``)."""
         return twin_points(twin, stage, insert_final=self.insert_final,
-                           push_final=self.push_final, k_default=self.k_default,
-                           insert_best=insert_best)
+                           push_final=self.push_final, k_default=self.k_default, insert_best=insert_best,
+                           bounded=self.cfg.push.blocked_force_fraction is not None)
 
     # --------------------------------------------------------------- nominal points
     def nominal_stiffness_params(self) -> dict[str, float]:
@@ -386,7 +386,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                    progress=progress, initial=twin1 + [first1],
                                    superseded=superseded, made_by=made_by, redraw=opt.redraw,
                                    nominal_index=len(twin1),
-                                   propose=stage1_recentring(s1, cfg.stage1, opt.skill.searches))
+                                   propose=stage1_recentring(s1, cfg, opt.skill.searches))
     results["stage1"], conf1 = _confirm_insertion(
         "stage1", s1, results["stage1"], opt.insert_objective, cfg, directory,
         nominal_index=len(twin1), subject=subject, resume=resume, progress=progress,

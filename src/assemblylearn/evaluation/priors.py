@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from assemblylearn.errors import RecordError
+from assemblylearn.errors import OptimizationError, RecordError
 from assemblylearn.evaluation.results import SubjectResult
 from assemblylearn.optimization.space import (
     ROTATIONAL_STIFFNESS,
@@ -124,13 +124,16 @@ def lending(results: Sequence[Path], borrower: str) -> dict[str, dict[str, float
 # ----------------------------------------------------------------------------- the twin
 def twin_points(twin: Mapping[str, SubtaskParameters] | None, stage: str, *,
                 insert_final: np.ndarray, push_final: np.ndarray, k_default: np.ndarray,
-                insert_best: Mapping[str, float] | None = None) -> dict[str, float]:
+                insert_best: Mapping[str, float] | None = None,
+                bounded: bool = False) -> dict[str, float]:
     """The twin's optimized skill as a point of ``stage`` for this subject's cell: its
     offsets from the learned skill applied to this skill's own learned final poses
     (``insert_final``, ``push_final``: x, y, z, φ, θ, ψ; the same task taught, its own
     layout), its stiffness (``k_default`` where it kept the controller's) and wiggle as
     they are; {} without a twin. Stage 2 takes x, y, ψ from this cell's stage 1
-    (``insert_best``), not from the twin."""
+    (``insert_best``), not from the twin. A twin's push whose force where blocked was
+    bounded (``max_pressing_force_n``) is refused where this cell's pushes are not
+    (``bounded`` false): its depth would press harder here."""
     if not twin:
         return {}
     xf, pf = insert_final, push_final
@@ -138,6 +141,11 @@ def twin_points(twin: Mapping[str, SubtaskParameters] | None, stage: str, *,
         p = twin.get("push")
         if p is None:
             return {}
+        if p.max_pressing_force_n is not None and not bounded:
+            raise OptimizationError(
+                f"the twin's push pressed with at most {p.max_pressing_force_n:.1f} N where the "
+                "gear was blocked, this cell's would not: set [optimization.push] "
+                "blocked_force_fraction as the twin's scenario does")
         k = p.stiffness if p.stiffness is not None else tuple(float(v) for v in k_default)
         return {"z_m": float(pf[2]) + p.dz_final_m, "k_z_n_per_m": float(k[2]),
                 "alpha_rad": float(p.wiggle_amplitude_rad)}

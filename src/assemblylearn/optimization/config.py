@@ -246,9 +246,9 @@ class PushConfig:
 
     def __post_init__(self) -> None:
         _check_range("z_offset_m", self.z_offset_m)
-        if self.blocked_force_fraction is not None:
-            require(0 < self.blocked_force_fraction <= 1, "blocked_force_fraction: expected a "
-                    f"fraction in (0, 1], got {self.blocked_force_fraction!r}")
+        if (f := self.blocked_force_fraction) is not None:
+            require(not isinstance(f, bool) and 0 < f <= 1,
+                    f"blocked_force_fraction: expected a fraction in (0, 1], got {f!r}")
         _check_range("k_z_n_per_m", self.k_z_n_per_m)
         require(self.k_z_n_per_m[0] > 0, "k_z_n_per_m: stiffness must be positive")
         _check_range("alpha_deg", self.alpha_deg)
@@ -402,6 +402,9 @@ class OptimizationConfig:
                 f"keep_records: expected 'all', 'returned' or 'none', got {self.keep_records!r}")
         require(self.recommend in ("model", "observed"),
                 f"recommend: expected 'model' or 'observed', got {self.recommend!r}")
+        require(not self.stage1.recentre or self.optimizer in ("bo", "random"),
+                f"stage1.recentre: the {self.optimizer!r} engine takes only its own suggestions; "
+                "re-centring needs 'bo' or 'random'")
 
     def with_budgets(self, stage1: int, stage2: int, push: int) -> OptimizationConfig:
         """This config with other trial budgets (ValueError for a budget <= 0)."""

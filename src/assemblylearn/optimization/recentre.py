@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.optimization.config import Stage1Config
+from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.costs import FOUND_TERMS
 from assemblylearn.optimization.loop import Propose
 from assemblylearn.optimization.space import SearchSpace
@@ -67,7 +67,8 @@ def went_in(trial: TrialEntry, min_shift_m: float) -> bool:
 def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
     """The loop's ``propose``: the last trial re-centred (``recentred``), until a trial went
     straight in (``went_in``), and never a point a trial already ran at (to the 1e-9 of
-    each range the engines call the same)."""
+    each range the engines call the same). Only the last trial is read: a success followed
+    by a failure (a twin's point, then the nominal one) leaves the engine to go on."""
     def propose(trials: list[TrialEntry]) -> dict[str, float] | None:
         if not trials or any(went_in(t, min_shift_m) for t in trials):
             return None
@@ -83,12 +84,15 @@ def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
     return propose
 
 
-def stage1_recentring(space: SearchSpace, cfg: Stage1Config, searches: bool) -> Propose | None:
-    """Stage 1's ``propose`` where ``cfg.recentre`` asks for it (None otherwise); an
-    insertion that does not search (``searches``) has nothing to re-centre from."""
-    if not cfg.recentre:
+def stage1_recentring(space: SearchSpace, cfg: OptimizationConfig, searches: bool
+                      ) -> Propose | None:
+    """Stage 1's ``propose`` where ``cfg.stage1.recentre`` asks for it (None otherwise); an
+    insertion that does not search (``searches``), or a J#2 that does not read the search
+    (``variant = "paper"``), has nothing to re-centre from."""
+    if not cfg.stage1.recentre:
         return None
-    if not searches:
+    if not searches or cfg.insertion_cost.variant != "verified":
         raise OptimizationError("[optimization.stage1] recentre: re-centres on where a search by "
-                                "touch found the hole, but the scenario's [search] is not enabled")
-    return recentring(space, cfg.recentre_min_m)
+                                "touch found the hole, which needs [search] enabled and "
+                                "[optimization.insertion_cost] variant = \"verified\"")
+    return recentring(space, cfg.stage1.recentre_min_m)

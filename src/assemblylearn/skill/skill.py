@@ -104,6 +104,14 @@ class SubtaskParameters:
                    else float(data["max_pressing_force_n"]))
 
 
+def blend(pos: FloatArray) -> FloatArray:
+    """How much of ``dz_final_m`` each sample of the path ``pos`` takes: the fraction of the
+    path travelled there, 0 at its start, 1 at its end, shape (n,)."""
+    step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    travelled = np.concatenate([[0.0], np.cumsum(step)])
+    return travelled / travelled[-1] if travelled[-1] > 0 else np.linspace(0, 1, len(pos))
+
+
 def shifted_setpoint(pos: FloatArray, quat: FloatArray, dt_s: float,
                      p: SubtaskParameters) -> SetpointTrajectory:
     """The nominal samples moved as ``p`` says (see the module docstring)."""
@@ -111,10 +119,7 @@ def shifted_setpoint(pos: FloatArray, quat: FloatArray, dt_s: float,
     rz = rotations.rot_z(p.dpsi_rad)
     moved = (pos - pivot) @ rz.T + pivot + np.array([p.dx_m, p.dy_m, 0.0])
     if p.dz_final_m:
-        step = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-        travelled = np.concatenate([[0.0], np.cumsum(step)])
-        frac = travelled / travelled[-1] if travelled[-1] > 0 else np.linspace(0, 1, len(pos))
-        moved[:, 2] += frac * p.dz_final_m
+        moved[:, 2] += blend(pos) * p.dz_final_m
     turned = rotations.quat_multiply(rotations.euler_to_quat_wxyz(0.0, 0.0, p.dpsi_rad), quat)
     traj = SetpointTrajectory.from_samples(moved, turned, dt_s)
     if p.wiggle_amplitude_rad > 0:
@@ -156,10 +161,15 @@ class Skill:
         nom = self.nominal[subtask]
         traj = shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s, p)
         if p.max_pressing_force_n is not None:
+            # the least rise of dz_final that lifts every sample to the floor, each sample
+            # rising by its share of it (``blend``)
             floor = float(start_pos[2]) - p.max_pressing_force_n / float(k[2])
-            if (short := floor - float(np.min(traj.pos[:, 2]))) > 0:
+            share = blend(nom.pos_m)
+            low = (traj.pos[:, 2] < floor) & (share > 0)
+            if low.any():
+                rise = float(np.max((floor - traj.pos[low, 2]) / share[low]))
                 traj = shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s,
-                                        replace(p, dz_final_m=p.dz_final_m + short))
+                                        replace(p, dz_final_m=p.dz_final_m + rise))
         if subtask == "push" and self.searches:
             traj = follow_shaft(traj, start_pos, start_quat)
         lead = min_jerk(pos0=start_pos, quat0=start_quat, pos1=traj.pos[0], quat1=traj.quat[0],
