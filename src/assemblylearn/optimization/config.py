@@ -229,8 +229,9 @@ class PushConfig:
         trial and its re-runs; a tie keeps the candidate).
     blocked_force_fraction: where set, a push never commands more than this fraction of
         the force reflex's threshold (``monitors.safety_force_n``) if the gear is blocked
-        anywhere on its way down (on the partner's teeth): its final setpoint stays at or
-        above the learned push's start less f / K_z (``optimize_skill``). A deeper one
+        anywhere on its way down (on the partner's teeth): its setpoint stays at or above
+        the robot's height where the push starts less f / K_z
+        (``SubtaskParameters.max_pressing_force_n``). A deeper one
         meets the reflex at some tooth phases and not at others, so a confirmation of a
         few trials passes it. None (the default) bounds nothing.
     """

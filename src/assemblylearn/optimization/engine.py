@@ -36,10 +36,6 @@ import numpy as np
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.space import SearchSpace
 
-# parameters that agree to this fraction of their range are the same suggestion: the
-# store's JSON keeps floats exactly, so only a different engine build differs by more
-_SAME_SUGGESTION_RTOL = 1e-9
-
 
 def derived_seed(seed: int, *keys: int) -> int:
     """A 32-bit seed for one step of an engine, from its seed and the step's keys."""
@@ -144,8 +140,7 @@ class Engine(abc.ABC):
         """Whether two parameter sets are the same suggestion (to 1e-9 of each range)."""
         if set(a) != set(b):
             return False
-        return all(abs(float(a[p.name]) - float(b[p.name])) <= _SAME_SUGGESTION_RTOL * p.width
-                   for p in self.space.parameters)
+        return self.space.same_point(a, b)
 
     @abc.abstractmethod
     def _suggest(self) -> dict[str, float]: ...

@@ -35,17 +35,25 @@ from assemblylearn.optimization.trial import TrialEntry
 MOVED = ("x_m", "y_m", "psi_rad")
 
 
+def _found_xy(trial: TrialEntry) -> tuple[float, float] | None:
+    """Where the cost saw ``trial`` succeed with its search finding the hole, from where it
+    aimed in x, y [m]; None if it did not (penalised: the robot's view, never the
+    simulator's verdict; or no search found the hole)."""
+    terms = trial.terms
+    if trial.penalized or not all(k in terms for k in FOUND_TERMS[:2]):
+        return None
+    return terms[FOUND_TERMS[0]], terms[FOUND_TERMS[1]]
+
+
 def recentred(trial: TrialEntry, space: SearchSpace, min_shift_m: float) -> dict[str, float] | None:
     """``trial``'s parameters moved to where its search found the hole, clipped into
     ``space``; None unless the cost saw it succeed (not penalised: the robot's view, never
     the simulator's verdict), its probe found the hole more than ``min_shift_m`` off in
     x, y, and the move changes the point (not all of it clipped away)."""
-    terms = trial.terms
-    if trial.penalized or not all(k in terms for k in FOUND_TERMS[:2]):
+    xy = _found_xy(trial)
+    if xy is None or math.hypot(*xy) <= min_shift_m:
         return None
-    shift = dict(zip(MOVED, (terms.get(k, 0.0) for k in FOUND_TERMS), strict=True))
-    if math.hypot(shift["x_m"], shift["y_m"]) <= min_shift_m:
-        return None
+    shift = dict(zip(MOVED, (*xy, trial.terms.get(FOUND_TERMS[2], 0.0)), strict=True))
     bounds = {p.name: (p.low, p.high) for p in space.parameters}
     out = dict(trial.params)
     for name, d in shift.items():
@@ -59,15 +67,14 @@ def recentred(trial: TrialEntry, space: SearchSpace, min_shift_m: float) -> dict
 def went_in(trial: TrialEntry, min_shift_m: float) -> bool:
     """Whether the cost saw ``trial`` succeed with its search finding the hole within
     ``min_shift_m`` of where it aimed."""
-    terms = trial.terms
-    return not trial.penalized and all(k in terms for k in FOUND_TERMS[:2]) \
-        and math.hypot(terms[FOUND_TERMS[0]], terms[FOUND_TERMS[1]]) <= min_shift_m
+    xy = _found_xy(trial)
+    return xy is not None and math.hypot(*xy) <= min_shift_m
 
 
 def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
     """The loop's ``propose``: the last trial re-centred (``recentred``), until a trial went
-    straight in (``went_in``), and never a point a trial already ran at (to the 1e-9 of
-    each range the engines call the same). Only the last trial is read: a success followed
+    straight in (``went_in``), and never a point a trial already ran at
+    (``SearchSpace.same_point``). Only the last trial is read: a success followed
     by a failure (a twin's point, then the nominal one) leaves the engine to go on."""
     def propose(trials: list[TrialEntry]) -> dict[str, float] | None:
         if not trials or any(went_in(t, min_shift_m) for t in trials):
@@ -75,11 +82,7 @@ def recentring(space: SearchSpace, min_shift_m: float) -> Propose:
         point = recentred(trials[-1], space, min_shift_m)
         if point is None:
             return None
-        for t in trials:
-            if all(abs(t.params[p.name] - point[p.name]) <= 1e-9 * p.width
-                   for p in space.parameters):
-                return None
-        return point
+        return None if any(space.same_point(t.params, point) for t in trials) else point
 
     return propose
 

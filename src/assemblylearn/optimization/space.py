@@ -121,6 +121,13 @@ class SearchSpace:
         self._check_keys(params)
         return all(p.low <= float(params[p.name]) <= p.high for p in self.parameters)
 
+    def same_point(self, a: Mapping[str, float], b: Mapping[str, float]) -> bool:
+        """Whether ``a`` and ``b`` name the same values of this space's parameters, to
+        ``SAME_POINT_RTOL`` of each range (a trial store's JSON keeps floats exactly, so
+        only another engine build differs by more)."""
+        return all(abs(float(a[p.name]) - float(b[p.name])) <= SAME_POINT_RTOL * p.width
+                   for p in self.parameters)
+
     def to_json(self) -> list[dict[str, Any]]:
         return [{"name": p.name, "low": p.low, "high": p.high, "unit": p.unit} for p in self.parameters]
 
@@ -143,6 +150,7 @@ def _around(name: str, centre: float, offsets: tuple[float, float], unit: str,
                      unit=unit)
 
 
+SAME_POINT_RTOL = 1e-9  # ``SearchSpace.same_point``: the same suggestion
 SEARCH_PREFIX = "search_"  # stage 1's parameters of the search by touch
 
 

@@ -158,12 +158,12 @@ class Skill:
         """The backend plan of ``subtask`` from the robot's current pose."""
         p = self.params(subtask)
         k = np.asarray(default_stiffness if p.stiffness is None else p.stiffness, dtype=float)
-        nom = self.nominal[subtask]
-        traj = shifted_setpoint(nom.pos_m, nom.quat_wxyz, nom.dt_s, p)
+        traj = self.setpoint(subtask)
         if p.max_pressing_force_n is not None:
             # the least rise of dz_final that lifts every sample to the floor, each sample
             # rising by its share of it (``blend``)
             floor = float(start_pos[2]) - p.max_pressing_force_n / float(k[2])
+            nom = self.nominal[subtask]
             share = blend(nom.pos_m)
             low = (traj.pos[:, 2] < floor) & (share > 0)
             if low.any():
