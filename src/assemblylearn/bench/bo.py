@@ -16,7 +16,8 @@ import numpy as np
 
 from assemblylearn.evaluation.optimize_skill import SubjectOptimization
 from assemblylearn.optimization.bo_engine import BoEngine
-from assemblylearn.optimization.config import BoConfig, OptimizationConfig
+from assemblylearn.optimization.config import OptimizationConfig
+from assemblylearn.optimization.engine_config import BoConfig
 from assemblylearn.optimization.space import insertion_stage2_space, pushing_space
 from assemblylearn.scenario.loader import load_scenario
 from assemblylearn.skill.nominal import nominal_from_plans

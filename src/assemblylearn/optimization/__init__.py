@@ -7,13 +7,10 @@ is made (``make_engine``).
 
 from assemblylearn.optimization.config import (
     OPTIMIZERS,
-    BoConfig,
-    CmaConfig,
     OptimizationConfig,
     PushConfig,
     Stage1Config,
     Stage2Config,
-    TpeConfig,
     config_digest,
     load_optimization_config,
 )
@@ -27,6 +24,7 @@ from assemblylearn.optimization.costs import (
     robot_failure,
 )
 from assemblylearn.optimization.engine import Engine, RandomEngine
+from assemblylearn.optimization.engine_config import BoConfig, CmaConfig, TpeConfig
 from assemblylearn.optimization.engines import make_engine
 from assemblylearn.optimization.loop import LoopProgress, OptimizationResult, run_optimization
 from assemblylearn.optimization.space import (

@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from assemblylearn.optimization.config import BoConfig
 from assemblylearn.optimization.engine import Engine, derived_seed
+from assemblylearn.optimization.engine_config import BoConfig
 from assemblylearn.optimization.space import SearchSpace
 
 
@@ -137,10 +137,12 @@ class BoEngine(Engine):
         return self.n_given + self.n_initial_
 
     def _sobol_point(self, k: int) -> np.ndarray:
-        """Point k of the scrambled Sobol sequence seeded with the engine's seed, shape (d,)."""
+        """Point k of the scrambled Sobol sequence seeded with the engine's seed, less the
+        points that are given ones (``Engine.is_given``), shape (d,)."""
         torch = self._bt["torch"]
         sobol = torch.quasirandom.SobolEngine(self.space.dim, scramble=True, seed=self.seed)
-        return sobol.draw(k + 1, dtype=torch.float64)[k].numpy()
+        drawn = sobol.draw(k + 1 + self.n_given, dtype=torch.float64).numpy()
+        return [u for u in drawn if not self.is_given(self.space.from_unit(u))][k]
 
     def _suggest(self) -> dict[str, float]:
         n = self.n_observations

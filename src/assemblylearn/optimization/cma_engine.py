@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from assemblylearn.errors import OptimizationError
-from assemblylearn.optimization.config import CmaConfig
 from assemblylearn.optimization.engine import Engine
+from assemblylearn.optimization.engine_config import CmaConfig
 from assemblylearn.optimization.space import SearchSpace
 
 

@@ -9,8 +9,9 @@ from collections.abc import Mapping, Sequence
 from assemblylearn.errors import OptimizationError
 from assemblylearn.optimization.bo_engine import BoEngine
 from assemblylearn.optimization.cma_engine import CmaEngine
-from assemblylearn.optimization.config import OPTIMIZERS, BoConfig, CmaConfig, TpeConfig
+from assemblylearn.optimization.config import OPTIMIZERS
 from assemblylearn.optimization.engine import Engine, RandomEngine
+from assemblylearn.optimization.engine_config import BoConfig, CmaConfig, TpeConfig
 from assemblylearn.optimization.space import SearchSpace
 from assemblylearn.optimization.tpe_engine import TpeEngine
 

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from assemblylearn.optimization.config import TpeConfig
 from assemblylearn.optimization.engine import Engine
+from assemblylearn.optimization.engine_config import TpeConfig
 from assemblylearn.optimization.space import SearchSpace
 
 
