@@ -1,17 +1,27 @@
-"""The twin's prior on the served cell: robot trials and successes of an optimization on
+"""The twin's prior on the served cell: robot trials and successes of optimizations on
 `sim serve`'s cell, with and without the simulated twin's optimized skill.
 
-    .venv/bin/python benchmarks/twin_prior.py [--reps 10] [--opt-scenario paper-fast] [--json]
+    .venv/bin/python benchmarks/twin_prior.py [--subjects 3] [--seed 0] [--reps 10]
+        [--scenario paper-fr3-fast] [--out DIR] [--json]
 
-The served cell is franky-sim's FR3 through pylibfranka (`sim serve --scenario paper-fr3`),
-a reality gap of its own: 1.14 N·m of joint friction against our simulator's 0.3, and a lag
-of about 1.2 mm in free descent. The skill is the scripted one, taught at the nominal
-layout, where the served cell's parts stand. The twin is our simulator's FR3 cell at that
-layout, optimized under ``--opt-scenario``'s [optimization] (caps and stopping rule). On the
-served cell the same optimization runs twice, without a prior and with the twin's skill as
-each stage's first trial (``optimize --prior-from``), and each optimized skill is executed
-``--reps`` times there, an operator judging each repetition from the cell's truth file (the
-gear seated and meshed). It prints the served-cell trials each spent and the successes.
+The served cell is franky-sim's FR3 through pylibfranka (`sim serve`), a reality gap of
+its own: 1.14 N·m of joint friction against our simulator's 0.3, and a lag of about 1.2 mm
+in free descent. First a campaign of ``--subjects`` subjects runs in our simulator (the
+twin: each subject taught, learned, optimized at its optimization layout, and executed
+there ``--reps`` times). Then, per subject, the cell is served at that same layout
+(`sim serve --run TWIN --subject ID --for-optimization`) and the subject's learned skill
+optimized on it twice, each time on a freshly started cell: without a prior, and with the
+twin's optimized skill as each stage's first trial (``optimize --prior-from``). Each
+optimized skill is then executed ``--reps`` times there, an operator judging each
+repetition from the cell's truth file (the gear seated and meshed). The served cell keeps
+its layout; the installed gear's tooth phase is where the last push left it.
+
+Both optimizations run under ``--scenario``'s [optimization]: `paper-fr3-fast` is
+`paper-fast`'s caps and rule, with a stage begun from the twin's point stopping once that
+point held one trial (``StopConfig.prior_patience``). It writes DIR/twin-prior.json (with
+the provenance) and prints, per subject, the served trials each spent and the successes.
+Only one served cell runs at a time: it keeps libfranka's 1 kHz in wall-clock time, so
+run it on a machine doing nothing else.
 """
 
 from __future__ import annotations
@@ -30,27 +40,29 @@ from rich.console import Console
 from rich.table import Table
 
 from assemblylearn.config import from_mapping
+from assemblylearn.evaluation.campaign import CampaignConfig, run_campaign
 from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
+from assemblylearn.evaluation.rundir import RunDir
+from assemblylearn.evaluation.synth import subject_id
 from assemblylearn.franka.cells import FrankaCell, FrankaTrialCell, franka_backend
 from assemblylearn.optimization.config import OptimizationConfig
-from assemblylearn.scenario.loader import load_scenario
-from assemblylearn.sim.cells import SimTrialCell
-from assemblylearn.sim.scripted import scripted_plans
-from assemblylearn.sim.simulator import Simulator
-from assemblylearn.skill.nominal import nominal_from_plans
-from assemblylearn.skill.skill import Skill
+from assemblylearn.provenance import provenance
+from assemblylearn.scenario.loader import Scenario, load_scenario
+from assemblylearn.skill.nominal import NominalSkill, load_nominal_skill
+from assemblylearn.skill.optimized import load_optimized_parameters
+from assemblylearn.skill.skill import Skill, SubtaskParameters
 from assemblylearn.workers import stop_process
 
-SERVED = "paper-fr3"
 
-
-def serve(ip: str, truth: Path) -> subprocess.Popen[str]:
-    """`sim serve` on ``ip`` (loopback), once it accepts clients; its output into a log."""
+def serve(twin: Path, sid: str, ip: str, truth: Path) -> subprocess.Popen[str]:
+    """`sim serve` of subject ``sid``'s optimization layout in run ``twin`` on ``ip``
+    (loopback), once it accepts clients; its output into a log beside ``truth``."""
     log = truth.with_name("server.log")
     with log.open("w") as out:
         proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve",
-                                 "--hostname", ip, "--scenario", SERVED, "--truth", str(truth)],
+                                 "--hostname", ip, "--run", str(twin), "--subject", sid,
+                                 "--for-optimization", "--truth", str(truth)],
                                 stdout=out, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
@@ -61,13 +73,15 @@ def serve(ip: str, truth: Path) -> subprocess.Popen[str]:
     raise RuntimeError(f"sim serve did not start: {log.read_text()[-2000:]}")
 
 
-def on_served_cell(sc: Any, nominal: Any, cfg: OptimizationConfig, twin: Any, reps: int,
-                   work: Path) -> dict[str, Any]:
-    """One optimization on a fresh served cell and its skill's executions there."""
+def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSkill,
+                   cfg: OptimizationConfig, twin: dict[str, SubtaskParameters] | None,
+                   reps: int, seed: int, work: Path) -> dict[str, Any]:
+    """One optimization of subject ``index`` on a fresh served cell, and its skill's
+    executions there."""
     work.mkdir(parents=True)
     truth = work / "truth.json"
     ip = f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
-    proc = serve(ip, truth)
+    proc = serve(twin_run, subject_id(index), ip, truth)
 
     def operator(question: str) -> str:
         if "[y/n]" not in question:
@@ -79,53 +93,77 @@ def on_served_cell(sc: Any, nominal: Any, cfg: OptimizationConfig, twin: Any, re
     try:
         robot = franka_backend(ip, sc)
         t0 = time.perf_counter()
-        res = optimize_subject(sc, nominal, seed=0, subject=0, cfg=cfg, directory=work / "opt",
+        res = optimize_subject(sc, nominal, seed=seed, subject=index, cfg=cfg,
+                               directory=work / "opt",
                                cell=FrankaTrialCell(robot, move_s=2.0), twin=twin)
         wall = time.perf_counter() - t0
-        ex = execute_skill(sc, Skill(nominal=nominal, parameters=res.parameters), seed=0,
-                           subject=0, reps=reps, cell=FrankaCell(robot, ask=operator, move_s=3.0))
+        ex = execute_skill(sc, Skill(nominal=nominal, parameters=res.parameters), seed=seed,
+                           subject=index, reps=reps,
+                           cell=FrankaCell(robot, ask=operator, move_s=3.0))
     finally:
         stop_process(proc)
     return {"trials": res.trials, "per_stage": {s: len(v.values) for s, v in res.stages.items()},
             "stopped": {s: v.stopped for s, v in res.stages.items() if v.stopped},
-            "robot_minutes": round(res.robot_time_s / 60, 2), "wall_s": round(wall, 1),
-            "successes": ex.successes, "reps": reps, "failures": ex.failure_reasons,
-            "first_trial": {s: len(v.values) > 0 and not v.penalized[0]
-                            for s, v in res.stages.items()}}
+            "skipped": res.skipped, "robot_minutes": round(res.robot_time_s / 60, 2),
+            "wall_s": round(wall, 1), "successes": ex.successes, "reps": reps,
+            "failures": ex.failure_reasons,
+            "first_trial_succeeded": {s: len(v.values) > 0 and not v.penalized[0]
+                                      for s, v in res.stages.items()}}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--subjects", type=int, default=3)
+    ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reps", type=int, default=10)
-    ap.add_argument("--opt-scenario", default="paper-fast",
-                    help="the scenario whose [optimization] (caps, stopping rule) both runs use")
+    ap.add_argument("--scenario", default="paper-fr3-fast",
+                    help="an FR3 scenario: the twin's task and both runs' [optimization]")
+    ap.add_argument("--out", type=Path, default=None,
+                    help="where the runs go (default: a new temporary directory)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    sc = load_scenario(SERVED)
-    cfg = from_mapping(OptimizationConfig, load_scenario(args.opt_scenario).optimization,
-                       source=f"scenario {args.opt_scenario!r} [optimization]")
-    nominal = nominal_from_plans(scripted_plans(Simulator(sc.sim_config(), sc.layout.nominal()),
-                                                sc.trial))
-    work = Path(tempfile.mkdtemp(prefix="twin-prior-"))
-    twin = optimize_subject(sc, nominal, seed=0, subject=0, cfg=cfg, directory=work / "twin",
-                            cell=SimTrialCell(sc, sc.layout.nominal()))
-    out: dict[str, Any] = {"twin_trials": twin.trials,
-                           "without": on_served_cell(sc, nominal, cfg, None, args.reps,
-                                                     work / "without"),
-                           "with_twin": on_served_cell(sc, nominal, cfg, twin.parameters,
-                                                       args.reps, work / "with")}
+    sc = load_scenario(args.scenario)
+    cfg = from_mapping(OptimizationConfig, sc.optimization,
+                       source=f"scenario {args.scenario!r} [optimization]")
+    work = args.out or Path(tempfile.mkdtemp(prefix="twin-prior-"))
+    out_json = work / "twin-prior.json"
+    if out_json.exists():
+        print(f"{out_json} exists: give another --out", file=sys.stderr)
+        return 2
+    twin_run = work / "twin"
+    summary = run_campaign(CampaignConfig(scenario=args.scenario, subjects=args.subjects,
+                                          reps=args.reps, seed=args.seed), twin_run)
+    rd = RunDir(twin_run)
+    subjects: list[dict[str, Any]] = []
+    for index, sim in enumerate(summary.per_subject):
+        sid = subject_id(index)
+        nominal = load_nominal_skill(rd.skill(sid))
+        twin = load_optimized_parameters(rd.skill(sid))
+        served = {name: on_served_cell(sc, twin_run, index, nominal, cfg, prior, args.reps,
+                                       args.seed, work / sid / name)
+                  for name, prior in (("without", None), ("with_twin", twin))}
+        subjects.append({"subject": sid, "twin_trials": sim.trials,
+                         "sim_hmm": sim.hmm_successes, "sim_hmm_bo": sim.hmm_bo_successes,
+                         **served})
+        print(json.dumps(subjects[-1]), flush=True)
+    out = {"scenario": args.scenario, "seed": args.seed, "reps": args.reps,
+           "subjects": subjects, "provenance": provenance(sc)}
+    out_json.write_text(json.dumps(out, indent=2))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    table = Table(title=f"served cell ({SERVED}), optimization of {args.opt_scenario}")
-    for col in ("prior", "served trials", "per stage", "robot min", "successes"):
+    table = Table(title=f"served cell, {args.scenario}, seed {args.seed} ({out_json})")
+    for col in ("subject", "twin: sim trials", "sim HMM / HMM+BO", "served trials without",
+                "successes", "served trials with twin", "successes"):
         table.add_column(col)
-    for name in ("without", "with_twin"):
-        r = out[name]
-        table.add_row(name, str(r["trials"]), str(r["per_stage"]), f"{r['robot_minutes']:.1f}",
-                      f"{r['successes']}/{r['reps']}")
+    for s in subjects:
+        table.add_row(s["subject"], str(s["twin_trials"]),
+                      f"{s['sim_hmm']}/{args.reps} · {s['sim_hmm_bo']}/{args.reps}",
+                      f"{s['without']['trials']} {s['without']['per_stage']}",
+                      f"{s['without']['successes']}/{args.reps}",
+                      f"{s['with_twin']['trials']} {s['with_twin']['per_stage']}",
+                      f"{s['with_twin']['successes']}/{args.reps}")
     Console().print(table)
-    print(f"the twin spent {twin.trials} simulated trials")
     return 0
 
 

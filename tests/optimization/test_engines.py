@@ -166,3 +166,19 @@ def test_an_initial_point_outside_the_box_is_refused() -> None:
     outside["x_m"] += 1.0
     with pytest.raises(OptimizationError, match=r"initial point 0 .* outside the search space"):
         make_engine("random", SPACE, seed=0, initial=[outside])
+
+
+@pytest.mark.parametrize("name", ["bo", "random"])
+def test_a_given_point_that_is_one_of_the_engines_own_draws_is_not_run_twice(name: str) -> None:
+    """A twin that ran the same space with the same engine and seed returns one of its
+    design points as often as not; given it first, the engine's design skips it and is
+    otherwise its own, in order, and resumes as it ran."""
+    own = run(make_engine(name, SPACE, seed=3), 5)[0]
+    # the twin returned its third draw (turned into a skill and back: equal to 1e-9)
+    twin = {k: v * (1 + 1e-13) for k, v in own[2].items()}
+    asked, values = run(make_engine(name, SPACE, seed=3, initial=[twin]), 5)
+    assert asked[0] == twin
+    assert asked[1:] == own[:2] + own[3:]
+    fresh = make_engine(name, SPACE, seed=3, initial=[twin])
+    fresh.replay(list(zip(asked[:3], values[:3], strict=True)))
+    assert fresh.ask() == asked[3]

@@ -138,11 +138,16 @@ def sim_serve(
     subject: Annotated[str | None, typer.Option(help="Subject ID, e.g. 00 (with --run).")] = None,
     rep: Annotated[int | None, typer.Option(
         help="Which repetition's layout (with --run; default 0).")] = None,
+    for_optimization: Annotated[bool, typer.Option(
+        "--for-optimization",
+        help="With --run/--subject: the layout the subject's optimization runs at (the "
+             "twin's, for optimize --prior-from), not a repetition's.")] = False,
 ) -> None:
     """Serve the simulated cell on libfranka's protocol (franky-sim's FR3 holding the gear,
     the gearbox in its world) for the real-robot path: robot check, demos record,
     optimize and execute with --backend franka --robot-ip HOSTNAME. Ctrl+C or SIGTERM
     stops it."""
+    from assemblylearn.evaluation.optimize_skill import optimization_layout
     from assemblylearn.evaluation.rundir import RunDir, run_scenario
     from assemblylearn.sim.franky_cell import check_servable, serve
 
@@ -163,6 +168,9 @@ def sim_serve(
     if run is None and rep is not None:
         raise AssemblyLearnError("--rep needs --run and --subject: it picks a repetition's "
                                  "layout of that run")
+    if for_optimization and (run is None or rep is not None):
+        raise AssemblyLearnError("--for-optimization needs --run and --subject, and no "
+                                 "--rep: it serves the subject's optimization layout")
     if run is not None and subject is not None:
         for given, option in ((layout_seed, "--layout-seed"), (scenario, "--scenario")):
             if given is not None:
@@ -176,7 +184,9 @@ def sim_serve(
                                      f"{rd.skill(subject).name} nor demos/"
                                      f"{rd.demos(subject).name}")
         inputs = [rd.info_path, rd.skill(subject), rd.demos(subject)]
-        layout = sc.execution_layout(int(rd.read_info()["seed"]), subject_number(subject), rep or 0)
+        run_seed, number = int(rd.read_info()["seed"]), subject_number(subject)
+        layout = (optimization_layout(sc, run_seed, number) if for_optimization
+                  else sc.execution_layout(run_seed, number, rep or 0))
     else:
         sc = load_scenario(scenario or "paper-fr3")
         inputs = []

@@ -299,8 +299,9 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
         supersede(directory / stage, header, superseded)
     with TrialStore.open(directory / stage, header, resume=resume,
                          keep_records=cfg.keep_records) as store:
-        stop = None if confirms is not None else stop_check(cfg.stop, space, cfg.recommend,
-                                                        seed=seed, n_design=engine.n_design)
+        stop = None if confirms is not None else stop_check(
+            cfg.stop, space, cfg.recommend, seed=seed, n_design=engine.n_design,
+            n_prior=nominal_index)
         result = run_optimization(space, objective, engine, store, budget,
                                   progress=None if progress is None
                                   else (lambda p: progress(stage, p)), redraw=redraw,

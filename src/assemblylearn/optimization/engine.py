@@ -136,6 +136,12 @@ class Engine(abc.ABC):
                 params = asked
             self.tell(params, value)
 
+    def is_given(self, params: Mapping[str, float]) -> bool:
+        """Whether ``params`` is one of the given points. An engine's own draws skip them:
+        a simulated twin that ran the same space with the same engine and seed returns,
+        as often as not, one of its design points, and the arm would run it twice."""
+        return any(self.space.same_point(params, g) for g in self._initial)
+
     def same_params(self, a: Mapping[str, float], b: Mapping[str, float]) -> bool:
         """Whether two parameter sets are the same suggestion (to 1e-9 of each range)."""
         if set(a) != set(b):
@@ -158,15 +164,18 @@ class Engine(abc.ABC):
 
 
 class RandomEngine(Engine):
-    """Random search: suggestion k is uniform in the box, drawn from a stream seeded (seed, k)."""
+    """Random search: suggestion k is uniform in the box, drawn from a stream seeded (seed, k)
+    (later draws move up past any that is a given point)."""
 
     name = "random"
     history_determines_state = True
 
     def _suggest(self) -> dict[str, float]:
         k = self.n_observations - self.n_given
-        rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(k,)))
-        return self.space.from_unit(rng.random(self.space.dim))
+        drawn = (self.space.from_unit(np.random.default_rng(
+            np.random.SeedSequence(self.seed, spawn_key=(j,))).random(self.space.dim))
+            for j in range(k + 1 + self.n_given))
+        return [p for p in drawn if not self.is_given(p)][k]
 
     def _observe(self, params: dict[str, float], value: float) -> None:
         """Random search learns nothing."""

@@ -25,6 +25,13 @@ improvement left everywhere, so the waiting and the EI test keep every stage to 
 ``wait_for_design = false, ei_test = false`` is the rule for small caps: a recommendation
 that the next ``patience`` trials, space-filling or suggested, did not displace is kept.
 
+A stage that ran a simulated twin's point first (``--prior-from``; its first
+``n_prior`` trials) may stop sooner under ``StopConfig.prior_patience``: once that point
+succeeded on this cell and stayed the one to return for ``prior_patience`` trials after it
+(the nominal point, run right after it, among them). The twin's own trials, in its
+simulator, stand for the rest of the patience; where the nominal point or a later trial
+displaces it, the stage goes on under the rule above.
+
 For the push, the rule judges its search (the trials before the confirmation) by the
 recommendation, which is the confirmation's first candidate; the confirmation then decides
 among the candidates and the nominal push, so a settled search may still return another.
@@ -54,10 +61,11 @@ StopCheck = Callable[[list[TrialEntry]], str]
 
 
 def stop_check(cfg: StopConfig, space: SearchSpace, recommend_rule: str, *, seed: int,
-               n_design: int = 0) -> StopCheck | None:
+               n_design: int = 0, n_prior: int = 0) -> StopCheck | None:
     """The test the loop asks after each trial under ``cfg``, or None (``fixed``: the cap
     alone); ``recommend_rule`` and ``seed``: the stage's recommendation; ``n_design``: the
-    trials its engine spends before it learns (nothing settles while it explores)."""
+    trials its engine spends before it learns (nothing settles while it explores);
+    ``n_prior``: how many of its first trials are a twin's points."""
     if cfg.rule == "fixed":
         return None
     memo: dict[int, int | None] = {}
@@ -68,15 +76,30 @@ def stop_check(cfg: StopConfig, space: SearchSpace, recommend_rule: str, *, seed
             memo[n] = None if entry is None or entry.penalized else entry.index
         return memo[n]
 
+    def held_since(trials: list[TrialEntry], best: int, patience: int) -> bool:
+        n = len(trials)
+        return best <= n - 1 - patience and all(picked(trials, k) == best
+                                                for k in range(n - patience, n))
+
+    def prior_held(trials: list[TrialEntry]) -> str:
+        k = cfg.prior_patience
+        if k is None or not n_prior or len(trials) < k + 1:
+            return ""
+        best = picked(trials, len(trials))
+        if best is None or best >= n_prior or not held_since(trials, best, k):
+            return ""
+        return (f"settled: the twin's trial {best} succeeded and has been the one to return "
+                f"for the {k} trials after it")
+
     def settled(trials: list[TrialEntry]) -> str:
+        if why := prior_held(trials):
+            return why
         n = len(trials)
         design = n_design + cfg.patience if cfg.wait_for_design else 0
         if n < max(cfg.min_trials, design, cfg.patience + 1):
             return ""
         best = picked(trials, n)
-        if best is None or best > n - 1 - cfg.patience:
-            return ""
-        if not all(picked(trials, k) == best for k in range(n - cfg.patience, n)):
+        if best is None or not held_since(trials, best, cfg.patience):
             return ""
         held = (f"settled: trial {best} has been the one to return for the last "
                 f"{cfg.patience} trials")
