@@ -17,9 +17,11 @@ repetition from the cell's truth file (the gear seated and meshed). The served c
 its layout; the installed gear's tooth phase is where the last push left it.
 
 Both optimizations run under ``--scenario``'s [optimization]: `paper-fr3-fast` is
-`paper-fast`'s caps and rule, with a stage begun from the twin's point stopping once that
-point held one trial (``StopConfig.prior_patience``). It writes DIR/twin-prior.json (with
-the provenance) and prints, per subject, the served trials each spent and the successes.
+`paper-fast`'s caps and rule, with a stage that starts from the twin's point running it
+twice and stopping there if both runs succeeded (``StopConfig.prior_runs``). The learned
+skill itself (HMM) is executed there too, on a cell of its own, so that an optimization that
+made it worse shows. It writes DIR/twin-prior.json (with the provenance) and prints, per
+subject, the served trials each spent and the successes.
 Only one served cell runs at a time: it keeps libfranka's 1 kHz in wall-clock time, so
 run it on a machine doing nothing else.
 """
@@ -45,7 +47,12 @@ from assemblylearn.evaluation.execute import execute_skill
 from assemblylearn.evaluation.optimize_skill import optimize_subject
 from assemblylearn.evaluation.rundir import RunDir
 from assemblylearn.evaluation.synth import subject_id
-from assemblylearn.franka.cells import FrankaCell, FrankaTrialCell, franka_backend
+from assemblylearn.franka.cells import (
+    FrankaCell,
+    FrankaTrialCell,
+    assembled_question,
+    franka_backend,
+)
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.provenance import provenance
 from assemblylearn.scenario.loader import Scenario, load_scenario
@@ -74,10 +81,10 @@ def serve(twin: Path, sid: str, ip: str, truth: Path) -> subprocess.Popen[str]:
 
 
 def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSkill,
-                   cfg: OptimizationConfig, twin: dict[str, SubtaskParameters] | None,
+                   cfg: OptimizationConfig | None, twin: dict[str, SubtaskParameters] | None,
                    reps: int, seed: int, work: Path) -> dict[str, Any]:
-    """One optimization of subject ``index`` on a fresh served cell, and its skill's
-    executions there."""
+    """One optimization of subject ``index`` on a fresh served cell (none with ``cfg``
+    None: the learned skill as it is), and its skill's executions there."""
     work.mkdir(parents=True)
     truth = work / "truth.json"
     ip = f"127.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}.{secrets.randbelow(250) + 1}"
@@ -92,14 +99,18 @@ def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSki
 
     try:
         robot = franka_backend(ip, sc)
+        cell = FrankaCell(robot, ask=operator, move_s=3.0, assembled=assembled_question(sc))
+        if cfg is None:
+            ex = execute_skill(sc, Skill(nominal=nominal), seed=seed, subject=index, reps=reps,
+                               cell=cell)
+            return {"successes": ex.successes, "reps": reps, "failures": ex.failure_reasons}
         t0 = time.perf_counter()
         res = optimize_subject(sc, nominal, seed=seed, subject=index, cfg=cfg,
                                directory=work / "opt",
                                cell=FrankaTrialCell(robot, move_s=2.0), twin=twin)
         wall = time.perf_counter() - t0
         ex = execute_skill(sc, Skill(nominal=nominal, parameters=res.parameters), seed=seed,
-                           subject=index, reps=reps,
-                           cell=FrankaCell(robot, ask=operator, move_s=3.0))
+                           subject=index, reps=reps, cell=cell)
     finally:
         stop_process(proc)
     return {"trials": res.trials, "per_stage": {s: len(v.values) for s, v in res.stages.items()},
@@ -139,9 +150,10 @@ def main() -> int:
         sid = subject_id(index)
         nominal = load_nominal_skill(rd.skill(sid))
         twin = load_optimized_parameters(rd.skill(sid))
-        served = {name: on_served_cell(sc, twin_run, index, nominal, cfg, prior, args.reps,
+        served = {name: on_served_cell(sc, twin_run, index, nominal, c, prior, args.reps,
                                        args.seed, work / sid / name)
-                  for name, prior in (("without", None), ("with_twin", twin))}
+                  for name, c, prior in (("hmm", None, None), ("without", cfg, None),
+                                         ("with_twin", cfg, twin))}
         subjects.append({"subject": sid, "twin_trials": sim.trials,
                          "sim_hmm": sim.hmm_successes, "sim_hmm_bo": sim.hmm_bo_successes,
                          **served})
@@ -153,12 +165,13 @@ def main() -> int:
         print(json.dumps(out, indent=2))
         return 0
     table = Table(title=f"served cell, {args.scenario}, seed {args.seed} ({out_json})")
-    for col in ("subject", "twin: sim trials", "sim HMM / HMM+BO", "served trials without",
-                "successes", "served trials with twin", "successes"):
+    for col in ("subject", "twin: sim trials", "sim HMM / HMM+BO", "served HMM",
+                "served trials without", "successes", "served trials with twin", "successes"):
         table.add_column(col)
     for s in subjects:
         table.add_row(s["subject"], str(s["twin_trials"]),
                       f"{s['sim_hmm']}/{args.reps} · {s['sim_hmm_bo']}/{args.reps}",
+                      f"{s['hmm']['successes']}/{args.reps}",
                       f"{s['without']['trials']} {s['without']['per_stage']}",
                       f"{s['without']['successes']}/{args.reps}",
                       f"{s['with_twin']['trials']} {s['with_twin']['per_stage']}",

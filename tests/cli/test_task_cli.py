@@ -115,12 +115,9 @@ def test_coacd_on_the_whole_block_closes_its_hole_and_is_refused(tmp_path: Path)
     refused(task, "round-peg-fixed.obj", "coacd", "close the hole")
 
 
-def test_the_served_cell_and_the_real_arm_refuse_a_task_of_meshes_before_connecting() -> None:
-    from assemblylearn.errors import AssemblyLearnError
-    from assemblylearn.franka.cells import franka_backend
-    from assemblylearn.scenario.loader import load_scenario
-
+def test_the_served_cell_takes_a_task_of_meshes_on_an_fr3_only() -> None:
+    """A task serves as the gearbox does (tests/robot/test_franka.py), on the protocol
+    simulator's arm: a Panda task is refused naming the robot to set."""
     res = CliRunner().invoke(app, ["sim", "serve", "--scenario", "round-peg"])
-    assert res.exit_code == 2 and "task of meshes" in res.stderr, res.stderr
-    with pytest.raises(AssemblyLearnError, match="task of meshes"):
-        franka_backend("127.0.0.1", load_scenario("round-peg"))
+    assert res.exit_code == 2 and "is for a panda" in res.stderr, res.stderr
+    assert 'robot = "fr3"' in res.stderr

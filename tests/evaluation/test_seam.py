@@ -401,3 +401,36 @@ def test_a_push_too_short_to_confirm_returns_its_best_success_and_lends_it(
     assert push.best_index is not None and not push.penalized[push.best_index]
     assert res.parameters["push"].stiffness[2] <= cfg.push.k_z_n_per_m[1]
     assert set(res.lends) == {"stage2", "push"}
+
+
+def test_a_twins_point_that_succeeds_in_each_of_its_runs_is_all_a_stage_runs(
+        paper, tmp_path) -> None:
+    """``prior_runs = 2``: stage 1 runs the twin's point twice and, both runs succeeding,
+    stops there and returns it, its nominal point never run; where a run fails (every
+    trial of FalseAlarms' arm is penalized), the stage goes on from its nominal point."""
+    from assemblylearn.optimization.config import StopConfig
+    from assemblylearn.skill.skill import SubtaskParameters
+
+    nominal = _vertical_skill()
+    stop = StopConfig(rule="settled", min_trials=4, patience=3, wait_for_design=False,
+                      ei_test=False, prior_runs=2)
+    cfg = dataclasses.replace(OptimizationConfig(optimizer="random", seed=0).with_budgets(6, 4, 3),
+                              stop=stop)
+    twin = {"insert": SubtaskParameters(dx_m=0.0005, dy_m=-0.0005, dpsi_rad=0.003)}
+    xf = nominal["insert"].final_pose
+    point = {"x_m": xf[0] + 0.0005, "y_m": xf[1] - 0.0005, "psi_rad": xf[5] + 0.003}
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "ok",
+                           cell=PointCell(PointArm(np.array([0.5, 0.0]), 0.13)), twin=twin)
+    s1 = res.stages["stage1"]
+    trials = TrialStore.load(tmp_path / "ok" / "stage1").trials
+    assert [t.params for t in trials] == [pytest.approx(point)] * 2 and s1.penalized == [False] * 2
+    assert "each of its 2 runs" in s1.stopped and s1.best_index in (0, 1)
+    # stage 2 starts from it: its nominal point is the twin's x, y, ψ
+    first2 = TrialStore.load(tmp_path / "ok" / "stage2").trials[0].params
+    assert {k: first2[k] for k in point} == pytest.approx(point)
+    res = optimize_subject(paper, nominal, seed=0, subject=0, cfg=cfg, directory=tmp_path / "no",
+                           cell=PointCell(FalseAlarms(np.array([0.5, 0.0]), 0.13)), twin=twin)
+    trials = TrialStore.load(tmp_path / "no" / "stage1").trials
+    assert len(trials) == 6 and trials[2].params == pytest.approx(
+        {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5]})
+    assert res.stages["stage1"].best_index == 2  # no success: the nominal point

@@ -3,6 +3,7 @@ next trial aims where the search found the hole (``optimization.recentre``)."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -12,6 +13,7 @@ from assemblylearn.errors import ConfigError, OptimizationError
 from assemblylearn.optimization import TrialOutcome, TrialStore, make_engine, run_optimization
 from assemblylearn.optimization.config import OptimizationConfig, Stage1Config
 from assemblylearn.optimization.costs import FOUND_TERMS
+from assemblylearn.optimization.journal import JOURNAL_FILE
 from assemblylearn.optimization.recentre import recentred, recentring, stage1_recentring
 from assemblylearn.optimization.trial import TrialEntry
 from tests.optimization.helpers import SPACE, header_for, small_engine
@@ -112,6 +114,10 @@ def test_the_trial_after_a_found_hole_aims_at_it_once(tmp_path: Path, optimizer:
     for t in trials[after.index + 1:]:
         if not t.penalized:
             assert t.params != recentred(trials[t.index - 1], SPACE, MIN_SHIFT_M)
+    # the journal marks the proposed trial, and it alone
+    starts = [json.loads(x) for x in (tmp_path / "s" / JOURNAL_FILE).read_text().splitlines()
+              if '"start"' in x]
+    assert [x["index"] for x in starts if x.get("proposed")] == [after.index]
 
 
 @pytest.mark.parametrize("optimizer", ["random", "bo"])

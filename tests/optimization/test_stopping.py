@@ -134,37 +134,31 @@ def test_under_small_caps_a_recommendation_that_survives_patience_trials_stops_t
         StopConfig(ei_test=1)  # type: ignore[arg-type]
 
 
-def test_a_twins_point_that_succeeded_and_held_stops_the_stage_before_min_trials() -> None:
-    """prior_patience: trial 0 is the twin's point; it stops the stage once it succeeded and
-    the next ``prior_patience`` trials (the nominal point first) did not displace it. A
-    twin's point that failed, or that a later trial displaced, leaves the stage to the
-    ordinary rule; without a twin's point (``n_prior`` 0) nothing changes."""
+def test_a_twins_point_that_succeeded_in_each_of_its_runs_stops_the_stage() -> None:
+    """prior_runs: the first ``n_prior`` trials are the twin's point's runs; the stage stops
+    once each of them succeeded, whatever ``min_trials``. One failed run leaves the stage to
+    the ordinary rule; without a twin's point (``n_prior`` 0) nothing changes."""
     rule = StopConfig(rule="settled", min_trials=4, patience=3, wait_for_design=False,
-                      ei_test=False, prior_patience=1)
-    ordinary = dataclasses.replace(rule, prior_patience=None)
+                      ei_test=False, prior_runs=2)
+    ordinary = dataclasses.replace(rule, prior_runs=None)
 
     def verdicts(stop: StopConfig, trials: list, n_prior: int) -> list[str]:
         check = stop_check(stop, SPACE, "observed", seed=0, n_design=20, n_prior=n_prior)
         assert check is not None
         return [check(trials[:n]) for n in range(1, len(trials) + 1)]
 
-    held = _entries([-1.0, -3.0, -2.5, -4.0, -2.0])
-    got = verdicts(rule, held, 1)
-    assert [bool(v) for v in got[:2]] == [False, True] and "twin's trial 0" in got[1]
+    held = _entries([-1.0, -1.1, -3.0, -2.5, -4.0])
+    got = verdicts(rule, held, 2)
+    assert [bool(v) for v in got[:2]] == [False, True]
+    assert "each of its 2 runs" in got[1]
     # the same trials without a twin's point, or without the option: min_trials and patience
-    for stop, n_prior in ((rule, 0), (ordinary, 1)):
+    for stop, n_prior in ((rule, 0), (ordinary, 2)):
         assert [bool(v) for v in verdicts(stop, held, n_prior)] == [False] * 3 + [True, True]
-    # the nominal point (trial 1) beat the twin's: the ordinary rule decides
-    beaten = _entries([-3.0, -1.0, -2.5, -4.0, -2.0])
-    assert [bool(v) for v in verdicts(rule, beaten, 1)] == [False] * 4 + [True]
-    assert "trial 1 has been" in verdicts(rule, beaten, 1)[4]
-    # the twin's point failed on this cell: it never stops the stage
-    failed = _entries([-9.0, -3.0, -2.5, -4.0, -2.0], failed={0})
-    assert "twin" not in "".join(verdicts(rule, failed, 1))
-    # a longer patience waits for as many trials after the twin's
-    two = verdicts(dataclasses.replace(rule, prior_patience=2), held, 1)
-    assert [bool(v) for v in two[:3]] == [False, False, True]
-    with pytest.raises(ConfigError, match=r"stop\.prior_patience: expected an integer"):
-        StopConfig(rule="settled", prior_patience=0)
-    with pytest.raises(ConfigError, match=r"stop\.prior_patience: needs rule"):
-        StopConfig(prior_patience=1)
+    # a run of the twin's point failed: it never stops the stage, which goes on as before
+    failed = _entries([-1.0, -9.0, -3.0, -2.5, -4.0, -3.5], failed={1})
+    got = verdicts(rule, failed, 2)
+    assert "twin" not in "".join(got) and got == verdicts(ordinary, failed, 2)
+    with pytest.raises(ConfigError, match=r"stop\.prior_runs: expected an integer"):
+        StopConfig(rule="settled", prior_runs=0)
+    with pytest.raises(ConfigError, match=r"stop\.prior_runs: needs rule"):
+        StopConfig(prior_runs=1)

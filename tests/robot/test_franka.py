@@ -450,6 +450,106 @@ def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
         assert not seen["seated"] and seen["engagement_m"] < -0.05  # held high above it
 
 
+def test_the_protocol_simulators_world_holds_a_tasks_parts(tmp_path: Path) -> None:
+    """A task of meshes on an FR3 in franky-sim's world: the held part (body ``gear``)
+    inside the hand, the fixed part at the layout with the Simulator's collision geometry,
+    and the cell's truth judging it by the task's monitors (no partner: nothing to mesh)."""
+    import mujoco
+    from franky_sim.mujoco_simulator import MujocoSimulator
+
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.franky_cell import HAND, add_cell, cell_truth
+    from assemblylearn.sim.simulator import Simulator
+
+    sc = load_scenario(_fr3_task(tmp_path))
+    layout = sc.layout.nominal()
+    ours = Simulator(sc.sim_config(), layout)
+    with MujocoSimulator() as sim:
+        sim.add_robot()
+        add_cell(sim, sc, layout)
+        sim.start()
+        m, d = sim.model, sim.data
+        assert m.body_parentid[m.body("gear").id] == m.body(HAND).id
+        for name in ("gear", "fixed"):
+            assert (np.count_nonzero(m.geom_bodyid == m.body(name).id)
+                    == np.count_nonzero(ours.model.geom_bodyid == ours.model.body(name).id) > 0)
+
+        def meet(g: int, h: int) -> bool:
+            return bool(m.geom_contype[g] & m.geom_conaffinity[h]
+                        or m.geom_contype[h] & m.geom_conaffinity[g])
+
+        held, fixed = ([g for g in range(m.ngeom) if m.geom_bodyid[g] == m.body(name).id]
+                       for name in ("gear", "fixed"))
+        robot = [g for g in range(m.ngeom) if m.geom_contype[g] and g not in held
+                 and m.body_rootid[m.geom_bodyid[g]] == m.body_rootid[m.body(HAND).id]]
+        # the held part meets the fixed part; the arm's own geoms meet neither
+        assert robot and all(meet(g, h) for g in held for h in fixed)
+        assert not any(meet(g, h) for g in robot for h in held + fixed)
+        mujoco.mj_forward(m, d)
+        truth = cell_truth(sc, layout, m)
+        seen = truth.read(m, d)
+    assert truth.installed_qadr is None and truth.geometry == ours.geometry
+    assert not seen["seated"] and seen["engagement_m"] < -0.05  # held high above it
+
+
+def _fr3_task(folder: Path) -> Path:
+    """The packaged round peg on an FR3: a task file of one base and one robot."""
+    path = folder / "round-peg-fr3.toml"
+    path.write_text('base = "round-peg"\nname = "round-peg-fr3"\nrobot = "fr3"\n')
+    return path
+
+
+@pytest.mark.slow
+def test_a_task_of_meshes_assembles_through_libfranka_on_a_simulated_cell(tmp_path: Path
+                                                                          ) -> None:
+    """The real-robot path takes a task of meshes: `sim serve --scenario TASK.toml` serves
+    its parts, FrankaBackend sets the held part's mass properties from its mesh as the
+    payload, and FrankaCell asks the operator the task's question."""
+    from assemblylearn.evaluation.execute import execute_skill
+    from assemblylearn.franka.cells import (
+        FrankaCell,
+        assembled_question,
+        franka_backend,
+        held_load,
+    )
+    from assemblylearn.scenario.loader import load_scenario
+    from assemblylearn.sim.scripted import scripted_plans
+    from assemblylearn.sim.simulator import Simulator
+    from assemblylearn.skill.nominal import nominal_from_plans
+    from assemblylearn.skill.skill import Skill
+
+    task = _fr3_task(tmp_path)
+    sc = load_scenario(task)
+    skill = Skill(nominal=nominal_from_plans(scripted_plans(Simulator(sc.sim_config(),
+                                                           sc.layout.nominal()), sc.trial)))
+    truth, ip = tmp_path / "truth.json", _loopback()
+    asked: list[str] = []
+
+    def operator(question: str) -> str:
+        if "[y/n]" not in question:
+            return ""
+        asked.append(question)
+        time.sleep(0.3)  # the truth file is rewritten every 0.1 s
+        return "y" if json.loads(truth.read_text())["seated"] else "n"
+
+    proc = _start([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve", "--hostname",
+                   ip, "--scenario", str(task), "--truth", str(truth)],
+                  truth.with_name("server.log"))
+    try:
+        robot = franka_backend(ip, sc)
+        state = robot.robot.read_once()
+        load = held_load(sc)
+        assert state.m_load == pytest.approx(load.mass_kg, rel=1e-6)
+        np.testing.assert_allclose(state.F_x_Cload, load.com_m, atol=1e-9)
+        res = execute_skill(sc, skill, seed=0, subject=0, reps=1, out_dir=tmp_path / "recs",
+                            cell=FrankaCell(robot, ask=operator, move_s=3.0,
+                                            assembled=assembled_question(sc)))
+    finally:
+        _stop(proc)
+    assert res.repetitions[0].success, (res.repetitions[0].reason, asked)
+    assert asked == ["is the held part in the fixed part to its full depth? [y/n]"]
+
+
 def _serve_cell(ip: str, truth: Path) -> subprocess.Popen[str]:
     return _start([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve", "--hostname",
                    ip, "--scenario", "paper-fr3", "--truth", str(truth)],

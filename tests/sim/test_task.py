@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -98,6 +99,7 @@ def test_task_check_writes_a_cell_that_mujoco_loads_and_says_what_made_it(tmp_pa
 
 def test_a_decomposition_is_made_once_per_mesh_and_made_again_when_the_mesh_changes(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from assemblylearn.scenario.part_mesh import load_mesh
     from assemblylearn.sim import parts
 
     monkeypatch.setenv("ASSEMBLYLEARN_CACHE", str(tmp_path / "cache"))
@@ -105,7 +107,7 @@ def test_a_decomposition_is_made_once_per_mesh_and_made_again_when_the_mesh_chan
     sc = load_scenario(partgen.write_task(task, tmp_path))
     assert sc.parts is not None
     fixed = sc.parts.fixed
-    mesh = parts.load_mesh(fixed, "parts.fixed")
+    mesh = load_mesh(fixed, "parts.fixed")
     axis = dict(axis_point=np.array([0.0, 0.0, 0.1]), axis_dir=np.array([0.0, 0.0, -1.0]),
                 near_m=0.008)
     first = parts.collision_geometry(fixed, "parts.fixed", mesh, **axis)
@@ -140,3 +142,31 @@ def test_the_gearbox_exported_as_meshes_measures_as_its_primitives(paper, tmp_pa
     top_half = (paper.scene.shaft.side_m / 2 - paper.scene.shaft.tip_chamfer_m) * 1e3
     tip = paper.scene.gear.tip_radius_m * 1e3
     assert tip <= result.fall_radius_mm <= tip + top_half + 4.0, result.fall_by_direction_mm
+
+
+def test_the_held_parts_payload_is_its_solids_mass_properties_in_the_tcp_frame() -> None:
+    """The real arm's payload of a task (``part_mesh.held_payload``): the packaged round peg,
+    10 mm by 40 mm with 0.5 mm chamfers, turned to hang from the TCP along the tool's −z,
+    against its mesh's volume and a solid cylinder's numbers (the mesh's polygonal section
+    and its chamfers take 1.3 % of the cylinder's volume)."""
+    from assemblylearn.scenario.part_mesh import held_payload
+
+    sc = load_scenario("round-peg")
+    assert sc.parts is not None
+    held = sc.parts.held
+    r, length = 0.005, 0.040
+    mass = held.density_kg_m3 * math.pi * r * r * length
+    load = held_payload(held)
+    volume = trimesh.load(held.path, force="mesh").volume * held.scale ** 3
+    assert load.mass_kg == pytest.approx(held.density_kg_m3 * volume, rel=1e-9)
+    assert load.mass_kg == pytest.approx(mass, rel=0.02)
+    np.testing.assert_allclose(load.com_m, [0.0, 0.0, -length / 2], atol=2e-4)
+    inertia = np.array(load.inertia_kg_m2)
+    m = load.mass_kg
+    np.testing.assert_allclose(np.diag(inertia), [m * (3 * r * r + length ** 2) / 12] * 2
+                               + [m * r * r / 2], rtol=0.02)
+    assert np.abs(inertia - np.diag(np.diag(inertia))).max() <= 1e-3 * inertia.max()
+    # a stated mass scales it, leaving its centre where it was
+    stated = held_payload(dataclasses.replace(held, mass_kg=0.05))
+    assert stated.mass_kg == 0.05 and stated.com_m == pytest.approx(load.com_m)
+    assert np.array(stated.inertia_kg_m2) == pytest.approx(inertia * 0.05 / m)

@@ -431,9 +431,10 @@ def execute(
     try:
         cell = None
         if backend == "franka":
-            from assemblylearn.franka.cells import FrankaCell, franka_backend
+            from assemblylearn.franka.cells import FrankaCell, assembled_question, franka_backend
 
-            cell = FrankaCell(franka_backend(str(robot_ip), sc), ask=_ask_operator)
+            cell = FrankaCell(franka_backend(str(robot_ip), sc), ask=_ask_operator,
+                              assembled=assembled_question(sc))
             ex = execute_skill(sc, the_skill, seed=int(info["seed"]), subject=subject_number(subject),
                                reps=reps, out_dir=staging, cell=cell)
         else:

@@ -67,10 +67,20 @@ def returned_push(best: TrialEntry, pick: TrialEntry | None, reference: dict[str
     return dict(best.params), ""
 
 
+def _successes(ranked: list[TrialEntry]) -> list[TrialEntry]:
+    """The successes of ``ranked``, each point once (a twin's point may run more than once:
+    its first-ranked run stands for it)."""
+    out: list[TrialEntry] = []
+    for e in ranked:
+        if not e.penalized and all(e.params != c.params for c in out):
+            out.append(e)
+    return out
+
+
 def push_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *, seed: int,
                     n: int) -> list[TrialEntry]:
-    """The push's best ``n`` trials the robot saw succeed, ranked by ``rule``."""
-    return [e for e in rank(trials, space, rule, seed=seed) if not e.penalized][:n]
+    """The push's best ``n`` points the robot saw succeed, ranked by ``rule``."""
+    return _successes(rank(trials, space, rule, seed=seed))[:n]
 
 
 def insertion_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str, *,
@@ -78,8 +88,7 @@ def insertion_candidates(trials: list[TrialEntry], space: SearchSpace, rule: str
     """An insertion stage's points to confirm: its best ``n`` successes ranked by ``rule``,
     then its nominal trial (number ``nominal``) where it succeeded and is not one of them;
     [] where fewer than two points would be compared."""
-    out = [e for e in rank(trials, space, rule, seed=seed, nominal=nominal)
-           if not e.penalized][:n]
+    out = _successes(rank(trials, space, rule, seed=seed, nominal=nominal))[:n]
     own = next((t for t in trials if t.index == nominal), None)
     if own is not None and not own.penalized and all(c.params != own.params for c in out):
         out.append(own)

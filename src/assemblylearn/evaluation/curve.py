@@ -32,7 +32,8 @@ from assemblylearn.evaluation.confirmation import (
     returned_push,
 )
 from assemblylearn.evaluation.execute import execute_skill, search_config
-from assemblylearn.evaluation.optimize_skill import SubjectOptimization, push_reference
+from assemblylearn.evaluation.optimize_skill import SubjectOptimization
+from assemblylearn.evaluation.priors import push_reference
 from assemblylearn.evaluation.results import SuccessCurve
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.optimization.recommend import confirmed, recommend
@@ -101,7 +102,7 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
             if entry is not None:
                 picked[base] = entry
         elif stage == CONFIRM:
-            reference = push_reference(opt, stores["push"].header.space)
+            reference = push_reference(opt.push_nominal(), stores["push"].header.space)
             if rankings.candidates is None:
                 rankings.candidates = _candidates(opt, stores["push"], snap, rule, reference)
             pick = confirmed(rankings.candidates, snap.trials[:n], label=REPEAT,
@@ -126,7 +127,7 @@ def anytime_parameters(opt: SubjectOptimization, stores: dict[str, StoreSnapshot
     if "push" in picked:
         # the rule optimize_subject returns its push by, on the trials so far
         push, _ = returned_push(picked["push"], pick,
-                                push_reference(opt, stores["push"].header.space))
+                                push_reference(opt.push_nominal(), stores["push"].header.space))
         params["push"] = opt.push_parameters(push, insert)
     return params
 

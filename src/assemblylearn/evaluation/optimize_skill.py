@@ -66,6 +66,7 @@ from assemblylearn.evaluation.priors import (
     lent,
     lent_point,
     nominal_point,
+    push_reference,
     transferable,
     twin_first,
     twin_points,
@@ -232,12 +233,15 @@ class SubjectOptimization:
 
         return objective
 
-    def twin_point(self, twin: Mapping[str, SubtaskParameters] | None, stage: str,
-                   insert_best: Mapping[str, float] | None = None) -> dict[str, float]:
-        """The twin's optimized skill as a point of ``stage`` (``priors.twin_points``)."""
-        return twin_points(twin, stage, insert_final=self.insert_final,
-                           push_final=self.push_final, k_default=self.k_default, insert_best=insert_best,
-                           bounded=self.cfg.push.blocked_force_fraction is not None)
+    def twin_runs(self, twin: Mapping[str, SubtaskParameters] | None, stage: str,
+                  space: SearchSpace, first: dict[str, float],
+                  insert_best: Mapping[str, float] | None = None) -> list[dict[str, float]]:
+        """The twin's optimized skill as a point of ``stage`` (``priors.twin_points``), run
+        ``StopConfig.prior_runs`` times before the nominal point ``first``."""
+        point = twin_points(twin, stage, insert_final=self.insert_final,
+                            push_final=self.push_final, k_default=self.k_default, insert_best=insert_best,
+                            bounded=self.cfg.push.blocked_force_fraction is not None)
+        return twin_first(space, first, point, runs=self.cfg.stop.prior_runs or 1)
 
     # --------------------------------------------------------------- nominal points
     def nominal_stiffness_params(self) -> dict[str, float]:
@@ -310,13 +314,6 @@ def _run_stage(stage: str, space: SearchSpace, objective: Callable[[dict[str, fl
     return dataclasses.replace(result, best=picked)
 
 
-def push_reference(opt: SubjectOptimization, push: SearchSpace) -> dict[str, float] | None:
-    """The push the robot had where no pushing trial runs it (it lies outside ``push``'s
-    ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
-    nominal = opt.push_nominal()
-    return nominal if nominal_point(push, nominal)[1] else None
-
-
 def _confirm_insertion(stage: str, space: SearchSpace, result: OptimizationResult,
                        objective: Callable[[dict[str, float]], TrialOutcome],
                        cfg: OptimizationConfig, directory: Path, *, nominal_index: int,
@@ -380,7 +377,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 cfg=cfg.stage1, search=opt.skill.searches)
     first1, moved["stage1"] = nominal_point(s1, {"x_m": xf[0], "y_m": xf[1], "psi_rad": xf[5],
                                                  **opt.search_nominal()})
-    twin1 = twin_first(s1, first1, opt.twin_point(twin, "stage1"))
+    twin1 = opt.twin_runs(twin, "stage1", s1, first1)
     results["stage1"] = _run_stage("stage1", s1, opt.insert_objective, cfg, directory,
                                    cfg.stage1.confirm_plan(cfg.stage1.budget)[0],
                                    resume=resume, subject=subject,
@@ -399,7 +396,7 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
                                 z_f_m=xf[2], cfg=cfg.stage2)
     first2, moved["stage2"] = nominal_point(s2, {**best1, "z_m": float(xf[2]),
                                                  **opt.nominal_stiffness_params()})
-    twin2 = twin_first(s2, first2, opt.twin_point(twin, "stage2", best1))
+    twin2 = opt.twin_runs(twin, "stage2", s2, first2, best1)
     initial2 = twin2 + [first2] + lent_point(s2, first2, lent(prior, "stage2"))
     # stage 2 keeps the search stage 1 chose (a store made without one differs in space)
     searched = search_values(best1)
@@ -440,9 +437,9 @@ def optimize_subject(scenario: Scenario, nominal: NominalSkill, *, seed: int, su
     lent3 = lent(prior, "push")
     if "z_offset_m" in lent3:  # the depth below this subject's own learned push
         lent3["z_m"] = float(opt.push_final[2]) + lent3.pop("z_offset_m")
-    twin3 = twin_first(s3, first3, opt.twin_point(twin, "push"))
+    twin3 = opt.twin_runs(twin, "push", s3, first3)
     initial3 = twin3 + [first3] + lent_point(s3, first3, lent3)
-    reference = push_reference(opt, s3)
+    reference = push_reference(opt.push_nominal(), s3)
     n_search, n_cand, n_runs = cfg.push.confirm_plan(reference=reference is not None)
     objective3 = opt.push_objective(start, best2)
     results["push"] = _run_stage("push", s3, objective3, cfg, directory, n_search,

@@ -53,6 +53,12 @@ def nominal_point(space: SearchSpace, values: Mapping[str, float]
     return point, moved
 
 
+def push_reference(nominal: dict[str, float], push: SearchSpace) -> dict[str, float] | None:
+    """The robot's own push ``nominal`` where no pushing trial runs it (it lies outside
+    ``push``'s ranges, so trial 0 runs it brought into them); None where trial 0 is it."""
+    return nominal if nominal_point(push, nominal)[1] else None
+
+
 def _other_point(space: SearchSpace, first: dict[str, float], values: Mapping[str, float]
                  ) -> list[dict[str, float]]:
     """The nominal point ``first`` with ``values`` over it, in the box; [] if nothing is
@@ -163,8 +169,9 @@ def twin_points(twin: Mapping[str, SubtaskParameters] | None, stage: str, *,
     return {**dict(insert_best or {}), "z_m": float(xf[2]) + ins.dz_final_m, **named}
 
 
-def twin_first(space: SearchSpace, first: dict[str, float], point: Mapping[str, float]
-               ) -> list[dict[str, float]]:
+def twin_first(space: SearchSpace, first: dict[str, float], point: Mapping[str, float], *,
+               runs: int = 1) -> list[dict[str, float]]:
     """The twin's point (in the box, the nominal one's values where it names none) to run
-    before the nominal point ``first``; [] without a twin or where it is the nominal point."""
-    return _other_point(space, first, point)
+    ``runs`` times before the nominal point ``first``; [] without a twin or where it is the
+    nominal point."""
+    return _other_point(space, first, point) * runs

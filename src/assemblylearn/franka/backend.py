@@ -48,6 +48,7 @@ from assemblylearn.control.kernel import FORCE, NONFINITE, OK, STOP
 from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.franka.kernel import franka_tick, jacobian_of, jbinv_of, pose_of, warm_tick
 from assemblylearn.scenario.control import ImpedanceConfig
+from assemblylearn.scenario.part_mesh import Payload
 from assemblylearn.scenario.search import SearchConfig
 from assemblylearn.seam import rotations
 from assemblylearn.seam.backend import (
@@ -170,11 +171,9 @@ class FrankaBackend:
     """The arm at ``ip`` under the project's impedance control (see the module docstring)."""
 
     def __init__(self, ip: str, *, control: ImpedanceConfig | None = None,
-                 cfg: FrankaConfig | None = None, load_kg: float | None = None,
-                 load_com_m: tuple[float, float, float] = (0.0, 0.0, 0.05),
-                 load_inertia_kg_m2: tuple[float, float, float] = (1e-4, 1e-4, 1e-4)) -> None:
-        """load_kg, load_com_m (flange frame), load_inertia_kg_m2 (principal, about the
-        centre of mass): the payload libfranka compensates (``set_load``); None: none set."""
+                 cfg: FrankaConfig | None = None, load: Payload | None = None) -> None:
+        """load: the payload libfranka compensates (``set_load``), in the flange frame: its
+        mass, centre of mass and inertia tensor about it; None: none set."""
         try:
             import pylibfranka as pf
         except ImportError as exc:  # pragma: no cover - the [franka] extra
@@ -194,10 +193,10 @@ class FrankaBackend:
             c = self.cfg
             self.robot.set_collision_behavior([c.collision_torque_nm] * 7, [c.collision_torque_nm] * 7,
                                               [c.collision_force_n] * 6, [c.collision_force_n] * 6)
-            if load_kg is not None:
-                ix, iy, iz = load_inertia_kg_m2
-                self.robot.set_load(float(load_kg), [float(v) for v in load_com_m],
-                                    [ix, 0.0, 0.0, 0.0, iy, 0.0, 0.0, 0.0, iz])
+            if load is not None:  # libfranka's inertia: 3 x 3, column-major
+                self.robot.set_load(load.mass_kg, list(load.com_m),
+                                    [float(load.inertia_kg_m2[r][c])
+                                     for c in range(3) for r in range(3)])
             if c.ee_offset_m is not None:
                 self.robot.set_EE([1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0,
                                    0.0, 0.0, float(c.ee_offset_m), 1.0])

@@ -3,14 +3,16 @@ scenario's cell."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from assemblylearn.errors import AssemblyLearnError
 from assemblylearn.franka.backend import NOMINAL_EE_M, FrankaBackend, FrankaConfig
+from assemblylearn.robot.panda import HAND_YAW_RAD
 from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.part_mesh import Payload, held_payload
 from assemblylearn.seam.backend import Backend
 from assemblylearn.seam.cell import (
     RETURN_LIFT_M,
@@ -23,6 +25,8 @@ from assemblylearn.seam.record import FailureKind, TrialRecord
 from assemblylearn.seam.trajectory import move_duration_s
 
 FloatArray = NDArray[np.float64]
+
+GEARBOX_QUESTION = "is the gear on the shaft, seated and meshed?"
 
 
 def lift(robot: FrankaBackend, lift_m: float = RETURN_LIFT_M) -> None:
@@ -71,13 +75,15 @@ class FrankaCell:
     ask: shows a question to the operator and returns the answer (the CLI: a terminal prompt;
         tests: scripted answers).
     move_s: how long the slow move to the skill's start takes [s].
+    assembled: what the operator is asked to have seen (``assembled_question``).
     """
 
     name = "franka"
 
     def __init__(self, backend: FrankaBackend, ask: Callable[[str], str], *,
-                 move_s: float = 5.0) -> None:
+                 move_s: float = 5.0, assembled: str = GEARBOX_QUESTION) -> None:
         self.backend, self.ask, self.move_s = backend, ask, move_s
+        self.assembled = assembled
 
     def start_repetition(self, rep: int, start_pos: FloatArray, start_quat: FloatArray
                          ) -> tuple[Backend, dict[str, float]]:
@@ -92,7 +98,7 @@ class FrankaCell:
         if len(records) < n_subtasks or not last.succeeded:
             return Verdict.failed(last)
         while True:
-            answer = self.ask("is the gear on the shaft, seated and meshed? [y/n]").strip().lower()
+            answer = self.ask(f"{self.assembled} [y/n]").strip().lower()
             if answer in ("y", "yes"):
                 return Verdict(success=True)
             if answer in ("n", "no"):
@@ -100,19 +106,40 @@ class FrankaCell:
                                       reason="the operator saw it not assembled")
 
 
+def assembled_question(scenario: Scenario) -> str:
+    """What the operator of the scenario's cell judges a repetition by: the gear seated and
+    meshed, or a task's held part in to its depth (and in mesh with its partner)."""
+    if scenario.parts is None:
+        return GEARBOX_QUESTION
+    meshed = " and in mesh with the partner part" if scenario.parts.partner is not None else ""
+    return f"is the held part in the fixed part to its full depth{meshed}?"
+
+
+def held_load(scenario: Scenario) -> Payload:
+    """What the arm holds, in the flange frame: the gear (a solid disc, its bottom face at the
+    TCP) or a task's held part (its mesh, ``part_mesh.held_payload``), the TCP frame being
+    the flange's turned by the hand's yaw and moved ``tcp_offset_m`` along its z."""
+    if scenario.parts is not None:
+        tcp = held_payload(scenario.parts.held)
+    else:
+        g = scenario.scene.gear
+        m, r, h = g.mass_kg, g.tip_radius_m, g.thickness_m
+        ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2
+        tcp = Payload(mass_kg=m, com_m=(0.0, 0.0, -h / 2),
+                      inertia_kg_m2=((ixx, 0.0, 0.0), (0.0, ixx, 0.0), (0.0, 0.0, izz)))
+    c, s = math.cos(HAND_YAW_RAD), math.sin(HAND_YAW_RAD)
+    rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    com = rot @ np.asarray(tcp.com_m) + np.array([0.0, 0.0, scenario.tcp_offset_m])
+    inertia = rot @ np.asarray(tcp.inertia_kg_m2) @ rot.T
+    return Payload(mass_kg=tcp.mass_kg, com_m=(float(com[0]), float(com[1]), float(com[2])),
+                   inertia_kg_m2=tuple((float(a), float(b), float(d)) for a, b, d in inertia))
+
+
 def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",
                    connect_timeout_s: float = 10.0) -> FrankaBackend:
-    """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, the gear as
-    the payload libfranka compensates (its mass, centre of mass and inertia, held as the
-    scene holds it: its bottom face at the TCP, ``tcp_offset_m`` beyond the flange) and the
-    gear's bottom face as the end effector, with a Franka Hand's nominal end effector
-    (Desk's default) beneath it."""
-    if scenario.is_mesh_task:
-        raise AssemblyLearnError(f"scenario {scenario.name!r} is a task of meshes: the arm is "
-                                 f"set up for the gearbox's gear only so far (its payload)")
-    g = scenario.scene.gear
-    m, r, h = g.mass_kg, g.tip_radius_m, g.thickness_m
-    ixx, izz = m * (3 * r * r + h * h) / 12, m * r * r / 2  # a solid disc
+    """The arm at ``ip`` set up for the scenario's cell: its impedance defaults, what it
+    holds as the payload libfranka compensates (``held_load``) and the held part's TCP as
+    the end effector, with a Franka Hand's nominal end effector (Desk's default) beneath it."""
     return FrankaBackend(ip, control=scenario.control,
                          cfg=FrankaConfig(realtime=realtime,
                                           ee_offset_m=scenario.tcp_offset_m - NOMINAL_EE_M,
@@ -124,5 +151,4 @@ def franka_backend(ip: str, scenario: Scenario, *, realtime: str = "ignore",
                                               scenario.control.posture_stiffness_nm_per_rad),
                                           posture_damping_nms_per_rad=(
                                               scenario.control.posture_damping_nms_per_rad)),
-                         load_kg=m, load_com_m=(0.0, 0.0, scenario.tcp_offset_m - h / 2),
-                         load_inertia_kg_m2=(ixx, ixx, izz))
+                         load=held_load(scenario))

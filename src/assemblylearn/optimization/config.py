@@ -281,11 +281,13 @@ class StopConfig:
     wait_for_design: no stage stops before its engine's design (given and space-filling
         points) and ``patience`` more trials ran; false: a recommendation may also settle
         while the design runs (each of its points a trial that did not displace it).
-    prior_patience: where a stage ran a simulated twin's point first (``--prior-from``),
-        the stage also stops once that point succeeded on this cell and has been the
-        one to return for this many trials after it (the nominal point's among them),
-        whatever ``min_trials``: the twin's own trials stand for the rest. None (the
-        default): a twin's point is a trial like any other.
+    prior_runs: where a stage starts from a simulated twin's point (``--prior-from``), it
+        runs that point this many times first, and stops there if it succeeded in every
+        run on this cell: the twin's own trials stand for the rest of the search, and the
+        repeats for the arm's part of it. One success is not enough: a point the twin
+        found on an arm of less friction may pass once on the real one and trip its force
+        reflex the next time. None (the default): the twin's point runs once, a trial like
+        any other.
     """
 
     rule: str = "fixed"
@@ -294,7 +296,7 @@ class StopConfig:
     ei_tolerance: float = 0.05
     ei_test: bool = True
     wait_for_design: bool = True
-    prior_patience: int | None = None
+    prior_runs: int | None = None
 
     def __post_init__(self) -> None:
         require(self.rule in STOP_RULES,
@@ -308,11 +310,11 @@ class StopConfig:
         for name in ("ei_test", "wait_for_design"):
             require(isinstance(getattr(self, name), bool),
                     f"stop.{name}: expected true or false, got {getattr(self, name)!r}")
-        k = self.prior_patience
+        k = self.prior_runs
         require(k is None or (isinstance(k, int) and not isinstance(k, bool) and k >= 1),
-                f"stop.prior_patience: expected an integer >= 1, got {k!r}")
+                f"stop.prior_runs: expected an integer >= 1, got {k!r}")
         require(k is None or self.rule != "fixed",
-                "stop.prior_patience: needs rule = \"settled\" (under \"fixed\" every "
+                "stop.prior_runs: needs rule = \"settled\" (under \"fixed\" every "
                 "stage runs to its cap)")
 
 

@@ -175,7 +175,7 @@ def run_optimization(space: SearchSpace, objective: Objective, engine: Engine, s
             draws = store.abandoned_of(index)
             if redraw is not None:
                 redraw(draws)
-            store.begin(index, params)
+            store.begin(index, params, proposed=proposed is not None)
             t0 = time.perf_counter()
             outcome = objective(dict(params))
             wall = time.perf_counter() - t0

@@ -25,12 +25,11 @@ improvement left everywhere, so the waiting and the EI test keep every stage to 
 ``wait_for_design = false, ei_test = false`` is the rule for small caps: a recommendation
 that the next ``patience`` trials, space-filling or suggested, did not displace is kept.
 
-A stage that ran a simulated twin's point first (``--prior-from``; its first
-``n_prior`` trials) may stop sooner under ``StopConfig.prior_patience``: once that point
-succeeded on this cell and stayed the one to return for ``prior_patience`` trials after it
-(the nominal point, run right after it, among them). The twin's own trials, in its
-simulator, stand for the rest of the patience; where the nominal point or a later trial
-displaces it, the stage goes on under the rule above.
+A stage that starts from a simulated twin's point (``--prior-from``) runs it
+``StopConfig.prior_runs`` times first (its first ``n_prior`` trials) and stops there when
+every one of them succeeded on this cell: the twin's own trials, in its simulator, stand
+for the search, and the repeats for the arm's share of it. Where one failed, the stage
+goes on, from its nominal point, under the rule above.
 
 For the push, the rule judges its search (the trials before the confirmation) by the
 recommendation, which is the confirmation's first candidate; the confirmation then decides
@@ -65,7 +64,7 @@ def stop_check(cfg: StopConfig, space: SearchSpace, recommend_rule: str, *, seed
     """The test the loop asks after each trial under ``cfg``, or None (``fixed``: the cap
     alone); ``recommend_rule`` and ``seed``: the stage's recommendation; ``n_design``: the
     trials its engine spends before it learns (nothing settles while it explores);
-    ``n_prior``: how many of its first trials are a twin's points."""
+    ``n_prior``: how many of its first trials are a twin's point's runs."""
     if cfg.rule == "fixed":
         return None
     memo: dict[int, int | None] = {}
@@ -82,14 +81,12 @@ def stop_check(cfg: StopConfig, space: SearchSpace, recommend_rule: str, *, seed
                                                 for k in range(n - patience, n))
 
     def prior_held(trials: list[TrialEntry]) -> str:
-        k = cfg.prior_patience
-        if k is None or not n_prior or len(trials) < k + 1:
+        if cfg.prior_runs is None or not n_prior or len(trials) < n_prior:
             return ""
-        best = picked(trials, len(trials))
-        if best is None or best >= n_prior or not held_since(trials, best, k):
+        if any(t.penalized for t in trials[:n_prior]):
             return ""
-        return (f"settled: the twin's trial {best} succeeded and has been the one to return "
-                f"for the {k} trials after it")
+        return (f"settled: the twin's point succeeded in each of its {n_prior} runs on "
+                "this cell")
 
     def settled(trials: list[TrialEntry]) -> str:
         if why := prior_held(trials):

@@ -8,9 +8,10 @@ Layout of a store directory (e.g. ``RUN/optimization/ID/stage1/``)::
     .lock             held (flock) by the one process that writes the store
 
 Every trial writes two journal lines: ``{"event": "start", "index": i, "params": ...}``
-before it runs, and ``{"event": "end", "index": i, "value": J, "terms": ..., "status": ...,
-"reason": ..., "record": ..., "record_sha256": ..., "summary": ...}`` after (the record's
-digest, and its summary, which stays when the record is thinned away). Its record file is
+before it runs (``"proposed": true`` where the loop's ``propose`` chose them), and
+``{"event": "end", "index": i, "value": J, "terms": ..., "status": ..., "reason": ...,
+"record": ..., "record_sha256": ..., "summary": ...}`` after (the record's digest, and its
+summary, which stays when the record is thinned away). Its record file is
 saved before the end line, so an end line always names a complete file. Every line carries
 ``chain``, the SHA-256 chain that finds a hand edit or damage at its line. A start line
 without an end line is a trial that was interrupted: resuming runs it again with the same
@@ -267,8 +268,9 @@ class TrialStore:
         os.fsync(self._journal.fileno())
         self._chain = chain
 
-    def begin(self, index: int, params: Mapping[str, float]) -> None:
-        """Journal that trial ``index`` starts with ``params`` (durable when this returns)."""
+    def begin(self, index: int, params: Mapping[str, float], *, proposed: bool = False) -> None:
+        """Journal that trial ``index`` starts with ``params`` (durable when this returns);
+        ``proposed``: the loop's ``propose`` chose them, not the engine (marked so)."""
         if index != len(self._trials):
             raise OptimizationError(f"{self.directory}: trial {index} cannot start, "
                                     f"trial {len(self._trials)} is the next one")
@@ -286,6 +288,7 @@ class TrialStore:
                                         f"before trial {index} with {values}")
             attempts = self._pending.attempts + 1
         self._append({"event": "start", "index": index, "params": values, "attempt": attempts,
+                      **({"proposed": True} if proposed else {}),
                       "time": time.strftime("%Y-%m-%dT%H:%M:%S%z")})
         self._pending = PendingTrial(index=index, params=values, attempts=attempts)
         self._stopped = None  # it goes on after a stop (a raised cap, another rule)

@@ -1,18 +1,20 @@
 """The simulated cell behind libfranka's protocol: ``franky-sim``'s FR3 holding this
-project's gear, with this project's gearbox in its world.
+project's gear, with this project's gearbox in its world, or a task's held part and its
+fixed part (and partner).
 
 Everything the real-robot path does (``FrankaBackend`` through Franka's ``pylibfranka``,
 ``FrankaCell`` / ``FrankaTrialCell`` and their operator) can then run on a cell that
-assembles, not only in free space. The gear and the gearbox are the very MJCF the
-``Simulator`` steps (``truth_scene_xml``): its default classes (renamed under
+assembles, not only in free space. The parts are the very MJCF the ``Simulator`` steps
+(``truth_scene_xml``, ``task_scene.task_scene_xml``): its default classes (renamed under
 ``CLASS_PREFIX``, since the two models share class names), meshes, physics options, the
-gearbox body, and the gear body with a TCP site inside franky-sim's hand, whose frame is
-the flange turned −45° about z, as in this project's arm. The robot's own geoms keep
-franky-sim's collision bits, which do not meet the gear's and the gearbox's (``scene``):
-the arm itself does not touch the gearbox, as in the ``Simulator``.
+body ``gearbox`` (the fixed part and partner of a task), and the body ``gear`` (a task's
+held part) with a TCP site inside franky-sim's hand, whose frame is the flange turned −45°
+about z, as in this project's arm. The robot's own geoms keep franky-sim's collision bits,
+which do not meet the parts' (``scene``): the arm itself does not touch the fixed part, as
+in the ``Simulator``.
 
 The cell's truth is what an operator looking at it would see: ``CellTruth`` reads the
-gear's TCP and the installed gear's angle from the server's MuJoCo data and judges them
+held part's TCP and the partner's angle from the server's MuJoCo data and judges them
 with the simulator's own monitors (seated, on axis, meshed).
 
 What differs from the ``Simulator``: franky-sim's arm (its FR3 model, joint friction and
@@ -44,7 +46,8 @@ from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
 from assemblylearn.sim import monitors
 from assemblylearn.sim.monitors import gearbox_geometry
-from assemblylearn.sim.scene import truth_scene_xml
+from assemblylearn.sim.scene import truth_panda, truth_scene_xml
+from assemblylearn.sim.task_cell import PARTNER_JOINT
 
 CLASS_PREFIX = "gearbox_"
 HAND = "robot0_hand"  # franky-sim's first robot's hand body
@@ -58,14 +61,16 @@ class CellTruth:
     geometry: monitors.GearboxGeometry
     monitors: monitors.MonitorConfig
     tcp_site: int
-    installed_qadr: int
+    installed_qadr: int | None  # None: nothing to mesh with (a task without a partner)
 
     def read(self, model: Any, data: Any) -> dict[str, float | bool]:
         pos = np.array(data.site_xpos[self.tcp_site])
-        quat = np.zeros(4)
-        mujoco.mju_mat2Quat(quat, data.site_xmat[self.tcp_site])
-        phase = float(monitors.phase_error(self.geometry, quat[None],
-                                           np.array([data.qpos[self.installed_qadr]]))[0])
+        phase = 0.0  # in phase where the monitors do not read it (as the Simulator)
+        if self.installed_qadr is not None and self.geometry.phase_from_teeth:
+            quat = np.zeros(4)
+            mujoco.mju_mat2Quat(quat, data.site_xmat[self.tcp_site])
+            phase = float(monitors.phase_error(self.geometry, quat[None],
+                                               np.array([data.qpos[self.installed_qadr]]))[0])
         return monitors.assess_final(self.geometry, self.monitors, tcp_pos=pos, phase_rad=phase)
 
 
@@ -76,11 +81,29 @@ def _rename_classes(elem: ET.Element) -> None:
                 e.attrib[attr] = CLASS_PREFIX + e.attrib[attr]
 
 
+def _scene_xml(scenario: Scenario, layout: Layout) -> str:
+    """The cell the ``Simulator`` steps at ``layout``: the gearbox's, or a task's parts."""
+    cfg = scenario.sim_config()
+    if not scenario.is_mesh_task:
+        return truth_scene_xml(cfg, layout)
+    from assemblylearn.sim.task_scene import task_cell, task_scene_xml  # trimesh, CoACD
+
+    return task_scene_xml(cfg, task_cell(cfg), layout, truth_panda(cfg))
+
+
+def _geometry(scenario: Scenario, layout: Layout) -> monitors.GearboxGeometry:
+    if not scenario.is_mesh_task:
+        return gearbox_geometry(scenario.scene, layout)
+    from assemblylearn.sim.task_scene import task_cell, task_monitor_geometry
+
+    return task_monitor_geometry(task_cell(scenario.sim_config()), layout)
+
+
 def add_cell(sim: Any, scenario: Scenario, layout: Layout) -> None:
     """Put the gearbox at ``layout`` into franky-sim's world and the gear into its hand
     (``sim``: a ``franky_sim.mujoco_simulator.MujocoSimulator`` with one robot added, not
     yet started)."""
-    ours = ET.fromstring(truth_scene_xml(scenario.sim_config(), layout))
+    ours = ET.fromstring(_scene_xml(scenario, layout))
     scene: ET.Element = sim.scene
     # physics options: the gearbox's contacts were tuned with them
     opt_ours, opt = ours.find("option"), scene.find("option")
@@ -129,17 +152,14 @@ def add_cell(sim: Any, scenario: Scenario, layout: Layout) -> None:
 
 def cell_truth(scenario: Scenario, layout: Layout, model: Any) -> CellTruth:
     """The operator's view of the started cell (``model``: franky-sim's MjModel)."""
-    return CellTruth(geometry=gearbox_geometry(scenario.scene, layout),
+    hinge = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, PARTNER_JOINT)
+    return CellTruth(geometry=_geometry(scenario, layout),
                      monitors=scenario.monitors, tcp_site=model.site(TCP_SITE).id,
-                     installed_qadr=int(model.joint("installed_hinge").qposadr[0]))
+                     installed_qadr=None if hinge < 0 else int(model.jnt_qposadr[hinge]))
 
 
 def check_servable(scenario: Scenario) -> None:
-    """The protocol simulator can serve ``scenario``'s cell: an FR3, franky-sim installed,
-    the gearbox (a task of meshes is not served yet)."""
-    if scenario.is_mesh_task:
-        raise AssemblyLearnError(f"scenario {scenario.name!r} is a task of meshes: the "
-                                 "protocol simulator serves the gearbox only so far")
+    """The protocol simulator can serve ``scenario``'s cell: an FR3, franky-sim installed."""
     if scenario.robot != "fr3":
         raise AssemblyLearnError(f"scenario {scenario.name!r} is for a {scenario.robot}: the "
                                  "protocol simulator serves an FR3 (robot = \"fr3\")")

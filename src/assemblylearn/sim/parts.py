@@ -43,8 +43,6 @@ from assemblylearn.sim import decompose
 FloatArray = NDArray[np.float64]
 
 PRIMITIVE_TOLERANCE_M = 2e-5  # a mesh is a primitive or convex when it is this close to it
-MAX_PART_SIZE_M = 2.0  # a part larger than this at its scale is in other units
-MIN_PART_SIZE_M = 1e-3
 SURFACE_SAMPLES = 4000  # per part, for the errors
 PIECE_SAMPLES = 300  # per piece, at least
 MAX_PIECE_SAMPLES = 20000
@@ -86,45 +84,6 @@ def cache_dir() -> Path:
     """Where decompositions are kept: ``$ASSEMBLYLEARN_CACHE``, else ~/.cache/assemblylearn."""
     root = os.environ.get("ASSEMBLYLEARN_CACHE")
     return Path(root) if root else Path.home() / ".cache" / "assemblylearn"
-
-
-def part_pose(part: PartConfig) -> tuple[FloatArray, FloatArray]:
-    """The mesh frame's position and rotation matrix in its parent frame."""
-    return np.asarray(part.pos_m, float), rotations.euler_to_matrix(*part.rpy_rad)
-
-
-def load_mesh(part: PartConfig, where: str) -> trimesh.Trimesh:
-    """The part's mesh in metres, in its own frame; ConfigError naming the file unless it
-    is one closed solid of a plausible size."""
-    path = part.path
-    name = f"{where} ({path})"
-    try:
-        loaded = trimesh.load(path, force="mesh", process=True)
-    except FileNotFoundError:
-        raise ConfigError(f"{name}: no such file") from None
-    except Exception as exc:  # trimesh raises many kinds on a file that is not a mesh
-        raise ConfigError(f"{name}: not a readable OBJ or STL mesh ({exc})") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
-        raise ConfigError(f"{name}: holds no triangles")
-    mesh = loaded.copy()
-    mesh.merge_vertices()
-    if not mesh.is_watertight:
-        open_edges = int(np.sum(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
-                                >= 0)) if len(mesh.edges_sorted) else 0
-        raise ConfigError(f"{name}: is not watertight ({open_edges} open edges): a part must "
-                          f"be one closed solid, or its inside and volume are undefined")
-    size = float(np.max(mesh.extents)) * part.scale
-    if size > MAX_PART_SIZE_M:
-        raise ConfigError(
-            f"{name}: spans {size:g} m at scale = {part.scale:g}, more than a part held by "
-            f"a Panda; in millimetres, set scale = 0.001 (it would span {size * 1e-3:g} m)")
-    if size < MIN_PART_SIZE_M:
-        raise ConfigError(f"{name}: spans {size * 1e3:.3g} mm at scale = {part.scale:g}, less "
-                          f"than {MIN_PART_SIZE_M * 1e3:g} mm; check the scale to metres")
-    mesh.apply_scale(part.scale)
-    if mesh.volume < 0:
-        mesh.invert()  # faces wound inward: the same solid
-    return mesh
 
 
 def _key(mesh: trimesh.Trimesh, part: PartConfig, axis: tuple[FloatArray, FloatArray],

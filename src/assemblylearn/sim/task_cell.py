@@ -26,6 +26,7 @@ from assemblylearn.errors import ConfigError
 from assemblylearn.scenario.control import ImpedanceConfig
 from assemblylearn.scenario.layout import Layout
 from assemblylearn.scenario.loader import Scenario
+from assemblylearn.scenario.part_mesh import load_mesh, part_pose
 from assemblylearn.scenario.scene import PhysicsConfig
 from assemblylearn.scenario.task import PartConfig, PartnerConfig, TaskConfig
 from assemblylearn.seam import rotations
@@ -117,10 +118,10 @@ def task_geometry(task: TaskConfig) -> TaskGeometry:
     wider than the hole, collision geometry that would close it)."""
     ins = task.insertion
     held_cfg, fixed_cfg = task.parts.held, task.parts.fixed
-    held = Placed("parts.held", held_cfg, partlib.load_mesh(held_cfg, "parts.held"),
-                  *partlib.part_pose(held_cfg))
-    fixed = Placed("parts.fixed", fixed_cfg, partlib.load_mesh(fixed_cfg, "parts.fixed"),
-                   *partlib.part_pose(fixed_cfg))
+    held = Placed("parts.held", held_cfg, load_mesh(held_cfg, "parts.held"),
+                  *part_pose(held_cfg))
+    fixed = Placed("parts.fixed", fixed_cfg, load_mesh(fixed_cfg, "parts.fixed"),
+                   *part_pose(fixed_cfg))
     axis = np.asarray(ins.unit_axis)
     mouth = np.asarray(ins.mouth_m, float)
     fixed_q = trimesh.proximity.ProximityQuery(fixed.mesh)
@@ -210,7 +211,7 @@ def _with_partner(geo: TaskGeometry, task: TaskConfig, held_tcp: trimesh.Trimesh
     cfg = task.parts.partner
     assert cfg is not None
     name = "parts.partner"
-    partner = Placed(name, cfg, partlib.load_mesh(cfg, name), *partlib.part_pose(cfg))
+    partner = Placed(name, cfg, load_mesh(cfg, name), *part_pose(cfg))
     in_layout = _manifold(partner.in_parent())
     fixed_l = fixed_m.transform(_tf(geo.fixed.rot, geo.fixed.pos)[:3, :])
     overlap = (in_layout ^ fixed_l).volume()
