@@ -1,8 +1,8 @@
 """The twin's prior on the served cell: robot trials and successes of optimizations on
 `sim serve`'s cell, with and without the simulated twin's optimized skill.
 
-    .venv/bin/python benchmarks/twin_prior.py [--subjects 3] [--seed 0] [--reps 10]
-        [--scenario paper-fr3-fast] [--out DIR] [--json]
+    .venv/bin/python benchmarks/twin_prior.py [--subjects 3] [--only 0,2] [--seed 0]
+        [--reps 10] [--scenario paper-fr3-fast] [--out DIR] [--json]
 
 The served cell is franky-sim's FR3 through pylibfranka (`sim serve`), a reality gap of
 its own: 1.14 N·m of joint friction against our simulator's 0.3, and a lag of about 1.2 mm
@@ -13,8 +13,11 @@ there ``--reps`` times). Then, per subject, the cell is served at that same layo
 optimized on it twice, each time on a freshly started cell: without a prior, and with the
 twin's optimized skill as each stage's first trial (``optimize --prior-from``). Each
 optimized skill is then executed ``--reps`` times there, an operator judging each
-repetition from the cell's truth file (the gear seated and meshed). The served cell keeps
-its layout; the installed gear's tooth phase is where the last push left it.
+repetition from the cell's truth file (the gear seated and meshed). Before each repetition
+the operator re-places the parts (`sim serve --replace`): the shaft back where it was
+placed, the installed gear at the repetition's tooth phase, as the simulated protocol
+does. The optimization's trials run one after another on the cell as they leave it, as on
+a real arm.
 
 Both optimizations run under ``--scenario``'s [optimization]: `paper-fr3-fast` is
 `paper-fast`'s caps and rule, with a stage that starts from the twin's point running it
@@ -30,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import secrets
 import subprocess
 import sys
@@ -69,7 +73,8 @@ def serve(twin: Path, sid: str, ip: str, truth: Path) -> subprocess.Popen[str]:
     with log.open("w") as out:
         proc = subprocess.Popen([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve",
                                  "--hostname", ip, "--run", str(twin), "--subject", sid,
-                                 "--for-optimization", "--truth", str(truth)],
+                                 "--for-optimization", "--truth", str(truth),
+                                 "--replace", str(truth.with_name("replace.json"))],
                                 stdout=out, stderr=subprocess.STDOUT, text=True)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
@@ -91,6 +96,19 @@ def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSki
     proc = serve(twin_run, subject_id(index), ip, truth)
 
     def operator(question: str) -> str:
+        if (asked := re.match(r"repetition (\d+): re-place the parts", question)):
+            # re-placed as the simulated protocol re-places them: the fixed part where it
+            # was placed, the partner at the repetition's tooth phase
+            phase = sc.execution_layout(seed, index, int(asked[1])).tooth_phase_rad
+            request = truth.with_name("replace.json")
+            request.with_suffix(".tmp").write_text(json.dumps({"tooth_phase_rad": phase}))
+            request.with_suffix(".tmp").replace(request)
+            deadline = time.monotonic() + 10
+            while request.exists() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            if request.exists():
+                raise RuntimeError("the served cell did not re-place its parts")
+            return ""
         if "[y/n]" not in question:
             return ""
         time.sleep(0.3)  # the truth file is rewritten every 0.1 s
@@ -125,6 +143,8 @@ def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSki
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--subjects", type=int, default=3)
+    ap.add_argument("--only", default=None,
+                    help="serve only these subjects of the twin's (comma-separated numbers)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reps", type=int, default=10)
     ap.add_argument("--scenario", default="paper-fr3-fast",
@@ -146,7 +166,10 @@ def main() -> int:
                                           reps=args.reps, seed=args.seed), twin_run)
     rd = RunDir(twin_run)
     subjects: list[dict[str, Any]] = []
+    only = None if args.only is None else {int(k) for k in args.only.split(",")}
     for index, sim in enumerate(summary.per_subject):
+        if only is not None and index not in only:
+            continue
         sid = subject_id(index)
         nominal = load_nominal_skill(rd.skill(sid))
         twin = load_optimized_parameters(rd.skill(sid))

@@ -412,7 +412,7 @@ def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
     from franky_sim.mujoco_simulator import MujocoSimulator
 
     from assemblylearn.scenario.loader import load_scenario
-    from assemblylearn.sim.franky_cell import HAND, TCP_SITE, add_cell, cell_truth
+    from assemblylearn.sim.franky_cell import HAND, TCP_SITE, add_cell, cell_truth, replace_parts
     from assemblylearn.sim.simulator import Simulator
 
     sc = load_scenario("paper-fr3")
@@ -448,6 +448,15 @@ def test_the_protocol_simulators_world_holds_the_gear_and_the_gearbox() -> None:
         mujoco.mj_forward(m, d)
         seen = cell_truth(sc, layout, m).read(m, d)
         assert not seen["seated"] and seen["engagement_m"] < -0.05  # held high above it
+        # the operator re-places the parts: the shaft back at 0 on its bearing, the
+        # installed gear at the asked tooth phase, both at rest
+        bearing, hinge = m.joint("bearing"), m.joint("installed_hinge")
+        d.qpos[bearing.qposadr[0]], d.qpos[hinge.qposadr[0]] = 0.08, -0.2
+        d.qvel[bearing.dofadr[0]] = d.qvel[hinge.dofadr[0]] = 0.5
+        replace_parts(m, d, layout, tooth_phase_rad=0.03)
+        assert d.qpos[bearing.qposadr[0]] == 0.0 and d.qvel[bearing.dofadr[0]] == 0.0
+        assert d.qpos[hinge.qposadr[0]] == pytest.approx(0.03 - layout.tooth_phase_rad)
+        assert d.qvel[hinge.dofadr[0]] == 0.0
 
 
 def test_the_protocol_simulators_world_holds_a_tasks_parts(tmp_path: Path) -> None:
@@ -552,7 +561,8 @@ def test_a_task_of_meshes_assembles_through_libfranka_on_a_simulated_cell(tmp_pa
 
 def _serve_cell(ip: str, truth: Path) -> subprocess.Popen[str]:
     return _start([sys.executable, "-m", "assemblylearn.cli.app", "sim", "serve", "--hostname",
-                   ip, "--scenario", "paper-fr3", "--truth", str(truth)],
+                   ip, "--scenario", "paper-fr3", "--truth", str(truth),
+                   "--replace", str(truth.with_name("replace.json"))],
                   truth.with_name("server.log"))
 
 
@@ -579,6 +589,14 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
     seen: list[dict] = []
 
     def operator(question: str) -> str:
+        if "re-place the parts" in question:  # through the served cell's request file
+            request = truth.with_name("replace.json")
+            request.write_text(json.dumps({"tooth_phase_rad": 0.01}))
+            deadline = time.monotonic() + 10
+            while request.exists() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert not request.exists(), "the served cell did not re-place its parts"
+            return ""
         if "[y/n]" not in question:
             return ""
         time.sleep(0.3)  # the truth file is rewritten every 0.1 s
@@ -598,6 +616,7 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
     finally:
         _stop(proc)
     assert res.repetitions[0].success, (res.repetitions[0].reason, seen)
+    assert seen[-1]["replaced"] == 1
     assert seen[-1]["seated"] and seen[-1]["meshed"] and seen[-1]["axis_error_m"] < 1e-3
     for sub in ("approach", "insert", "push"):
         rec = load_trial_record(tmp_path / "recs" / f"rep-00-{sub}.h5")

@@ -138,6 +138,9 @@ def sim_serve(
     subject: Annotated[str | None, typer.Option(help="Subject ID, e.g. 00 (with --run).")] = None,
     rep: Annotated[int | None, typer.Option(
         help="Which repetition's layout (with --run; default 0).")] = None,
+    replace: Annotated[Path | None, typer.Option(
+        help="A file the operator writes ({\"tooth_phase_rad\": x}) to re-place the parts: "
+             "the fixed part back on its placement, the partner turned to x.")] = None,
     for_optimization: Annotated[bool, typer.Option(
         "--for-optimization",
         help="With --run/--subject: the layout the subject's optimization runs at (the "
@@ -197,5 +200,5 @@ def sim_serve(
         truth.parent.mkdir(parents=True, exist_ok=True)
     err_console.print(f"cell: {sc.name}, gearbox at x {layout.x_m * 1000:.1f} mm, "
                       f"y {layout.y_m * 1000:.1f} mm, ψ {math.degrees(layout.psi_rad):.2f}°")
-    serve(sc, layout, hostname, truth_path=truth,
+    serve(sc, layout, hostname, truth_path=truth, replace_path=replace,
           ready=lambda msg: print(msg, flush=True))

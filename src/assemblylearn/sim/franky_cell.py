@@ -47,7 +47,7 @@ from assemblylearn.scenario.loader import Scenario
 from assemblylearn.sim import monitors
 from assemblylearn.sim.monitors import gearbox_geometry
 from assemblylearn.sim.scene import truth_panda, truth_scene_xml
-from assemblylearn.sim.task_cell import PARTNER_JOINT
+from assemblylearn.sim.task_cell import BEARING_JOINT, PARTNER_JOINT
 
 CLASS_PREFIX = "gearbox_"
 HAND = "robot0_hand"  # franky-sim's first robot's hand body
@@ -176,14 +176,42 @@ def _write_json(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def replace_parts(model: Any, data: Any, layout: Layout, tooth_phase_rad: float) -> None:
+    """The operator re-places the parts, as the simulated protocol does before each
+    repetition (``Simulator.reset``, ``set_tooth_phase``): the fixed part back at its
+    placement (its bearing at 0) and the partner turned to ``tooth_phase_rad``, both at
+    rest. Without it the served cell keeps what every trial left: a shaft that an earlier
+    insertion turned on its bearing meets the next gear's square hole turned."""
+    for name, angle in ((BEARING_JOINT, 0.0),
+                        (PARTNER_JOINT, tooth_phase_rad - layout.tooth_phase_rad)):
+        j = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, name)
+        if j >= 0:
+            data.qpos[model.jnt_qposadr[j]] = angle
+            data.qvel[model.jnt_dofadr[j]] = 0.0
+
+
+def _replace_request(path: Path) -> float | None:
+    """The tooth phase a re-place request asks for (``{"tooth_phase_rad": x}``), the file
+    taken away; None without one (or while it is being written)."""
+    try:
+        asked = json.loads(path.read_text())
+        phase = float(asked["tooth_phase_rad"])
+    except (FileNotFoundError, json.JSONDecodeError, KeyError, TypeError, ValueError):
+        return None
+    path.unlink(missing_ok=True)
+    return phase
+
+
 def serve(scenario: Scenario, layout: Layout, hostname: str, *,
           truth_path: Path | None = None, initial_q: tuple[float, ...] | None = None,
-          ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False
-          ) -> None:
+          ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False,
+          replace_path: Path | None = None) -> None:
     """Serve the cell on ``hostname`` (libfranka's protocol, 1 kHz of wall-clock time) until
     ``should_stop()``, an interrupt or SIGTERM (from the main thread); ``truth_path`` (JSON,
-    rewritten ten times a second): the operator's view (``CellTruth``) and the simulated
-    time."""
+    rewritten ten times a second): the operator's view (``CellTruth``), the simulated time
+    and how many times the parts were re-placed; ``replace_path``: a file the operator
+    writes (``{"tooth_phase_rad": x}``) to re-place the parts (``replace_parts``), read
+    ten times a second and taken away once done."""
     check_servable(scenario)
     from franky_sim import SimulationServer
     from franky_sim.mujoco_simulator import MujocoSimulator
@@ -201,15 +229,21 @@ def serve(scenario: Scenario, layout: Layout, hostname: str, *,
         with SimulationServer(sim, hostname_candidates=[hostname]) as server:
             truth = cell_truth(scenario, layout, sim.model)
             ready(f"Connect to the server using '{hostname}' as the robot IP address")
-            step, last = 0, -math.inf
+            step, last, replaced = 0, -math.inf, 0
             try:
                 while not (stop[0] or should_stop()):
                     server.run_once()
                     step += 1
                     now = time.monotonic()
-                    if truth_path is not None and now - last >= 0.1:
-                        _write_json(truth_path, {"t_s": step * 1e-3,
+                    if now - last < 0.1:
+                        continue
+                    last = now
+                    phase = None if replace_path is None else _replace_request(replace_path)
+                    if phase is not None:
+                        replace_parts(sim.model, sim.data, layout, phase)
+                        replaced += 1
+                    if truth_path is not None:
+                        _write_json(truth_path, {"t_s": step * 1e-3, "replaced": replaced,
                                                  **truth.read(sim.model, sim.data)})
-                        last = now
             except KeyboardInterrupt:
                 pass
