@@ -137,9 +137,10 @@ class Engine(abc.ABC):
             self.tell(params, value)
 
     def is_given(self, params: Mapping[str, float]) -> bool:
-        """Whether ``params`` is one of the given points. An engine's own draws skip them:
-        a simulated twin that ran the same space with the same engine and seed returns,
-        as often as not, one of its design points, and the arm would run it twice."""
+        """Whether ``params`` is one of the given points. The draws of ``bo`` (its Sobol
+        points) and ``random`` skip them: a simulated twin that ran the same space with the
+        same engine and seed returns, as often as not, one of its design points, and the
+        arm would run it twice. (CMA-ES and TPE sample around what they learned.)"""
         return any(self.space.same_point(params, g) for g in self._initial)
 
     def same_params(self, a: Mapping[str, float], b: Mapping[str, float]) -> bool:
