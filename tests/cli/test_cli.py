@@ -123,6 +123,8 @@ def test_sim_serve_refuses_what_it_cannot_serve(tmp_path: Path) -> None:
     assert res.returncode == 2 and "--rep needs --run" in res.stderr
     res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--for-optimization")
     assert res.returncode == 2 and "--for-optimization needs --run" in res.stderr
+    res = run_cli("sim", "serve", "--hostname", "127.0.0.5", "--replace", str(tmp_path))
+    assert res.returncode == 2 and "--replace" in res.stderr and "JSON file" in res.stderr
     res = run_cli("sim", "serve", "--truth", str(tmp_path), "--hostname", "127.0.0.5")
     assert res.returncode == 2 and "is a directory" in res.stderr
     res = run_cli("sim", "serve", "--run", str(tmp_path / "run"), "--hostname", "127.0.0.5")

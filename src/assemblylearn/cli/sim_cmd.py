@@ -171,6 +171,9 @@ def sim_serve(
     if run is None and rep is not None:
         raise AssemblyLearnError("--rep needs --run and --subject: it picks a repetition's "
                                  "layout of that run")
+    if replace is not None and (replace.is_dir() or replace.suffix != ".json"):
+        raise AssemblyLearnError(f"--replace {replace}: expected a JSON file's path (it is "
+                                 "read and taken away each time the parts are re-placed)")
     if for_optimization and (run is None or rep is not None):
         raise AssemblyLearnError("--for-optimization needs --run and --subject, and no "
                                  "--rep: it serves the subject's optimization layout")
