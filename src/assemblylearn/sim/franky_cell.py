@@ -48,6 +48,7 @@ from assemblylearn.sim import monitors
 from assemblylearn.sim.monitors import gearbox_geometry
 from assemblylearn.sim.scene import truth_panda, truth_scene_xml
 from assemblylearn.sim.task_cell import BEARING_JOINT, PARTNER_JOINT
+from assemblylearn.sim.task_scene import task_cell, task_monitor_geometry, task_scene_xml
 
 CLASS_PREFIX = "gearbox_"
 HAND = "robot0_hand"  # franky-sim's first robot's hand body
@@ -86,16 +87,12 @@ def _scene_xml(scenario: Scenario, layout: Layout) -> str:
     cfg = scenario.sim_config()
     if not scenario.is_mesh_task:
         return truth_scene_xml(cfg, layout)
-    from assemblylearn.sim.task_scene import task_cell, task_scene_xml  # trimesh, CoACD
-
     return task_scene_xml(cfg, task_cell(cfg), layout, truth_panda(cfg))
 
 
 def _geometry(scenario: Scenario, layout: Layout) -> monitors.GearboxGeometry:
     if not scenario.is_mesh_task:
         return gearbox_geometry(scenario.scene, layout)
-    from assemblylearn.sim.task_scene import task_cell, task_monitor_geometry
-
     return task_monitor_geometry(task_cell(scenario.sim_config()), layout)
 
 
