@@ -60,6 +60,7 @@ from assemblylearn.franka.cells import (
 from assemblylearn.optimization.config import OptimizationConfig
 from assemblylearn.provenance import provenance
 from assemblylearn.scenario.loader import Scenario, load_scenario
+from assemblylearn.sim.franky_cell import request_replace
 from assemblylearn.skill.nominal import NominalSkill, load_nominal_skill
 from assemblylearn.skill.optimized import load_optimized_parameters
 from assemblylearn.skill.skill import Skill, SubtaskParameters
@@ -99,15 +100,8 @@ def on_served_cell(sc: Scenario, twin_run: Path, index: int, nominal: NominalSki
         if (asked := re.match(r"repetition (\d+): re-place the parts", question)):
             # re-placed as the simulated protocol re-places them: the fixed part where it
             # was placed, the partner at the repetition's tooth phase
-            phase = sc.execution_layout(seed, index, int(asked[1])).tooth_phase_rad
-            request = truth.with_name("replace.json")
-            request.with_suffix(".tmp").write_text(json.dumps({"tooth_phase_rad": phase}))
-            request.with_suffix(".tmp").replace(request)
-            deadline = time.monotonic() + 10
-            while request.exists() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            if request.exists():
-                raise RuntimeError("the served cell did not re-place its parts")
+            request_replace(truth.with_name("replace.json"),
+                            sc.execution_layout(seed, index, int(asked[1])).tooth_phase_rad)
             return ""
         if "[y/n]" not in question:
             return ""

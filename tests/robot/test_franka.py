@@ -577,6 +577,7 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
     from assemblylearn.franka.cells import FrankaCell, franka_backend
     from assemblylearn.scenario.loader import load_scenario
     from assemblylearn.seam.record import load_trial_record
+    from assemblylearn.sim.franky_cell import request_replace
     from assemblylearn.sim.scripted import scripted_plans
     from assemblylearn.sim.simulator import Simulator
     from assemblylearn.skill.nominal import nominal_from_plans
@@ -590,12 +591,7 @@ def test_the_nominal_skill_assembles_through_libfranka_on_a_simulated_cell(tmp_p
 
     def operator(question: str) -> str:
         if "re-place the parts" in question:  # through the served cell's request file
-            request = truth.with_name("replace.json")
-            request.write_text(json.dumps({"tooth_phase_rad": 0.01}))
-            deadline = time.monotonic() + 10
-            while request.exists() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert not request.exists(), "the served cell did not re-place its parts"
+            request_replace(truth.with_name("replace.json"), 0.01)
             return ""
         if "[y/n]" not in question:
             return ""

@@ -199,6 +199,19 @@ def _replace_request(path: Path) -> float | None:
     return phase
 
 
+def request_replace(path: Path, tooth_phase_rad: float, *, timeout_s: float = 10.0) -> None:
+    """As the operator: ask the cell serving ``path`` (``serve``'s ``replace_path``) to
+    re-place its parts, and wait until it has; RuntimeError if it did not in time."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps({"tooth_phase_rad": float(tooth_phase_rad)}))
+    os.replace(tmp, path)
+    deadline = time.monotonic() + timeout_s
+    while path.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    if path.exists():
+        raise RuntimeError(f"{path}: the served cell did not re-place its parts")
+
+
 def serve(scenario: Scenario, layout: Layout, hostname: str, *,
           truth_path: Path | None = None, initial_q: tuple[float, ...] | None = None,
           ready: Callable[[str], None] = print, should_stop: Callable[[], bool] = lambda: False,
